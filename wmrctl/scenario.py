@@ -878,7 +878,7 @@ def scenario_to_toml(scenario: Scenario) -> str:
     """
     lines = [
         "# wmrctl scenario (as run). Units and meanings in the comments.",
-        f"name = {_toml_value(scenario.name)}",
+        f"name = {_toml_value(scenario.name)}  # scenario name",
     ]
     for name, spec in SECTIONS.items():
         obj = getattr(scenario, name)
