@@ -19,7 +19,10 @@ Model (``wmrctl/data/diffdrive.xml``, filled from :class:`MujocoParams`)
   midway between the wheels, x forward, y left; its centre of mass hangs slightly below the
   axle so the chassis rests level on its wheels.
 * Two driven wheels, cylinders of radius ``wheel_radius`` and mass ``wheel_mass``, on hinge
-  joints ``track_width`` apart (right wheel at y = -L/2, left at y = +L/2).
+  joints ``track_width`` apart (right wheel at y = -L/2, left at y = +L/2). By default
+  (``wheel_contact="sphere"``) each touches the floor through a massless sphere of the same
+  radius, a crowned tyre with a single contact point; ``"cylinder"`` uses the flat cylinder
+  itself, whose two rim contacts scrub when turning (see :class:`MujocoParams`).
 * One MuJoCo ``velocity`` actuator per wheel: torque ``kv * (omega_set - omega)`` with
   ``kv = servo_gain``, clipped to +-``torque_limit``; set points clipped to
   +-``max_wheel_speed``. The first-order wheel-speed lag is about
