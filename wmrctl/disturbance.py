@@ -1,0 +1,120 @@
+"""Deterministic disturbance sources d(t) of eq. (1).
+
+A disturbance is an additive world-frame velocity
+``d(t) = (d_x [m/s], d_y [m/s], d_theta [rad/s])``.
+Every source is a *deterministic function of time*: python-control re-evaluates block outputs
+several times per step, and the plant integrator evaluates ``d`` at its substep times, so a source
+that drew fresh random numbers per call would give a different signal at each evaluation. The
+"noise" source therefore draws its random frequencies and phases once, from its seed, and is a
+sum of sinusoids afterwards (band-limited by construction).
+
+Each source broadcasts: its parameters may carry leading run axes (shape ``(N, 3)``), and
+``source(t)`` returns shape ``t.shape + amplitude.shape``: time axes first, then run axes, then
+the three channels. With plain parameters and a scalar ``t`` that is shape ``(3,)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SIGNALS = ("d_x", "d_y", "d_theta")
+
+
+def _time_axes(t, params):
+    """``t`` reshaped so that its axes come before the parameters' run and channel axes."""
+    t = np.asarray(t, dtype=float)
+    return t.reshape(t.shape + (1,) * np.ndim(params))
+
+
+@dataclass(frozen=True)
+class NoDisturbance:
+    """d(t) = 0."""
+
+    def __call__(self, t) -> np.ndarray:
+        return np.zeros(np.shape(t) + (3,))
+
+
+@dataclass(frozen=True)
+class Sinusoid:
+    """d_i(t) = a_i·sin(2π f_i t + φ_i) per channel.
+
+    Parameters
+    ----------
+    amplitude, frequency, phase : array_like, shape (..., 3)
+        ``a`` [m/s, m/s, rad/s], ``f`` [Hz], ``φ`` [rad].
+    """
+
+    amplitude: np.ndarray
+    frequency: np.ndarray
+    phase: np.ndarray
+
+    def __call__(self, t) -> np.ndarray:
+        t = _time_axes(t, self.amplitude)
+        return self.amplitude * np.sin(2.0 * np.pi * self.frequency * t + self.phase)
+
+
+@dataclass(frozen=True)
+class Step:
+    """d_i(t) = a_i for t >= start_time [s], else 0."""
+
+    amplitude: np.ndarray
+    start_time: float
+
+    def __call__(self, t) -> np.ndarray:
+        t = _time_axes(t, self.amplitude)
+        return np.where(t >= self.start_time, self.amplitude, 0.0)
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Seeded band-limited noise: per channel a sum of K sinusoids below ``bandwidth``.
+
+    Frequencies are uniform in (0, bandwidth] Hz and phases uniform in [0, 2π), drawn once from
+    ``seed``; each component has amplitude ``rms·sqrt(2/K)``, so the channel's RMS over a long
+    window is ``rms``. The same seed gives the same signal, call after call.
+    """
+
+    amplitude: np.ndarray
+    bandwidth: float
+    seed: int
+    components: int = 32
+
+    def __post_init__(self):
+        rng = np.random.default_rng(self.seed)
+        k = int(self.components)
+        object.__setattr__(self, "_freq", rng.uniform(0.0, 1.0, (3, k)) * self.bandwidth)
+        object.__setattr__(self, "_phase", rng.uniform(0.0, 2.0 * np.pi, (3, k)))
+        object.__setattr__(self, "_scale", np.sqrt(2.0 / k))
+
+    def __call__(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=float)
+        phase = 2.0 * np.pi * self._freq * t[..., None, None] + self._phase
+        unit = np.sin(phase).sum(axis=-1) * self._scale
+        amplitude = np.asarray(self.amplitude, dtype=float)
+        unit = unit.reshape(t.shape + (1,) * (amplitude.ndim - 1) + (3,))
+        return amplitude * unit
+
+
+def make_disturbance(config):
+    """Build the disturbance source of a scenario's ``[disturbance]`` section."""
+    kind = config.kind
+    if kind == "none":
+        return NoDisturbance()
+    if kind == "sinusoid":
+        return Sinusoid(
+            np.asarray(config.amplitude, float),
+            np.asarray(config.frequency, float),
+            np.asarray(config.phase, float),
+        )
+    if kind == "step":
+        return Step(np.asarray(config.amplitude, float), float(config.start_time))
+    if kind == "noise":
+        return Noise(
+            np.asarray(config.amplitude, float),
+            float(config.bandwidth),
+            int(config.seed),
+            int(config.components),
+        )
+    raise ValueError(f"unknown disturbance kind {kind!r}")

@@ -1,0 +1,166 @@
+"""Run a closed loop, collect its time series, compute its metrics, detect divergence.
+
+:func:`simulate` runs the python-control interconnection of Fig. 3 with
+``control.input_output_response`` on the sample grid t_k = k·dt, k = 0..N
+(``engine="interconnect"``, the default), or the same loop written out over the same block
+functions (``engine="direct"``, several times faster; a test checks both agree). The result carries a pandas time series with
+one row per sample and the metrics of :mod:`wmrctl.metrics`.
+
+A run *diverges* when its pose or command becomes non-finite, or when its position error grows
+beyond a sane bound (ten times the size of the problem: the reference's extent plus the initial
+offset, at least 10 m). A diverged run has ``status = "diverged"``, NaN metrics (never numbers that
+look like results) and a message saying when and why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import control as ct
+import numpy as np
+import pandas as pd
+
+from .blocks import DivergedError
+from .diagram import (
+    COMMON_OUTPUTS,
+    CONTROLLER_OUTPUTS,
+    check_controller,
+    closed_loop,
+    initial_state,
+)
+from .engine import run_loop
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .metrics import tracking_metrics
+
+ENGINES = ("interconnect", "direct")
+
+# Columns of timeseries.csv: the issue's list first (in this order), then the extra signals.
+TIMESERIES_COLUMNS = (
+    "time", "x", "y", "theta", "x_ref", "y_ref", "theta_ref", "v_ref", "w_ref",
+    "v", "w", "e_x", "e_y", "e_theta", "err_x", "err_y",
+)  # fmt: skip
+EXTRA_COLUMNS = ("v_cmd", "w_cmd", "d_x", "d_y", "d_theta", "v_ff", "w_ff", "v_fb", "w_fb")
+
+
+@dataclass
+class SimulationResult:
+    """One simulated run.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    controller : str
+    timeseries : pandas.DataFrame
+        One row per sample; columns :data:`TIMESERIES_COLUMNS` then the extra signals
+        (``v_cmd, w_cmd`` before saturation, ``d_x, d_y, d_theta``, and for the fuzzy controller
+        ``v_ff, w_ff, v_fb, w_fb``). Units: m, rad, s, m/s, rad/s.
+    metrics : dict
+        ``controller``, ``status`` and every column of :data:`wmrctl.metrics.COLUMNS`.
+    status : {"ok", "diverged"}
+    message : str
+        Empty when ok; why and when it diverged otherwise.
+    """
+
+    scenario: object
+    controller: str
+    timeseries: pd.DataFrame
+    metrics: dict = field(default_factory=dict)
+    status: str = "ok"
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """True when the run did not diverge."""
+        return self.status == "ok"
+
+
+def divergence_bound(scenario, signals) -> float:
+    """Position-error bound [m] beyond which a run counts as diverged."""
+    x0, y0 = scenario.simulation.initial_pose[:2]
+    extent = np.nanmax(np.hypot(signals["x_ref"] - x0, signals["y_ref"] - y0))
+    return float(max(10.0, 10.0 * (1.0 + extent)))
+
+
+def _frame(signals: dict, time) -> pd.DataFrame:
+    data = {"time": np.asarray(time, dtype=float)}
+    data.update({k: np.asarray(v, dtype=float) for k, v in signals.items()})
+    data["err_x"] = data["x_ref"] - data["x"]
+    data["err_y"] = data["y_ref"] - data["y"]
+    cols = [c for c in TIMESERIES_COLUMNS + EXTRA_COLUMNS if c in data]
+    return pd.DataFrame({c: data[c] for c in cols})
+
+
+def _interconnect_signals(scenario, controller, params):
+    loop = closed_loop(scenario, controller)
+    x0 = initial_state(scenario, controller, loop)
+    resp = ct.input_output_response(loop, scenario.times, X0=x0, params=params or {})
+    names = list(COMMON_OUTPUTS) + list(CONTROLLER_OUTPUTS[controller])
+    outputs = np.atleast_2d(resp.outputs)
+    return dict(zip(names, outputs, strict=True))
+
+
+def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None):
+    """Simulate ``controller`` on ``scenario`` and compute its metrics.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    controller : {"fuzzy", "backstepping"}
+    engine : {"interconnect", "direct"}
+        ``"interconnect"`` runs :func:`wmrctl.closed_loop` with
+        ``control.input_output_response``; ``"direct"`` runs :func:`wmrctl.engine.run_loop`.
+    params : dict, optional
+        Block-parameter overrides (see :mod:`wmrctl.params`).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    check_controller(controller)
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r} (expected one of: {', '.join(ENGINES)})")
+    message = ""
+    if engine == "interconnect":
+        try:
+            signals = _interconnect_signals(scenario, controller, params)
+        except DivergedError as exc:
+            # python-control cannot return a partial response: replay the same loop directly
+            # to keep the samples before the divergence for inspection.
+            message = str(exc)
+            signals = run_loop(scenario, controller, params=params).signals
+    else:
+        loop = run_loop(scenario, controller, params=params)
+        signals = loop.signals
+        if np.isfinite(loop.diverged_at):
+            message = (
+                f"simulation diverged at t = {float(loop.diverged_at):.4g} s: non-finite state"
+            )
+    timeseries = _frame(signals, scenario.times)
+    if not message:
+        err = np.hypot(timeseries["err_x"].to_numpy(), timeseries["err_y"].to_numpy())
+        bound = divergence_bound(scenario, signals)
+        beyond = np.flatnonzero(~(err <= bound))
+        if beyond.size:
+            t_div = timeseries["time"].iloc[beyond[0]]
+            message = (
+                f"simulation diverged at t = {t_div:.4g} s: position error "
+                f"{err[beyond[0]]:.3g} m exceeds the bound {bound:.3g} m"
+            )
+    status = "diverged" if message else "ok"
+    metrics = {"controller": controller, "status": status}
+    if status == "ok":
+        m = scenario.metrics
+        values = tracking_metrics(
+            timeseries, timeseries["time"].to_numpy(), m.band, m.steady_fraction
+        )
+        metrics.update({k: float(v) for k, v in values.items()})
+    else:
+        metrics.update({k: float("nan") for k in METRIC_COLUMNS})
+    return SimulationResult(scenario, controller, timeseries, metrics, status, message)
+
+
+def metrics_table(results) -> pd.DataFrame:
+    """One row per result: ``controller, status`` and the metric columns."""
+    return pd.DataFrame(
+        [r.metrics for r in results], columns=["controller", "status", *METRIC_COLUMNS]
+    )
