@@ -3,8 +3,8 @@
 :func:`simulate` runs the python-control interconnection of Fig. 3 with
 ``control.input_output_response`` on the sample grid t_k = k·dt, k = 0..N
 (``engine="interconnect"``, the default), or the same loop written out over the same block
-functions (``engine="direct"``, several times faster; a test checks both agree). The result carries a pandas time series with
-one row per sample and the metrics of :mod:`wmrctl.metrics`.
+functions (``engine="direct"``, several times faster; a test checks both agree). The result
+carries a pandas time series with one row per sample and the metrics of :mod:`wmrctl.metrics`.
 
 A run *diverges* when its pose or command becomes non-finite, or when its position error grows
 beyond a sane bound (ten times the size of the problem: the reference's extent plus the initial
