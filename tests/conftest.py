@@ -1,0 +1,37 @@
+"""Shared fixtures: the built-in scenario and short, nominal variants of it."""
+
+import numpy as np
+import pytest
+
+from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.trajectory import make_reference
+
+
+@pytest.fixture(scope="session")
+def paper():
+    """The built-in paper scenario."""
+    return load_scenario()
+
+
+@pytest.fixture(scope="session")
+def short(paper):
+    """The paper scenario cut to 8 s (the transient and a bit of tracking)."""
+    return with_overrides(paper, {"simulation.duration": 8.0})
+
+
+def on_reference(scenario):
+    """``scenario`` with the robot starting exactly on its reference pose at t = 0."""
+    r0 = make_reference(scenario.reference, 1.0)(0.0)
+    pose = [float(r0.x), float(r0.y), float(r0.theta)]
+    return with_overrides(scenario, {"simulation.initial_pose": pose})
+
+
+def nominal(scenario, **sections):
+    """``scenario`` without model uncertainty and disturbance (eq. 5's nominal plant)."""
+    overrides = {"plant.uncertainty": 0.0, "disturbance": {"kind": "none"}}
+    overrides.update(sections)
+    return with_overrides(scenario, overrides)
+
+
+def max_abs(df, cols):
+    return float(np.abs(df[list(cols)].to_numpy()).max())
