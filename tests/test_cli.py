@@ -100,10 +100,11 @@ def test_missing_file_is_a_clear_error(tmp_path, capsys):
 
 
 def test_diverging_run_is_reported(tmp_path):
-    """A run that blows up gets status = diverged, a message, exit code 3, and no NaN metrics rows silently."""
+    """A run that blows up gets status = diverged in metrics.csv and exit code 3."""
     path = tmp_path / "wild.toml"
     path.write_text(
-        "[simulation]\nduration = 20.0\ndt = 0.5\n[backstepping]\nkx = 30.0\nky = 400.0\nktheta = 60.0\n"
+        "[simulation]\nduration = 20.0\ndt = 0.5\n"
+        "[backstepping]\nkx = 30.0\nky = 400.0\nktheta = 60.0\n"
     )
     out = tmp_path / "o"
     code = main(

@@ -23,7 +23,7 @@ def test_odometry_recovers_the_held_command_exactly():
 
 
 def test_fuzzy_feedback_sign_is_stabilising(paper):
-    """Reference ahead (e_x > 0) speeds the robot up; reference to the left (e_y > 0) turns it left."""
+    """Reference ahead (e_x > 0) speeds up; reference to its left (e_y > 0) turns it left."""
     flc_v, flc_w = make_flcs(paper.fuzzy)
     scale = paper.fuzzy.input_scale
     v, _ = law.fuzzy_feedback(np.array([0.1, 0, 0]), 0.0, flc_v, flc_w, 1.0, 1.0, scale)

@@ -19,7 +19,7 @@ def test_uncertainty_scales_the_realised_velocity():
 
 @pytest.mark.parametrize("theta", [0.0, 0.7, -2.5, 3.1])
 def test_control_linearize_matches_the_analytic_jacobian(theta):
-    """``control.linearize`` of the continuous plant block equals the analytic Jacobian of eq. (1)."""
+    """``control.linearize`` of the continuous plant equals the analytic Jacobian of eq. (1)."""
     sys = continuous_plant_block({"plant_uncertainty": 0.1})
     x0, u0 = np.array([0.4, -0.2, theta]), np.array([0.6, -0.3, 0.0, 0.0, 0.0])
     lin = ct.linearize(sys, x0, u0)
