@@ -55,6 +55,7 @@ def test_builtin_loads_with_every_section(paper):
         "fuzzy",
         "robot",
         "metrics",
+        "mujoco",
     }
 
 

@@ -15,6 +15,7 @@ Layout of a file (every section and every key is optional; omitted ones take the
     [fuzzy]        gamma, kv, kw, velocity_error, input_scale, sigma, integral_limit
     [robot]        v_max, w_max
     [metrics]      band, steady_fraction
+    [mujoco]       wheel_radius, track_width, masses, servo, floor_friction, ... (MuJoCo plant)
 
 Extending
 ---------
@@ -58,6 +59,7 @@ __all__ = [
     "Lemniscate",
     "Line",
     "Metrics",
+    "Mujoco",
     "NoDisturbance",
     "Noise",
     "Plant",
@@ -84,8 +86,9 @@ Pair = tuple[float, float]
 Triple = tuple[float, float, float]
 Quad = tuple[float, float, float, float]
 
-#: Plant models the simulator knows. Another module adds "mujoco" here when it exists.
-PLANT_MODELS: tuple[str, ...] = ("kinematic",)
+#: Plant models the simulator knows: the kinematic unicycle of eq. (1), and the MuJoCo rigid-body
+#: robot of :mod:`wmrctl.mujoco_plant` (configured by the ``[mujoco]`` section).
+PLANT_MODELS: tuple[str, ...] = ("kinematic", "mujoco")
 
 #: Relative tolerance for "duration is a whole number of samples": 60.0 / 0.01 is 5999.999999999999
 #: in binary floating point, so an exact test would reject the paper's own grid.
@@ -577,6 +580,53 @@ class Metrics(Section):
     )
 
 
+#: Width of the MuJoCo robot's wheels [m] (``MujocoParams.wheel_width``): the chassis sits between
+#: them, so the track must leave it some room.
+_MUJOCO_WHEEL_WIDTH = 0.025
+
+
+@dataclass(frozen=True)
+class Mujoco(Section):
+    """MuJoCo differential-drive robot, simulated when [plant] model = "mujoco"."""
+
+    wheel_radius: float = key(
+        0.05,
+        "m",
+        "true wheel radius (Delta: the controller assumes wheel_radius / (1 + Delta))",
+        _gt(0),
+    )
+    track_width: float = key(0.30, "m", "distance between the wheels' mid-planes", _gt(0))
+    chassis_mass: float = key(2.0, "kg", "mass of the box chassis", _gt(0))
+    wheel_mass: float = key(0.2, "kg", "mass of each wheel", _gt(0))
+    servo_gain: float = key(
+        0.3, "N*m*s/rad", "wheel velocity servo: torque = servo_gain (omega_set - omega)", _gt(0)
+    )
+    torque_limit: float = key(0.5, "N*m", "saturation of each wheel torque", _gt(0))
+    max_wheel_speed: float = key(40.0, "rad/s", "saturation of each wheel-speed set point", _gt(0))
+    floor_friction: float = key(1.0, "", "wheel/floor sliding friction coefficient", _ge(0))
+    wheel_contact: str = key(
+        "sphere",
+        "",
+        "tyre shape: crowned, one contact point; or flat, scrubs when turning",
+        choices=("sphere", "cylinder"),
+    )
+    timestep: float = key(0.001, "s", "MuJoCo integration step, dividing [simulation] dt", _gt(0))
+    disturbance_force_gain: float = key(
+        24.0, "N*s/m", "force on the chassis per m/s of d_x, d_y (mass / 0.1 s)", _ge(0)
+    )
+    disturbance_torque_gain: float = key(
+        0.3, "N*m*s/rad", "yaw torque per rad/s of d_theta (yaw inertia / 0.1 s)", _ge(0)
+    )
+
+    def _validate(self) -> None:
+        if self.track_width <= 2 * _MUJOCO_WHEEL_WIDTH:
+            raise self._error(
+                "track_width",
+                f"must exceed twice the wheel width ({2 * _MUJOCO_WHEEL_WIDTH:g} m), "
+                f"got {self.track_width!r}",
+            )
+
+
 # --------------------------------------------------------------------------------------------------
 # Scenario
 
@@ -598,6 +648,7 @@ class Scenario:
     fuzzy: Fuzzy = section(Fuzzy)
     robot: Robot = section(Robot)
     metrics: Metrics = section(Metrics)
+    mujoco: Mujoco = section(Mujoco)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
