@@ -47,9 +47,42 @@ class _SharedStaticIO(ct.InterconnectedSystem):
     def _compute_static_io(self, t, x, u):
         key = (t, np.asarray(x).tobytes(), np.asarray(u).tobytes())
         if key != self._static_key:
-            self._static_value = super()._compute_static_io(t, x, u)
+            self._static_value = self._gauss_seidel(t, x, u)
             self._static_key = key
         return self._static_value
+
+    def _gauss_seidel(self, t, x, u):
+        """Solve the interconnection like python-control, but propagate within a pass.
+
+        python-control's fixed-point iteration (Jacobi: every block sees the previous pass's
+        signals) needs depth + 1 passes over all blocks; updating the inputs after each block
+        (Gauss-Seidel) settles a loop whose blocks are listed in causal order in one pass, plus
+        one pass to confirm nothing changes. Without an algebraic loop both reach the same
+        unique solution; with one, both raise the same error.
+        """
+        ninputs, noutputs = self.connect_map.shape
+        external = np.dot(self.input_map, u)
+        ulist = external.copy()
+        ylist = np.zeros((noutputs + ninputs,))
+        for _ in range(len(self.syslist) + 1):
+            start = ulist.copy()
+            state_index, input_index, output_index = 0, 0, 0
+            for sys in self.syslist:
+                ysys = sys._out(
+                    t,
+                    x[state_index : state_index + sys.nstates],
+                    ulist[input_index : input_index + sys.ninputs],
+                )
+                ylist[output_index : output_index + sys.noutputs] = ysys.reshape((-1,))
+                if sys.noutputs:
+                    ulist = self.connect_map @ ylist[:noutputs] + external
+                state_index += sys.nstates
+                input_index += sys.ninputs
+                output_index += sys.noutputs
+            if (ulist == start).all():
+                ylist[noutputs:] = ulist
+                return ulist, ylist
+        raise RuntimeError("algebraic loop detected")
 
 
 # Signals every loop exposes as outputs, in this order; controller-specific ones follow.
