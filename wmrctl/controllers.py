@@ -77,9 +77,12 @@ def odometry(q_prev, q, dt):
     dtheta = wrap_angle(q[..., 2] - q_prev[..., 2])
     mid = q_prev[..., 2] + 0.5 * dtheta
     chord = dx * np.cos(mid) + dy * np.sin(mid)
-    # np.sinc(x) = sin(πx)/(πx); we need sin(a)/a with a = Δθ/2.
-    v_hat = chord / (dt * np.sinc(dtheta / (2.0 * np.pi)))
-    return v_hat, dtheta / dt
+    # sin(a)/a with a = Δθ/2, 1 at a = 0 (np.sinc would take sin(π·x)/(π·x) at twice the cost).
+    half = 0.5 * dtheta
+    still = half == 0.0
+    safe = np.where(still, 1.0, half)
+    ratio = np.where(still, 1.0, np.sin(safe) / safe)
+    return chord / (dt * ratio), dtheta / dt
 
 
 def velocity_error(ff_state, q, dt, mode="measured"):

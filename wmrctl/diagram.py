@@ -178,8 +178,8 @@ def closed_loop(scenario, controller="fuzzy"):
         A discrete-time system (sample time ``scenario.simulation.dt``) with no inputs whose
         outputs are the named signals of :data:`COMMON_OUTPUTS` plus the controller's own
         (``v_ff, w_ff, v_fb, w_fb`` for the fuzzy controller). Its initial state is
-        :func:`initial_state`. ``print(loop)`` or ``control.connection_table(loop, show_names=True)`` shows the
-        wiring.
+        :func:`initial_state`. ``print(loop)`` or
+        ``control.connection_table(loop, show_names=True)`` shows the wiring.
     """
     sys_list, _ = loop_blocks(scenario, controller)
     outputs = list(COMMON_OUTPUTS) + list(CONTROLLER_OUTPUTS[controller])

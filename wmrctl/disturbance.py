@@ -50,9 +50,20 @@ class Sinusoid:
     frequency: np.ndarray
     phase: np.ndarray
 
+    def __post_init__(self):
+        # a·sin(ωt + φ) = (a·cos φ)·sin ωt + (a·sin φ)·cos ωt: when only a and φ vary per run (a
+        # batch), the sines are taken per time and channel, not per run.
+        a = np.asarray(self.amplitude, dtype=float)
+        phase = np.asarray(self.phase, dtype=float)
+        object.__setattr__(self, "_a_cos", a * np.cos(phase))
+        object.__setattr__(self, "_a_sin", a * np.sin(phase))
+
     def __call__(self, t) -> np.ndarray:
-        t = _time_axes(t, self.amplitude)
-        return self.amplitude * np.sin(2.0 * np.pi * self.frequency * t + self.phase)
+        frequency = np.asarray(self.frequency, dtype=float)
+        t = np.asarray(t, dtype=float)
+        t = t.reshape(t.shape + (1,) * max(self._a_cos.ndim, frequency.ndim))
+        wt = (2.0 * np.pi) * frequency * t
+        return self._a_cos * np.sin(wt) + self._a_sin * np.cos(wt)
 
 
 @dataclass(frozen=True)

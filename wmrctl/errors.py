@@ -36,8 +36,12 @@ def posture_error(q_ref, q):
     dx = q_ref[..., 0] - q[..., 0]
     dy = q_ref[..., 1] - q[..., 1]
     c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
-    e_theta = wrap_angle(q_ref[..., 2] - q[..., 2])
-    return np.stack(np.broadcast_arrays(c * dx + s * dy, -s * dx + c * dy, e_theta), axis=-1)
+    # Filling a preallocated array costs a fraction of np.stack(np.broadcast_arrays(...)).
+    e = np.empty(np.broadcast_shapes(q_ref.shape, q.shape))
+    e[..., 0] = c * dx + s * dy
+    e[..., 1] = c * dy - s * dx
+    e[..., 2] = wrap_angle(q_ref[..., 2] - q[..., 2])
+    return e
 
 
 def error_dynamics(e, u, v_ref, w_ref):

@@ -88,7 +88,13 @@ from typing import Any, Literal
 
 import numpy as np
 
-__all__ = ["MujocoNotInstalledError", "MujocoParams", "MujocoRobot", "ForceFn"]
+__all__ = [
+    "ForceFn",
+    "MujocoNotInstalledError",
+    "MujocoParams",
+    "MujocoRobot",
+    "MujocoUnstableError",
+]
 
 #: External planar disturbance: ``force(t) -> (f_x [N], f_y [N], tau_z [N*m])``, world frame.
 ForceFn = Callable[[float], Sequence[float]]
@@ -98,6 +104,15 @@ _INSTALL_HINT = 'install the optional extra: pip install "wmrctl[mujoco]"'
 
 class MujocoNotInstalledError(ImportError):
     """Raised when the MuJoCo plant is used but the ``mujoco`` package cannot be imported."""
+
+
+class MujocoUnstableError(RuntimeError):
+    """Raised when MuJoCo's integration blew up during :meth:`MujocoRobot.step`.
+
+    MuJoCo does not fail on a non-finite or huge acceleration, position or velocity: it prints a
+    warning and silently resets the data to the model's initial pose, which would look like a
+    robot teleported to the origin. :meth:`MujocoRobot.step` turns that into this error.
+    """
 
 
 def _import_mujoco() -> Any:
@@ -371,6 +386,9 @@ class MujocoRobot:
         # Root free joint: qpos[0:3] position, qpos[3:7] quaternion (w, x, y, z).
         if self.model.jnt_type[0] != mj.mjtJoint.mjJNT_FREE or self.model.jnt_qposadr[0] != 0:
             raise RuntimeError("diffdrive.xml must start with the chassis free joint")
+        # Warnings after which MuJoCo has reset the data (see MujocoUnstableError).
+        bad = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
+        self._bad_warnings = tuple(getattr(mj.mjtWarning, name) for name in bad)
         self._rest = self._settle()
 
     # ------------------------------------------------------------------ state layout
@@ -494,6 +512,12 @@ class MujocoRobot:
         -------
         numpy.ndarray, shape (nstates,)
             The state at ``t0 + dt``. A new array; ``state`` is not modified.
+
+        Raises
+        ------
+        MujocoUnstableError
+            If MuJoCo met a non-finite or huge acceleration, position or velocity (it would
+            otherwise have reset the robot to the origin without saying so).
         """
         mj, d, ts = self._mj, self._data, self.params.timestep
         n = self.substeps(dt)
@@ -507,6 +531,12 @@ class MujocoRobot:
                 f_x, f_y, tau_z = force(t0 + i * ts)
                 xfrc[0], xfrc[1], xfrc[5] = f_x, f_y, tau_z
                 mj.mj_step(self.model, d)
+        for kind in self._bad_warnings:
+            if d.warning[kind].number:
+                raise MujocoUnstableError(
+                    f"MuJoCo became unstable ({kind.name}) between t = {t0:.4g} s and "
+                    f"t = {t0 + dt:.4g} s"
+                )
         return self._get()
 
     def pose(self, state: np.ndarray) -> tuple[float, float, float]:

@@ -55,6 +55,14 @@ def unicycle_rhs(q, u, uncertainty=0.0, d=0.0):
     return qdot
 
 
+def stage_times(t, dt, substeps=4):
+    """Times [s] of the RK4 stages of the sample ``[t, t + dt]``: ``t + j·h/2``, j = 0..2·substeps.
+
+    :func:`unicycle_step` evaluates the disturbance there; the last one is the next sample's first.
+    """
+    return t + (0.5 * dt / substeps) * np.arange(2 * substeps + 1)
+
+
 def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     """Integrate eq. (1) over one sample ``[t, t + dt]`` with the command ``u`` held (ZOH).
 
@@ -70,8 +78,9 @@ def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
         Sample time [s].
     uncertainty : float or array_like
         Δ of eq. (1).
-    disturbance : callable or None
-        ``d(t) -> array (..., 3)``, evaluated at the RK4 substep times; None for no disturbance.
+    disturbance : callable, array_like or None
+        ``d(t) -> array (..., 3)``, evaluated at the RK4 stage times (:func:`stage_times`); or
+        those values already evaluated, shape ``(2·substeps + 1, ..., 3)``; None for d = 0.
     substeps : int
         RK4 steps per sample.
 
@@ -79,23 +88,61 @@ def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     -------
     numpy.ndarray, shape (..., 3)
         Pose at ``t + dt``.
+
+    Notes
+    -----
+    Classical RK4, written out for this right-hand side. Eq. (1) depends on the state only
+    through theta, and thetȧ = (1 + Δ)·w + d_theta(t) does not depend on the state at all, so
+    every RK4 stage heading of every substep is known before any cosine is taken:
+    ``θ, θ + h/2·(W + d_θ0), θ + h/2·(W + d_θm), θ + h·(W + d_θm)`` from the substep's start
+    heading, with ``W = (1 + Δ)·w``. All ``4·substeps`` cosines and sines are then two vectorised
+    calls, and the position increments are the RK4-weighted sums ``h/6·(c1 + 2c2 + 2c3 + c4)``
+    (the disturbance enters with the weights ``h/6·(1, 4, 1)`` of its stage values). This is the
+    same arithmetic as stage-by-stage RK4 up to rounding (a test checks it against the textbook
+    form), for a fraction of the NumPy calls: it is the innermost loop of every simulation.
     """
     q = np.asarray(q, dtype=float)
     u = np.asarray(u, dtype=float)
     h = dt / substeps
-    # The disturbance at every RK4 stage time of the sample, t + j·h/2, in one vectorised call.
+    gain = 1.0 + np.asarray(uncertainty, dtype=float)
+    v_real = gain * u[..., 0]
+    w_real = gain * u[..., 1]
     if disturbance is None:
         d = np.zeros((2 * substeps + 1, 3))
+    elif callable(disturbance):
+        d = np.asarray(disturbance(stage_times(t, dt, substeps)), dtype=float)
     else:
-        d = disturbance(t + (h / 2) * np.arange(2 * substeps + 1))
-    for i in range(substeps):
-        d0, dm, d1 = d[2 * i], d[2 * i + 1], d[2 * i + 2]
-        k1 = unicycle_rhs(q, u, uncertainty, d0)
-        k2 = unicycle_rhs(q + (h / 2) * k1, u, uncertainty, dm)
-        k3 = unicycle_rhs(q + (h / 2) * k2, u, uncertainty, dm)
-        k4 = unicycle_rhs(q + h * k3, u, uncertainty, d1)
-        q = q + (h / 6) * (k1 + 2 * k2 + 2 * k3 + k4)
-    return q
+        d = np.asarray(disturbance, dtype=float)
+    run_shape = np.broadcast_shapes(q.shape[:-1], v_real.shape, d.shape[1:-1])
+    # Align the disturbance's own run axes (possibly none) with the trailing run axes.
+    d = d.reshape(d.shape[:1] + (1,) * (len(run_shape) - d.ndim + 2) + d.shape[1:])
+    # Per substep: the stage values at its start, middle and end.
+    d0, dm, d1 = d[0:-1:2], d[1::2], d[2::2]
+    d_sum = d0 + 4.0 * dm + d1  # (substeps, ..., 3); times h/6 is the substep's d contribution
+    # Heading at the start of each substep, then the four stage headings of each substep.
+    rate_m = w_real + dm[..., 2]
+    increment = h * w_real + (h / 6.0) * d_sum[..., 2]  # (substeps, ...)
+    theta = q[..., 2]
+    start = np.empty(np.broadcast_shapes(increment.shape, theta.shape))
+    start[0] = theta
+    if substeps > 1:
+        np.cumsum(increment[:-1], axis=0, out=start[1:])
+        start[1:] += theta
+    stages = np.empty((substeps, 4) + start.shape[1:])
+    stages[:, 0] = start
+    stages[:, 1] = start + (0.5 * h) * (w_real + d0[..., 2])
+    stages[:, 2] = start + (0.5 * h) * rate_m
+    stages[:, 3] = start + h * rate_m
+    stages = stages.reshape((4 * substeps,) + start.shape[1:])
+    weights = np.tile(np.array([1.0, 2.0, 2.0, 1.0]) * (h / 6.0), substeps)
+    cos_sum = np.tensordot(weights, np.cos(stages), axes=1)
+    sin_sum = np.tensordot(weights, np.sin(stages), axes=1)
+    d_total = (h / 6.0) * d_sum.sum(axis=0)  # (..., 3)
+    out = np.empty(run_shape + (3,))
+    out[..., 0] = q[..., 0] + v_real * cos_sum + d_total[..., 0]
+    out[..., 1] = q[..., 1] + v_real * sin_sum + d_total[..., 1]
+    out[..., 2] = theta + increment.sum(axis=0)
+    return out
 
 
 def unicycle_jacobian(q, u, uncertainty=0.0):
