@@ -27,7 +27,7 @@ from .trajectory import make_reference
 CONTROLLERS = ("fuzzy", "backstepping")
 
 
-class _SharedStaticIO(ct.InterconnectedSystem):
+class ClosedLoop(ct.InterconnectedSystem):
     """An ``InterconnectedSystem`` that solves its interconnection once per (t, x, u).
 
     For a discrete system ``control.input_output_response`` asks for the output and then the
@@ -139,14 +139,23 @@ def loop_blocks(scenario, controller):
     reference = make_reference(scenario.reference, sim.duration)
     source = make_disturbance(scenario.disturbance)
     q0 = np.asarray(sim.initial_pose, dtype=float)
+    plant, plant_x0 = None, q0
+    if scenario.plant.model == "mujoco":
+        # The MuJoCo robot (optional extra): its state is MuJoCo's physics state, and the
+        # controller's first measured pose is the one the plant reports.
+        from .mujoco_plant import MujocoPlant
+
+        mujoco = MujocoPlant(scenario)
+        plant, plant_x0 = mujoco.block(params, source), mujoco.initial_state(q0)
+        q0 = mujoco.output(plant_x0)
     # Causal order (sources first) lets python-control's fixed-point pass settle quickly.
     sys_list = [
         blocks.reference_block(reference, dt),
         blocks.disturbance_block(source, dt),
-        blocks.plant_block(params, source, dt, sim.substeps),
+        plant or blocks.plant_block(params, source, dt, sim.substeps),
         blocks.error_block(dt),
     ]
-    initial = {"plant": q0}
+    initial = {"plant": plant_x0}
     if controller == "fuzzy":
         flc_v, flc_w = make_flcs(scenario.fuzzy)
         sys_list += [
@@ -191,7 +200,7 @@ def closed_loop(scenario, controller="fuzzy"):
         dt=scenario.simulation.dt,
         name=f"{scenario.name}-{controller}",
     )
-    loop.__class__ = _SharedStaticIO
+    loop.__class__ = ClosedLoop
     return loop
 
 
