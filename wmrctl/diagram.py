@@ -139,7 +139,6 @@ def loop_blocks(scenario, controller):
     reference = make_reference(scenario.reference, sim.duration)
     source = make_disturbance(scenario.disturbance)
     q0 = np.asarray(sim.initial_pose, dtype=float)
-    plant, plant_x0 = None, q0
     if scenario.plant.model == "mujoco":
         # The MuJoCo robot (optional extra): its state is MuJoCo's physics state, and the
         # controller's first measured pose is the one the plant reports.
@@ -148,11 +147,13 @@ def loop_blocks(scenario, controller):
         mujoco = MujocoPlant(scenario)
         plant, plant_x0 = mujoco.block(params, source), mujoco.initial_state(q0)
         q0 = mujoco.output(plant_x0)
+    else:
+        plant, plant_x0 = blocks.plant_block(params, source, dt, sim.substeps), q0
     # Causal order (sources first) lets python-control's fixed-point pass settle quickly.
     sys_list = [
         blocks.reference_block(reference, dt),
         blocks.disturbance_block(source, dt),
-        plant or blocks.plant_block(params, source, dt, sim.substeps),
+        plant,
         blocks.error_block(dt),
     ]
     initial = {"plant": plant_x0}

@@ -99,6 +99,15 @@ def _interconnect_signals(scenario, controller, params):
     return dict(zip(names, outputs, strict=True))
 
 
+def _direct_loop(scenario, controller, params):
+    """The direct loop of the scenario's plant: MuJoCo's runs one scenario, no run axis."""
+    if scenario.plant.model == "mujoco":
+        from .mujoco_plant import run_loop as run_mujoco_loop
+
+        return run_mujoco_loop(scenario, controller, params=params)
+    return run_loop(scenario, controller, params=params)
+
+
 def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None):
     """Simulate ``controller`` on ``scenario`` and compute its metrics.
 
@@ -108,7 +117,8 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
     controller : {"fuzzy", "backstepping"}
     engine : {"interconnect", "direct"}
         ``"interconnect"`` runs :func:`wmrctl.closed_loop` with
-        ``control.input_output_response``; ``"direct"`` runs :func:`wmrctl.engine.run_loop`.
+        ``control.input_output_response``; ``"direct"`` runs :func:`wmrctl.engine.run_loop`
+        (:func:`wmrctl.mujoco_plant.run_loop` for ``[plant] model = "mujoco"``).
     params : dict, optional
         Block-parameter overrides (see :mod:`wmrctl.params`).
 
@@ -127,12 +137,12 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
             # python-control cannot return a partial response: replay the same loop directly
             # to keep the samples before the divergence for inspection.
             message = str(exc)
-            signals = run_loop(scenario, controller, params=params).signals
+            signals = _direct_loop(scenario, controller, params).signals
     else:
-        loop = run_loop(scenario, controller, params=params)
+        loop = _direct_loop(scenario, controller, params)
         signals = loop.signals
         if np.isfinite(loop.diverged_at):
-            message = (
+            message = getattr(loop, "message", "") or (
                 f"simulation diverged at t = {float(loop.diverged_at):.4g} s: non-finite state"
             )
     timeseries = _frame(signals, scenario.times)

@@ -1,0 +1,286 @@
+"""The MuJoCo robot as the plant of Fig. 3 (``[plant] model = "mujoco"``).
+
+:class:`MujocoPlant` wraps the rigid-body robot of :mod:`wmrctl.mujoco_robot` (configured by the
+scenario's ``[mujoco]`` section) in the interface of the kinematic plant: the held command
+``v, w`` in, the planar pose ``x, y, theta`` out, one update per controller sample ``dt``.
+:func:`wmrctl.diagram.closed_loop` wires its python-control block (:meth:`MujocoPlant.block`)
+in place of the kinematic one, so ``closed_loop`` and ``simulate`` work unchanged; the update
+function is the one plain function both the block and the direct loop (:func:`run_loop`) call.
+
+The update maps the held command to wheel-speed set points ``(v ± w·L/2)/r``, steps MuJoCo over
+``dt`` in its own timestep (``[mujoco] timestep``, 1 ms by default), and outputs the pose of the
+axle midpoint with the heading of the chassis.
+
+Choices
+-------
+* **State.** The block's python-control state is MuJoCo's full physics state (17 numbers:
+  chassis position and quaternion, wheel angles, chassis and wheel velocities, see
+  :data:`STATES`) plus one more, ``heading_turns``, the whole turns to add to the quaternion's
+  yaw (which lives in (−π, π]). The pose output is therefore continuous in θ like the kinematic
+  plant's, so the time series, plots and θ vs θ_ref comparisons mean the same for both plants;
+  the controllers themselves do not need it (they only use e_θ wrapped, Δθ wrapped, sin, cos).
+  The update is a pure function of this state: the same state and command give bit-identical
+  next states (the robot rebuilds its ``MjData`` from the state at each step).
+* **Uncertainty.** The paper's Δ (``[plant] uncertainty``, block parameter
+  ``plant_uncertainty``) is a mismatch between the wheel radius the controller assumes and the
+  robot's: the model's wheels have the radius ``[mujoco] wheel_radius`` = r, and the set points
+  are computed with an assumed radius r / (1 + Δ), i.e. ``(1 + Δ)(v ± w·L/2)/r``. Rolling without
+  slip, the robot then realises (1 + Δ)·(v, w), exactly the kinematic plant's Δ. Keeping the
+  model fixed and scaling the assumed radius (rather than the model's radius, as
+  :meth:`MujocoParams.with_uncertainty` does) keeps Δ a run-time block parameter like the
+  kinematic plant's, one compiled model per scenario, and an initial state that does not depend
+  on Δ.
+* **Disturbance.** The velocity disturbance d(t) of the scenario becomes a world-frame force and
+  yaw torque on the chassis, ``(k_f d_x, k_f d_y, k_τ d_θ)`` with ``[mujoco]
+  disturbance_force_gain`` and ``disturbance_torque_gain``, evaluated at every MuJoCo step from
+  the same source the kinematic plant uses (see :mod:`wmrctl.mujoco_robot` for what a force
+  does that a velocity does not: friction and the servos resist it).
+* **Divergence.** A non-finite state, or MuJoCo blowing up (it would silently reset the robot to
+  the origin), raises :class:`wmrctl.blocks.DivergedError`, as the kinematic plant does.
+* **Direct engine.** :func:`run_loop` is the loop of one run written out: the step controller of
+  :mod:`wmrctl.stepper` (the same block functions) driving the same update function. It serves
+  ``simulate(engine="direct")`` and the replay of a diverged run; it runs one scenario at a
+  time (MuJoCo steps one robot; no run axis), so array-valued parameters are refused.
+
+A compiled robot is cached per set of parameters (compiling and settling costs ~0.1 s) and
+reuses one scratch ``MjData``: a plant is not thread-safe (processes are fine).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from . import params as P
+from .blocks import DivergedError
+from .diagram import COMMON_OUTPUTS, CONTROLLER_OUTPUTS, check_controller
+from .disturbance import make_disturbance
+from .engine import LoopResult
+from .mujoco_robot import MujocoParams, MujocoRobot, MujocoUnstableError
+from .scenario import ScenarioError
+from .stepper import SteppedController
+
+__all__ = ["STATES", "MujocoLoopResult", "MujocoPlant", "robot_params", "run_loop"]
+
+#: Names of the block's states: MuJoCo's ``mjSTATE_PHYSICS`` (qpos, then qvel) and the turn count.
+STATES = (
+    "chassis_x", "chassis_y", "chassis_z", "chassis_qw", "chassis_qx", "chassis_qy", "chassis_qz",
+    "wheel_right_angle", "wheel_left_angle",
+    "chassis_vx", "chassis_vy", "chassis_vz", "chassis_wx", "chassis_wy", "chassis_wz",
+    "wheel_right_speed", "wheel_left_speed",
+    "heading_turns",
+)  # fmt: skip
+
+_TWO_PI = 2.0 * math.pi
+
+
+def robot_params(scenario) -> MujocoParams:
+    """The robot's :class:`MujocoParams` from the scenario's ``[mujoco]`` section.
+
+    Raises
+    ------
+    ScenarioError
+        If ``[mujoco] timestep`` does not divide ``[simulation] dt``.
+    """
+    m, dt = scenario.mujoco, scenario.simulation.dt
+    n = round(dt / m.timestep)
+    if n < 1 or abs(n * m.timestep - dt) > 1e-9 * dt:
+        raise ScenarioError(
+            f"must divide [simulation] dt = {dt!r} s into whole steps, got {m.timestep!r}",
+            section="mujoco",
+            key="timestep",
+        )
+    return MujocoParams(
+        wheel_radius=m.wheel_radius,
+        track_width=m.track_width,
+        chassis_mass=m.chassis_mass,
+        wheel_mass=m.wheel_mass,
+        servo_gain=m.servo_gain,
+        torque_limit=m.torque_limit,
+        max_wheel_speed=m.max_wheel_speed,
+        floor_friction=m.floor_friction,
+        wheel_contact=m.wheel_contact,
+        timestep=m.timestep,
+        disturbance_force_gain=m.disturbance_force_gain,
+        disturbance_torque_gain=m.disturbance_torque_gain,
+    )
+
+
+@functools.lru_cache(maxsize=8)
+def _robot(params: MujocoParams) -> MujocoRobot:
+    return MujocoRobot(params)
+
+
+class MujocoPlant:
+    """The MuJoCo robot of a scenario with the kinematic plant's interface.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+        Its ``[mujoco]`` section sets the robot, ``[simulation] dt`` the sample time.
+
+    Raises
+    ------
+    wmrctl.mujoco_robot.MujocoNotInstalledError
+        Without the optional ``mujoco`` package.
+    ScenarioError
+        If the MuJoCo timestep does not divide ``dt``.
+    """
+
+    def __init__(self, scenario):
+        self.dt = float(scenario.simulation.dt)
+        self.robot = _robot(robot_params(scenario))
+        if self.robot.nstates + 1 != len(STATES):
+            raise RuntimeError(
+                f"diffdrive.xml has {self.robot.nstates} physics states, expected 17"
+            )
+        self.gains = self.robot.params.disturbance_gains
+        self._n = self.robot.nstates
+
+    @property
+    def nstates(self) -> int:
+        """Length of the block's state (18)."""
+        return self._n + 1
+
+    def initial_state(self, pose) -> np.ndarray:
+        """State of the robot at rest on the floor at ``pose = (x [m], y [m], theta [rad])``."""
+        physics = self.robot.initial_state(pose)
+        yaw = self.robot.pose(physics)[2]
+        return np.append(physics, round((float(pose[2]) - yaw) / _TWO_PI))
+
+    def output(self, x) -> np.ndarray:
+        """Pose ``[x [m], y [m], theta [rad]]`` of the axle midpoint; theta continuous."""
+        px, py, yaw = self.robot.pose(x[: self._n])
+        return np.array([px, py, yaw + _TWO_PI * x[self._n]])
+
+    def update(self, t, x, u, uncertainty=0.0, disturbance=None) -> np.ndarray:
+        """State at ``t + dt`` with the command ``u = (v [m/s], w [rad/s])`` held from ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Start of the sample [s].
+        x : array_like, shape (18,)
+            State at ``t``.
+        u : array_like, shape (2,)
+            Command held over the sample.
+        uncertainty : float
+            Δ: the set points are computed for wheels of radius r / (1 + Δ).
+        disturbance : callable, optional
+            ``d(t) -> (3,)`` velocity disturbance, applied as the force ``gains * d``.
+
+        Raises
+        ------
+        DivergedError
+            On a non-finite state, or when MuJoCo's integration blows up.
+        """
+        x = np.asarray(x, dtype=float)
+        gain = 1.0 + float(uncertainty)
+        force = None
+        if disturbance is not None:
+            gains = self.gains
+
+            def force(s):
+                return gains * disturbance(s)
+
+        try:
+            physics = self.robot.step(x[: self._n], gain * u[0], gain * u[1], self.dt, force, t)
+        except MujocoUnstableError as exc:
+            raise DivergedError(t + self.dt, str(exc)) from None
+        if not np.all(np.isfinite(physics)):
+            raise DivergedError(t + self.dt, "non-finite robot state")
+        theta_prev = self.output(x)[2]
+        yaw = self.robot.pose(physics)[2]
+        # The branch of the new yaw nearest the previous heading (it turns by |w|·dt << π).
+        return np.append(physics, round((theta_prev - yaw) / _TWO_PI))
+
+    def block(self, params, disturbance, name="plant"):
+        """The discrete python-control block: inputs ``v, w``; outputs ``x, y, theta``.
+
+        Parameters
+        ----------
+        params : dict
+            Block parameters (:mod:`wmrctl.params`); this block reads ``plant_uncertainty``.
+        disturbance : callable
+            ``d(t) -> (3,)``, the scenario's disturbance source.
+        name : str
+            Block name.
+        """
+
+        def update(t, x, u, p):
+            return self.update(t, x, u, p["plant_uncertainty"], disturbance)
+
+        def out(t, x, u, p):
+            return self.output(x)
+
+        return ct.nlsys(
+            update,
+            out,
+            inputs=["v", "w"],
+            outputs=["x", "y", "theta"],
+            states=list(STATES),
+            params=P.pick(params, P.PLANT),
+            dt=self.dt,
+            name=name,
+        )
+
+
+@dataclass
+class MujocoLoopResult(LoopResult):
+    """A :class:`wmrctl.engine.LoopResult` of one run, and why it diverged (empty if not)."""
+
+    message: str = ""
+
+
+def run_loop(scenario, controller, params=None) -> MujocoLoopResult:
+    """Simulate ``controller`` on the MuJoCo plant of ``scenario``, one run, as a plain loop.
+
+    The step controller of :mod:`wmrctl.stepper` and :meth:`MujocoPlant.update`, the functions
+    the python-control blocks call, in the order of the sampled loop: a test checks that it
+    reproduces ``simulate(engine="interconnect")``.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    controller : {"fuzzy", "backstepping"}
+    params : dict, optional
+        Block-parameter overrides (scalars: one run).
+
+    Returns
+    -------
+    MujocoLoopResult
+        Signals of shape (K,); after a divergence the remaining samples are NaN.
+    """
+    check_controller(controller)
+    plant = MujocoPlant(scenario)
+    ctrl = SteppedController(scenario, controller, params)
+    uncertainty = ctrl.params["plant_uncertainty"]
+    source = make_disturbance(scenario.disturbance)
+    times = scenario.times
+    names = list(COMMON_OUTPUTS) + list(CONTROLLER_OUTPUTS[controller])
+    out = {n: np.full(times.size, np.nan) for n in names}
+    x = plant.initial_state(scenario.simulation.initial_pose)
+    diverged = None
+    for k, t in enumerate(times):
+        try:
+            v, w = ctrl.step(t, plant.output(x))
+        except DivergedError as exc:  # a non-finite command
+            diverged = exc
+            break
+        for name, value in ctrl.signals.items():
+            out[name][k] = value
+        out["d_x"][k], out["d_y"][k], out["d_theta"][k] = source(t)
+        if k == times.size - 1:
+            break
+        try:
+            x = plant.update(t, x, np.array([v, w]), uncertainty, source)
+        except DivergedError as exc:
+            diverged = exc
+            break
+    if diverged is None:
+        return MujocoLoopResult(times, out, np.asarray(math.nan))
+    return MujocoLoopResult(times, out, np.asarray(diverged.time), str(diverged))

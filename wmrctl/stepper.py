@@ -1,0 +1,218 @@
+"""The controllers of Fig. 3 as step objects, for any control loop: ``step(t, pose) -> (v, w)``.
+
+:func:`controller` builds, from a scenario, the part of the loop that a real robot runs: the
+reference, the posture error (eq. 4), the controller (feed-forward eq. 9 + fuzzy feedback
+eqs. 10-11, or backstepping) and the command limiter. A robot's timer callback or a ROS 2 node
+calls :meth:`SteppedController.step` once per controller sample with the measured pose and sends
+the returned (v, w) to its wheels::
+
+    ctrl = wmrctl.controller(wmrctl.load_scenario(), "fuzzy")
+    v, w = ctrl.step(t, (x, y, theta))
+
+The step object calls the same functions as the python-control blocks of :mod:`wmrctl.blocks`
+and the direct loop of :mod:`wmrctl.engine` (:mod:`wmrctl.controllers`, :mod:`wmrctl.errors`,
+:mod:`wmrctl.trajectory`), and keeps the same discrete state: the feed-forward's previous pose,
+command and output, and the fuzzy controller's ∫e_x. Stepping it along a simulated run
+therefore reproduces the simulated commands bit for bit (``tests/test_step_api.py``).
+
+Timing
+------
+The controller is a discrete-time system with the scenario's sample time ``dt``, as in the paper
+("t − 1" is the previous sample): call :meth:`~SteppedController.step` every ``dt`` seconds. The
+time ``t`` [s] selects the reference sample (t = 0 is the start of the reference); the internal
+updates (∫e_x dt and the measured velocity of eq. 9, pose change / dt) use the nominal ``dt``,
+so a late call tracks the right reference point but its odometry assumes one nominal period.
+The first call after :meth:`~SteppedController.reset` starts the feed-forward from the measured
+pose with zero delayed velocity error, as the simulated loop does at t = 0.
+
+The heading may be given on any 2π branch (e.g. wrapped to (−π, π] as a ROS quaternion gives
+it): every law uses it through a wrapped e_theta, a wrapped heading change, or sin and cos.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import controllers as law
+from . import params as P
+from .blocks import DivergedError
+from .diagram import CONTROLLER_OUTPUTS, check_controller, make_flcs
+from .errors import posture_error
+from .trajectory import make_reference
+
+__all__ = ["SteppedController", "controller"]
+
+# The signals of one step, in the order of the simulated loop's outputs (wmrctl.diagram).
+_COMMON_SIGNALS = (
+    "x_ref", "y_ref", "theta_ref", "v_ref", "w_ref", "x", "y", "theta",
+    "e_x", "e_y", "e_theta", "v_cmd", "w_cmd", "v", "w",
+)  # fmt: skip
+
+
+class SteppedController:
+    """One controller of Fig. 3 with its discrete state, stepped sample by sample.
+
+    Build it with :func:`controller`.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario it was built from (reference, gains, limits, ``dt``).
+    name : {"fuzzy", "backstepping"}
+        The controller.
+    dt : float
+        Sample time [s]: call :meth:`step` every ``dt`` seconds.
+    params : dict
+        The block parameters it uses (:mod:`wmrctl.params`), overrides applied.
+    signals : dict of str -> float
+        The named signals of the last step (reference, pose, errors, ``v_cmd, w_cmd`` before
+        and ``v, w`` after saturation, and ``v_ff, w_ff, v_fb, w_fb`` for the fuzzy controller),
+        for logging; empty after :meth:`reset`.
+    """
+
+    def __init__(self, scenario, name, params=None):
+        self.name = check_controller(name)
+        self.scenario = scenario
+        self.dt = float(scenario.simulation.dt)
+        p = P.scenario_params(scenario)
+        unknown = sorted(set(params or {}) - set(p))
+        if unknown:
+            raise ValueError(f"unknown block parameter(s): {', '.join(unknown)}")
+        p.update(params or {})
+        for k, v in p.items():
+            if np.ndim(v) != 0:
+                raise ValueError(f"block parameter {k} must be a scalar (one robot), got {v!r}")
+        self.params = p
+        self._reference = make_reference(scenario.reference, scenario.simulation.duration)
+        self._fuzzy = name == "fuzzy"
+        if self._fuzzy:
+            self._flc_v, self._flc_w = make_flcs(scenario.fuzzy)
+            self._mode = scenario.fuzzy.velocity_error
+            self._scale = P.input_scale(p)
+            self._limit = p["fuzzy_integral_limit"] * p["fuzzy_scale_iex"]
+        self.reset()
+
+    def reset(self):
+        """Forget the past: the next :meth:`step` is the first sample of a run."""
+        self._ff_state = None
+        self._int_ex = 0.0
+        self._t_prev = -math.inf
+        self.signals = {}
+
+    def step(self, t, pose):
+        """Compute the command for the sample at time ``t`` from the measured ``pose``.
+
+        Parameters
+        ----------
+        t : float
+            Time of this sample [s] on the reference's clock; must increase from call to call.
+        pose : sequence of 3 floats
+            Measured pose ``(x [m], y [m], theta [rad])`` of the robot (axle midpoint, heading).
+
+        Returns
+        -------
+        v, w : float
+            Linear [m/s] and angular [rad/s] velocity to hold until the next sample (after the
+            scenario's ``[robot]`` limits).
+
+        Raises
+        ------
+        ValueError
+            If ``t`` does not increase or the pose is not three finite numbers.
+        wmrctl.blocks.DivergedError
+            If the command is not finite (e.g. an infinite gain); the state is left unchanged.
+        """
+        t = float(t)
+        if not t > self._t_prev:
+            raise ValueError(
+                f"t must increase from step to step (got {t!r} after {self._t_prev!r}); "
+                "call reset() to start again"
+            )
+        q = np.asarray(pose, dtype=float)
+        if q.shape != (3,) or not np.all(np.isfinite(q)):
+            raise ValueError(f"pose must be three finite numbers (x, y, theta), got {pose!r}")
+        p = self.params
+        # The same calls, on the same values, as the blocks of wmrctl.blocks (reference_block,
+        # error_block, feedforward_block, fuzzy_block, summing_block / backstepping_block,
+        # limiter_block): that is what makes the commands equal the simulated ones exactly.
+        ref = self._reference(t).stacked()
+        e = posture_error(ref[0:3], q)
+        signals = dict(zip(_COMMON_SIGNALS[:5], ref, strict=True))
+        if self._fuzzy:
+            if self._ff_state is None:
+                self._ff_state = law.feedforward_initial_state(q)
+            u_ff = np.array(
+                law.feedforward(
+                    self._ff_state,
+                    q,
+                    e[2],
+                    ref[3],
+                    ref[4],
+                    p["ff_gamma_v"],
+                    p["ff_gamma_w"],
+                    self.dt,
+                    self._mode,
+                )
+            )
+            u_fb = np.array(
+                law.fuzzy_feedback(
+                    e,
+                    self._int_ex,
+                    self._flc_v,
+                    self._flc_w,
+                    p["fuzzy_kv"],
+                    p["fuzzy_kw"],
+                    self._scale,
+                )
+            )
+            u_cmd = np.array([u_ff[0] + u_fb[0], u_ff[1] + u_fb[1]])
+            signals.update(v_ff=u_ff[0], w_ff=u_ff[1], v_fb=u_fb[0], w_fb=u_fb[1])
+        else:
+            u_cmd = np.array(
+                law.backstepping(e, ref[3], ref[4], p["bs_kx"], p["bs_ky"], p["bs_ktheta"])
+            )
+        u = np.array(law.saturate(u_cmd[0], u_cmd[1], p["limiter_v_max"], p["limiter_w_max"]))
+        if not np.all(np.isfinite(u)):
+            raise DivergedError(t, "non-finite command")
+        # The state updates of the blocks, for the next sample (the command is held until then).
+        if self._fuzzy:
+            self._ff_state = law.feedforward_update(q, u, u_ff)
+            self._int_ex = law.integral_update(self._int_ex, e[0], self.dt, self._limit)
+        self._t_prev = t
+        signals.update(x=q[0], y=q[1], theta=q[2], e_x=e[0], e_y=e[1], e_theta=e[2])
+        signals.update(v_cmd=u_cmd[0], w_cmd=u_cmd[1], v=u[0], w=u[1])
+        order = _COMMON_SIGNALS + CONTROLLER_OUTPUTS[self.name]
+        self.signals = {k: float(signals[k]) for k in order}
+        return float(u[0]), float(u[1])
+
+    def __repr__(self):
+        return f"<SteppedController {self.name!r} of scenario {self.scenario.name!r}, dt={self.dt}>"
+
+
+def controller(scenario, name="fuzzy", params=None):
+    """A controller of ``scenario`` as a step object for any sampled control loop.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+        Gives the reference, the controller's gains, the ``[robot]`` limits and ``dt``.
+    name : {"fuzzy", "backstepping"}
+        The proposed feed-forward + fuzzy feedback controller, or Kanayama backstepping.
+    params : dict, optional
+        Block-parameter overrides (the prefixed names of :mod:`wmrctl.params`, e.g.
+        ``{"fuzzy_kv": 2.0}``), scalars only.
+
+    Returns
+    -------
+    SteppedController
+        With ``reset()`` and ``step(t, pose) -> (v, w)``.
+
+    Examples
+    --------
+    >>> import wmrctl
+    >>> ctrl = wmrctl.controller(wmrctl.load_scenario(), "backstepping")
+    >>> v, w = ctrl.step(0.0, (0.0, 0.0, 0.0))
+    """
+    return SteppedController(scenario, name, params)
