@@ -7,6 +7,7 @@ The public API::
     loop = wmrctl.closed_loop(scenario, "fuzzy")      # control.InterconnectedSystem of Fig. 3
     result = wmrctl.simulate(scenario, "backstepping")
     result.timeseries, result.metrics
+    ctrl = wmrctl.controller(scenario, "fuzzy")       # for a real loop: ctrl.step(t, pose)
 
 Names are imported on first use (PEP 562), so that ``wmrctl scenario`` and error messages do
 not pay for importing python-control and matplotlib.
@@ -20,6 +21,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "CONTROLLERS": "diagram",
     "closed_loop": "diagram",
+    "controller": "stepper",
     "initial_state": "diagram",
     "Scenario": "scenario",
     "ScenarioError": "scenario",
