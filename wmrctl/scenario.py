@@ -94,6 +94,12 @@ PLANT_MODELS: tuple[str, ...] = ("kinematic", "mujoco")
 #: in binary floating point, so an exact test would reject the paper's own grid.
 _SAMPLE_TOLERANCE = 1e-9
 
+#: Most controller samples a run may have. A run holds its whole time series in memory, about
+#: 2 kB per sample at its peak (see benchmarks/bench_long_run.py), so 10 million samples (27.8 h
+#: at dt = 0.01 s) is already ~20 GB; a longer grid is refused up front rather than failing with
+#: a MemoryError (or an OverflowError, for duration / dt = inf) after the loop has started.
+MAX_SAMPLES = 10_000_000
+
 _BUILTIN_FILE = "paper.toml"
 
 
@@ -387,10 +393,26 @@ class Simulation(Section):
     duration: float = key(60.0, "s", "length of the run, a whole number of samples", _gt(0))
     dt: float = key(0.01, "s", "controller sample time", _gt(0))
     initial_pose: Triple = key((0.0, 0.0, 0.0), "m, m, rad", "robot pose q(0) = [x, y, theta]")
-    substeps: int = key(4, "", "RK4 integration substeps per controller sample", _ge(1))
+    substeps: int = key(
+        4,
+        "",
+        "RK4 integration substeps per controller sample",
+        _ge(1),
+        _Check("<= 1000", lambda v: v <= 1000),
+    )
 
     def _validate(self) -> None:
         ratio = self.duration / self.dt
+        if not ratio <= MAX_SAMPLES * (1.0 + _SAMPLE_TOLERANCE):  # also catches inf
+            raise self._error(
+                "duration",
+                f"{self.duration!r} s / dt = {self.dt!r} s is {ratio:.3g} samples, more than the "
+                f"limit of {MAX_SAMPLES} (scenario.MAX_SAMPLES)",
+            )
+        if round(ratio) < 1:
+            raise self._error(
+                "duration", f"{self.duration!r} s is shorter than one sample of dt = {self.dt!r} s"
+            )
         if abs(ratio - round(ratio)) > _SAMPLE_TOLERANCE * max(1.0, abs(ratio)):
             raise self._error(
                 "duration",
@@ -519,7 +541,9 @@ class Noise(Section):
     amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "RMS value [x, y, theta]", _ge(0))
     bandwidth: float = key(0.5, "Hz", "highest frequency", _gt(0))
     seed: int = key(0, "", "random seed", _ge(0))
-    components: int = key(32, "", "number of sinusoids per channel", _ge(1))
+    components: int = key(
+        32, "", "number of sinusoids per channel", _ge(1), _Check("<= 10000", lambda v: v <= 10000)
+    )
 
 
 Disturbance = NoDisturbance | Sinusoid | Step | Noise
@@ -800,6 +824,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"invalid TOML: {err}", source=source) from None
+    except RecursionError:
+        # tomllib parses nested arrays and inline tables recursively.
+        raise ScenarioError("invalid TOML: values nested too deeply", source=source) from None
     return scenario_from_dict(data, source)
 
 
