@@ -1,0 +1,225 @@
+"""Kinematic plant vs MuJoCo physics plant, side by side, for both controllers.
+
+The paper's plant is the kinematic unicycle of eq. (1); the MuJoCo plant
+(:mod:`wmrctl.mujoco_plant`) adds mass, wheel servos of finite gain and torque, and frictional
+contacts that can slip. This module runs (or takes) both controllers on both plants of one
+scenario and shows them side by side: a table (:func:`comparison_table`, one row per controller
+and plant) and a figure (:func:`comparison_figure`: paths, position error and sideways speed,
+one column per controller). :func:`write_comparison` writes both into an output folder;
+``wmrctl compare --plant mujoco`` and the report call it.
+
+Besides the tracking metrics of :mod:`wmrctl.metrics`, the table has ``lateral_speed_rms``
+[m/s], the RMS sideways speed of the axle midpoint estimated from consecutive poses. A robot
+whose wheels roll without slipping has none, so on the MuJoCo plant it measures wheel slip
+(plus whatever sideways push the disturbance force achieves against friction); on the
+kinematic plant it is exactly the sideways part of the velocity disturbance d(t), which that
+model adds to the motion directly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from . import plots  # sets the Agg backend before pyplot is imported
+from .diagram import CONTROLLERS
+from .scenario import with_overrides
+
+__all__ = [
+    "PLANTS",
+    "TABLE_COLUMNS",
+    "comparison_figure",
+    "comparison_table",
+    "lateral_speed",
+    "plant_scenario",
+    "run_comparison",
+    "summary",
+    "write_comparison",
+]
+
+#: The two plants, in table and legend order.
+PLANTS = ("kinematic", "mujoco")
+PLANT_LABELS = {"kinematic": "kinematic plant (eq. 1)", "mujoco": "MuJoCo physics plant"}
+PLANT_STYLE = {
+    "kinematic": {"color": "tab:blue", "linewidth": 1.5},
+    "mujoco": {"color": "tab:orange", "linewidth": 1.5, "linestyle": (0, (5, 1.5))},
+}
+
+#: Metric columns of the side-by-side table, after ``controller, plant, status``.
+TABLE_COLUMNS = (
+    "rmse_err_x",
+    "rmse_err_y",
+    "maxabs_err_x",
+    "maxabs_err_y",
+    "rmse_ss_err_x",
+    "rmse_ss_err_y",
+    "settle_err_x",
+    "settle_err_y",
+    "iae_e_theta",
+    "effort_v",
+    "effort_w",
+    "lateral_speed_rms",
+)
+
+
+def plant_scenario(scenario, plant):
+    """``scenario`` with ``[plant] model`` set to ``plant``; every other key unchanged."""
+    return with_overrides(scenario, {"plant.model": plant})
+
+
+def lateral_speed(timeseries) -> np.ndarray:
+    """Sideways speed [m/s] of the axle midpoint over each sample, from consecutive poses.
+
+    The displacement between samples k and k+1 projected on the left-pointing normal of the
+    mean heading, divided by the sample time. Shape (K − 1,).
+    """
+    t = timeseries["time"].to_numpy()
+    x, y, th = (timeseries[c].to_numpy() for c in ("x", "y", "theta"))
+    mid = 0.5 * (th[1:] + th[:-1])
+    return (-np.sin(mid) * np.diff(x) + np.cos(mid) * np.diff(y)) / np.diff(t)
+
+
+def _plant(result) -> str:
+    return result.scenario.plant.model
+
+
+def _ordered(results):
+    """Results sorted by controller (:data:`CONTROLLERS` order), then plant (:data:`PLANTS`)."""
+
+    def rank(r):
+        c = CONTROLLERS.index(r.controller) if r.controller in CONTROLLERS else len(CONTROLLERS)
+        return (c, PLANTS.index(_plant(r)))
+
+    return sorted(results, key=rank)
+
+
+def run_comparison(scenario, controllers=CONTROLLERS, engine="direct"):
+    """Simulate every controller on both plants of ``scenario``, one after the other.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+        Its ``[plant] model`` is overridden; everything else (Δ, disturbance, ``[mujoco]``) is
+        shared by the two plants.
+    controllers : sequence of str
+    engine : {"direct", "interconnect"}
+        Both give the same time series (tests check it); the direct loop is faster.
+
+    Returns
+    -------
+    list of wmrctl.simulate.SimulationResult
+        In the order of :func:`comparison_table`.
+    """
+    from .simulate import simulate
+
+    results = [
+        simulate(plant_scenario(scenario, plant), c, engine=engine)
+        for c in controllers
+        for plant in PLANTS
+    ]
+    return _ordered(results)
+
+
+def comparison_table(results) -> pd.DataFrame:
+    """One row per (controller, plant): ``controller, plant, status`` and :data:`TABLE_COLUMNS`.
+
+    Units: m for ``*_err_*``, s for ``settle_*``, rad·s for ``iae_e_theta``, m²/s and rad²/s for
+    the efforts, m/s for ``lateral_speed_rms``. A diverged run has NaN metrics.
+    """
+    rows = []
+    for r in _ordered(results):
+        row = {"controller": r.controller, "plant": _plant(r), "status": r.status}
+        row.update({k: r.metrics.get(k, np.nan) for k in TABLE_COLUMNS[:-1]})
+        lateral = lateral_speed(r.timeseries)
+        row["lateral_speed_rms"] = float(np.sqrt(np.mean(lateral**2))) if r.ok else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["controller", "plant", "status", *TABLE_COLUMNS])
+
+
+def comparison_figure(results, title=None):
+    """Kinematic vs MuJoCo plant: one column per controller; paths, position error, sideways speed.
+
+    Row 1: reference and robot paths (x, y); row 2: position error |q_ref − q| on a log scale
+    (the start-up transient and the millimetre steady state in one view); row 3: sideways speed
+    of the axle midpoint (wheel slip on the MuJoCo plant, see the module docstring).
+    """
+    import matplotlib.pyplot as plt  # after wmrctl.plots has chosen the Agg backend
+
+    ordered = _ordered(results)
+    controllers = list(dict.fromkeys(r.controller for r in ordered))
+    fig, axes = plt.subplots(
+        3,
+        len(controllers),
+        figsize=(5.2 * len(controllers), 10.0),
+        squeeze=False,
+        layout="constrained",
+        gridspec_kw={"height_ratios": [1.5, 1.0, 1.0]},
+    )
+    for col, controller in enumerate(controllers):
+        mine = [r for r in ordered if r.controller == controller]
+        ax_path, ax_err, ax_lat = axes[:, col]
+        ts0 = mine[0].timeseries
+        ax_path.plot(ts0["x_ref"], ts0["y_ref"], label="reference", **plots.STYLE["reference"])
+        ax_path.plot(*ts0[["x", "y"]].iloc[0], "s", color="k", label="robot start")
+        for r in mine:
+            ts, plant = r.timeseries, _plant(r)
+            label = PLANT_LABELS[plant] + ("" if r.ok else " (diverged)")
+            style = PLANT_STYLE[plant]
+            ax_path.plot(ts["x"], ts["y"], label=label, **style)
+            err = np.hypot(ts["err_x"], ts["err_y"])
+            # A log axis cannot show an exact zero (the first sample on the reference).
+            ax_err.semilogy(ts["time"], np.maximum(err, 1e-6), label=label, **style)
+            ax_lat.plot(ts["time"].to_numpy()[1:], lateral_speed(ts), label=label, **style)
+        ax_path.set_aspect("equal", adjustable="datalim")
+        ax_path.set_title(plots.LABELS.get(controller, controller))
+        for ax, xlabel, ylabel in (
+            (ax_path, "x [m]", "y [m]"),
+            (ax_err, "time [s]", "position error |q_ref − q| [m]"),
+            (ax_lat, "time [s]", "sideways speed [m/s]"),
+        ):
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel(ylabel)
+            ax.grid(True, alpha=0.3, which="both" if ax is ax_err else "major")
+    # One legend for all panels, below them: inside the axes it would hide a lobe of the path.
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=9)
+    scenario = ordered[0].scenario
+    mj = scenario.mujoco
+    fig.suptitle(
+        title
+        or (
+            f"Kinematic vs MuJoCo plant, {scenario.name}: Δ = {scenario.plant.uncertainty:g}, "
+            f"floor friction {mj.floor_friction:g}, servo gain {mj.servo_gain:g} N·m·s/rad"
+        )
+    )
+    return fig
+
+
+def write_comparison(folder, results, dpi=120) -> pd.DataFrame:
+    """Write ``plants.csv`` (:func:`comparison_table`) and ``plants.png`` into ``folder``.
+
+    Parameters
+    ----------
+    folder : path-like
+        An existing folder (e.g. the staged output folder of a command).
+    results : sequence of wmrctl.simulate.SimulationResult
+        Both plants for each controller (e.g. :func:`run_comparison`).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table that was written.
+    """
+    from pathlib import Path
+
+    folder = Path(folder)
+    table = comparison_table(results)
+    table.to_csv(folder / "plants.csv", index=False, float_format="%.10g")
+    plots.save(comparison_figure(results), folder / "plants.png", dpi=dpi)
+    return table
+
+
+def summary(table) -> str:
+    """The table as text, one column per (controller, plant), for the terminal."""
+    wide = table.set_index(["controller", "plant"]).T
+    return wide.to_string(float_format=lambda v: f"{v:.4g}")
