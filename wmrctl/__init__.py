@@ -8,42 +8,38 @@ The public API::
     result = wmrctl.simulate(scenario, "backstepping")
     result.timeseries, result.metrics
     ctrl = wmrctl.controller(scenario, "fuzzy")       # for a real loop: ctrl.step(t, pose)
-
-Names are imported on first use (PEP 562), so that ``wmrctl scenario`` and error messages do
-not pay for importing python-control and matplotlib.
 """
 
-from importlib import import_module
+from .diagram import CONTROLLERS, closed_loop, initial_state
+from .scenario import (
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    parse_scenario,
+    scenario_to_toml,
+    with_overrides,
+)
+
+# Importing the submodule ``wmrctl.simulate`` binds it to the package attribute ``simulate``; the
+# from-import below, run right after, rebinds the name to the function, which is what users want.
+# (Do not make these imports lazy: a later first import of the submodule would shadow the function.)
+from .simulate import SimulationResult, metrics_table, simulate
+from .stepper import controller
 
 __version__ = "0.1.0"
 
-# public name -> module that defines it
-_EXPORTS = {
-    "CONTROLLERS": "diagram",
-    "closed_loop": "diagram",
-    "controller": "stepper",
-    "initial_state": "diagram",
-    "Scenario": "scenario",
-    "ScenarioError": "scenario",
-    "load_scenario": "scenario",
-    "parse_scenario": "scenario",
-    "scenario_to_toml": "scenario",
-    "with_overrides": "scenario",
-    "SimulationResult": "simulate",
-    "metrics_table": "simulate",
-    "simulate": "simulate",
-}
-
-__all__ = sorted(_EXPORTS)
-
-
-def __getattr__(name):
-    if name in _EXPORTS:
-        value = getattr(import_module(f".{_EXPORTS[name]}", __name__), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'wmrctl' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_EXPORTS))
+__all__ = [
+    "CONTROLLERS",
+    "Scenario",
+    "ScenarioError",
+    "SimulationResult",
+    "closed_loop",
+    "controller",
+    "initial_state",
+    "load_scenario",
+    "metrics_table",
+    "parse_scenario",
+    "scenario_to_toml",
+    "simulate",
+    "with_overrides",
+]
