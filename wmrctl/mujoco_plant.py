@@ -61,7 +61,6 @@ from .diagram import COMMON_OUTPUTS, CONTROLLER_OUTPUTS, check_controller
 from .disturbance import make_disturbance
 from .engine import LoopResult
 from .mujoco_robot import MujocoParams, MujocoRobot, MujocoUnstableError
-from .scenario import ScenarioError
 from .stepper import SteppedController
 
 __all__ = ["STATES", "MujocoLoopResult", "MujocoPlant", "robot_params", "run_loop"]
@@ -81,19 +80,10 @@ _TWO_PI = 2.0 * math.pi
 def robot_params(scenario) -> MujocoParams:
     """The robot's :class:`MujocoParams` from the scenario's ``[mujoco]`` section.
 
-    Raises
-    ------
-    ScenarioError
-        If ``[mujoco] timestep`` does not divide ``[simulation] dt``.
+    (A scenario whose plant is MuJoCo has a ``[mujoco] timestep`` that divides ``dt``: the
+    scenario checks it.)
     """
-    m, dt = scenario.mujoco, scenario.simulation.dt
-    n = round(dt / m.timestep)
-    if n < 1 or abs(n * m.timestep - dt) > 1e-9 * dt:
-        raise ScenarioError(
-            f"must divide [simulation] dt = {dt!r} s into whole steps, got {m.timestep!r}",
-            section="mujoco",
-            key="timestep",
-        )
+    m = scenario.mujoco
     return MujocoParams(
         wheel_radius=m.wheel_radius,
         track_width=m.track_width,
@@ -127,8 +117,9 @@ class MujocoPlant:
     ------
     wmrctl.mujoco_robot.MujocoNotInstalledError
         Without the optional ``mujoco`` package.
-    ScenarioError
-        If the MuJoCo timestep does not divide ``dt``.
+    ValueError
+        If the MuJoCo timestep does not divide ``dt`` (a scenario with ``[plant] model =
+        "mujoco"`` cannot hold such a pair; one built for the kinematic plant can).
     """
 
     def __init__(self, scenario):
@@ -138,6 +129,7 @@ class MujocoPlant:
             raise RuntimeError(
                 f"diffdrive.xml has {self.robot.nstates} physics states, expected 17"
             )
+        self.robot.substeps(self.dt)  # ValueError now rather than at the first step
         self.gains = self.robot.params.disturbance_gains
         self._n = self.robot.nstates
 

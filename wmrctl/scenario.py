@@ -685,6 +685,16 @@ class Scenario:
                 raise ScenarioError(
                     f"expected {expected}, got {type(value).__name__}", key=name, owner="Scenario"
                 )
+        if self.plant.model == "mujoco":
+            # Only the MuJoCo plant steps in [mujoco] timestep, a whole number of times per dt.
+            dt, step = self.simulation.dt, self.mujoco.timestep
+            n = round(dt / step)
+            if n < 1 or abs(n * step - dt) > _SAMPLE_TOLERANCE * dt:
+                raise ScenarioError(
+                    f"must divide [simulation] dt = {dt!r} s into whole steps, got {step!r}",
+                    section="mujoco",
+                    key="timestep",
+                )
 
     @property
     def n_samples(self) -> int:
