@@ -112,13 +112,26 @@ def cmd_simulate(sub):
 
 
 def cmd_compare(sub):
+    from .scenario import PLANT_MODELS
+
     p = sub.add_parser("compare", help="simulate both controllers and compare their metrics")
     _add_common(p)
+    p.add_argument(
+        "--plant", choices=PLANT_MODELS, default=None,
+        help="override the scenario's [plant] model; with mujoco the kinematic plant is run too "
+        "and shown side by side (plants.csv, plants.png)",
+    )  # fmt: skip
 
     def run(args):
         from .output import staged_folder
 
         scenario = _load(args.scenario)
+        if args.plant is not None:
+            from .scenario import with_overrides
+
+            scenario = with_overrides(scenario, {"plant.model": args.plant}, source="--plant")
+        if scenario.plant.model == "mujoco":
+            return _compare_plants(args, scenario)
         results = run_controllers(scenario, ["fuzzy", "backstepping"], args.engine)
         with staged_folder(args.out, args.force) as stage:
             table = _write_run_files(stage, scenario, results, suffix_by_controller=True)
@@ -128,6 +141,33 @@ def cmd_compare(sub):
         return _finish(results)
 
     return run
+
+
+def _compare_plants(args, scenario):
+    """compare on the MuJoCo plant, and on the kinematic plant beside it (physics_report)."""
+    from . import physics_report
+    from .mujoco_plant import MujocoPlant
+    from .output import staged_folder
+
+    MujocoPlant(scenario)  # fail now, in one line, without mujoco or with a bad [mujoco] timestep
+    controllers = ["fuzzy", "backstepping"]
+    results = run_controllers(scenario, controllers, args.engine)
+    kinematic = physics_report.plant_scenario(scenario, "kinematic")
+    reference = run_controllers(kinematic, controllers, args.engine)
+    with staged_folder(args.out, args.force) as stage:
+        _write_run_files(stage, scenario, results, suffix_by_controller=True)
+        for r in reference:
+            path = stage / f"timeseries_{r.controller}_kinematic.csv"
+            r.timeseries.to_csv(path, index=False, float_format="%.10g")
+        table = physics_report.write_comparison(stage, results + reference)
+    print(f"scenario: {scenario.name} (MuJoCo plant, kinematic plant beside it)")
+    print(physics_report.summary(table))
+    print(f"wrote {args.out}/")
+    for r in reference:
+        if not r.ok:
+            print(f"wmrctl: {r.controller} (kinematic plant): {r.message}", file=sys.stderr)
+    code = _finish(results)
+    return EXIT_DIVERGED if not all(r.ok for r in reference) else code
 
 
 def cmd_scenario(sub):
@@ -164,6 +204,7 @@ def build_parser():
 
 def main(argv=None) -> int:
     """Entry point of the ``wmrctl`` console script."""
+    from .mujoco_robot import MujocoNotInstalledError
     from .output import OutputError
     from .scenario import ScenarioError
 
@@ -171,7 +212,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         code = runners[args.command](args)
-    except (ScenarioError, OutputError, CommandError) as exc:
+    except (ScenarioError, OutputError, CommandError, MujocoNotInstalledError) as exc:
         print(f"wmrctl: error: {exc}", file=sys.stderr)
         code = EXIT_BAD_INPUT
     except KeyboardInterrupt:
