@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import layout
 from .errors import wrap_angle
 
 # The FLC tables are kept as printed; this sign makes the loop stabilising (module docstring).
@@ -50,7 +51,10 @@ FEEDFORWARD_STATES = (
 def feedforward_initial_state(q0):
     """Feed-forward state before the first sample: no motion and no command yet, so v_e = 0."""
     q0 = np.asarray(q0, dtype=float)
-    return np.concatenate([q0, np.zeros(q0.shape[:-1] + (4,))], axis=-1)
+    state = layout.empty(q0.shape[:-1], len(FEEDFORWARD_STATES))
+    state[..., 0:3] = q0
+    state[..., 3:] = 0.0
+    return state
 
 
 def odometry(q_prev, q, dt):
@@ -111,10 +115,13 @@ def feedforward(ff_state, q, e_theta, v_ref, w_ref, gamma_v, gamma_w, dt, mode="
 
 def feedforward_update(q, u, u_ff):
     """Next feed-forward state: remember this sample's pose, command and feed-forward output."""
-    return np.concatenate(
-        [np.asarray(q, dtype=float), np.asarray(u, dtype=float), np.asarray(u_ff, dtype=float)],
-        axis=-1,
-    )
+    q, u, u_ff = (np.asarray(a, dtype=float) for a in (q, u, u_ff))
+    shape = np.broadcast_shapes(q.shape[:-1], u.shape[:-1], u_ff.shape[:-1])
+    state = layout.empty(shape, len(FEEDFORWARD_STATES))
+    state[..., 0:3] = q
+    state[..., 3:5] = u
+    state[..., 5:7] = u_ff
+    return state
 
 
 def fuzzy_feedback(e, int_ex, flc_v, flc_w, kv, kw, input_scale):

@@ -19,6 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .layout import channels_first
+
 SIGNALS = ("d_x", "d_y", "d_theta")
 
 
@@ -52,18 +54,26 @@ class Sinusoid:
 
     def __post_init__(self):
         # a·sin(ωt + φ) = (a·cos φ)·sin ωt + (a·sin φ)·cos ωt: when only a and φ vary per run (a
-        # batch), the sines are taken per time and channel, not per run.
+        # batch), the sines are taken per time and channel, not per run. The constants are kept
+        # channels first, so that the batch's (time, channel, run) products run over contiguous
+        # runs; the result is returned channels last (wmrctl.layout).
         a = np.asarray(self.amplitude, dtype=float)
         phase = np.asarray(self.phase, dtype=float)
-        object.__setattr__(self, "_a_cos", a * np.cos(phase))
-        object.__setattr__(self, "_a_sin", a * np.sin(phase))
+        omega = 2.0 * np.pi * np.asarray(self.frequency, dtype=float)
+        ndim = max(a.ndim, phase.ndim, omega.ndim)
+
+        def first(x):
+            return np.ascontiguousarray(channels_first(x.reshape((1,) * (ndim - x.ndim) + x.shape)))
+
+        object.__setattr__(self, "_a_cos", first(a * np.cos(phase)))
+        object.__setattr__(self, "_a_sin", first(a * np.sin(phase)))
+        object.__setattr__(self, "_omega", first(omega))
 
     def __call__(self, t) -> np.ndarray:
-        frequency = np.asarray(self.frequency, dtype=float)
         t = np.asarray(t, dtype=float)
-        t = t.reshape(t.shape + (1,) * max(self._a_cos.ndim, frequency.ndim))
-        wt = (2.0 * np.pi) * frequency * t
-        return self._a_cos * np.sin(wt) + self._a_sin * np.cos(wt)
+        wt = self._omega * t.reshape(t.shape + (1,) * self._omega.ndim)
+        d = self._a_cos * np.sin(wt) + self._a_sin * np.cos(wt)
+        return np.moveaxis(d, t.ndim, -1)
 
 
 @dataclass(frozen=True)

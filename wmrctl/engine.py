@@ -16,11 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import controllers as law
+from . import layout
 from . import params as P
 from .diagram import COMMON_OUTPUTS, CONTROLLER_OUTPUTS, check_controller, make_flcs
 from .disturbance import make_disturbance
 from .errors import posture_error
-from .plant import unicycle_step
+from .plant import stage_times, unicycle_step
 from .trajectory import make_reference
 
 
@@ -43,7 +44,17 @@ class LoopResult:
     diverged_at: np.ndarray
 
 
-def run_loop(scenario, controller, params=None, initial_pose=None, disturbance=None, progress=None):
+def run_loop(
+    scenario,
+    controller,
+    params=None,
+    initial_pose=None,
+    disturbance=None,
+    progress=None,
+    *,
+    record=None,
+    bound=None,
+):
     """Simulate the sampled loop of ``controller`` on ``scenario`` with a plain NumPy loop.
 
     Parameters
@@ -56,9 +67,18 @@ def run_loop(scenario, controller, params=None, initial_pose=None, disturbance=N
     initial_pose : array_like, shape (3,) or (R, 3), optional
         Initial poses; default the scenario's.
     disturbance : callable, optional
-        ``d(t) -> (3,)`` or ``(R, 3)``; default the scenario's source.
+        ``d(t) -> (3,)`` or ``(R, 3)`` (``t.shape + (R, 3)`` for an array ``t``); default the
+        scenario's source.
     progress : callable, optional
-        Called as ``progress(k_done)`` every few hundred samples (e.g. a tqdm update).
+        Called as ``progress(k_done)`` every few hundred samples and once at the end with
+        ``k_done = N`` (e.g. to update a tqdm bar).
+    record : iterable of str, optional
+        Signals to log (default all of them); a batch that only needs metrics saves memory
+        and time by logging fewer.
+    bound : float or array_like, shape (R,), optional
+        Position-error bound [m]: a run whose ``hypot(x_ref − x, y_ref − y)`` exceeds it at a
+        sample is marked diverged from that sample on and frozen, like a non-finite one. Default
+        none (only non-finite states diverge).
 
     Returns
     -------
@@ -75,18 +95,28 @@ def run_loop(scenario, controller, params=None, initial_pose=None, disturbance=N
     times = scenario.times
     # The reference has no state: evaluate it on the whole grid at once.
     ref = make_reference(scenario.reference, sim.duration)(times)
+    ref_pose = np.stack([ref.x, ref.y, ref.theta], axis=-1)
     run_shape = np.broadcast_shapes(q.shape[:-1], *(v.shape for v in p.values()))
-    q = np.broadcast_to(q, run_shape + (3,)).copy()
-
-    names = list(COMMON_OUTPUTS) + list(CONTROLLER_OUTPUTS[controller])
-    out = {n: np.empty((times.size,) + run_shape) for n in names}
-    out["x_ref"][:] = ref.x[(...,) + (None,) * len(run_shape)]
-    out["y_ref"][:] = ref.y[(...,) + (None,) * len(run_shape)]
-    out["theta_ref"][:] = ref.theta[(...,) + (None,) * len(run_shape)]
-    out["v_ref"][:] = ref.v[(...,) + (None,) * len(run_shape)]
-    out["w_ref"][:] = ref.w[(...,) + (None,) * len(run_shape)]
+    # Channel-major state: each of x, y, theta is a contiguous row of R runs (wmrctl.layout).
+    q_start = layout.empty(run_shape, 3)
+    q_start[...] = q
+    q = q_start
+    bound = None if bound is None else np.broadcast_to(np.asarray(bound, float), run_shape)
 
     fuzzy = controller == "fuzzy"
+    names = list(COMMON_OUTPUTS) + list(CONTROLLER_OUTPUTS[controller])
+    if record is not None:
+        unknown = sorted(set(record) - set(names))
+        if unknown:
+            raise ValueError(f"unknown signal(s) {unknown} for {controller!r}; known: {names}")
+        names = [n for n in names if n in set(record)]
+    out = {n: np.empty((times.size,) + run_shape) for n in names}
+    ref_columns = {"x_ref": ref.x, "y_ref": ref.y, "theta_ref": ref.theta}
+    ref_columns.update(v_ref=ref.v, w_ref=ref.w)
+    for name, column in ref_columns.items():
+        if name in out:
+            out[name][:] = column[(...,) + (None,) * len(run_shape)]
+
     if fuzzy:
         flc_v, flc_w = make_flcs(scenario.fuzzy)
         mode = scenario.fuzzy.velocity_error
@@ -96,54 +126,89 @@ def run_loop(scenario, controller, params=None, initial_pose=None, disturbance=N
         limit = p["fuzzy_integral_limit"] * p["fuzzy_scale_iex"]
     diverged_at = np.full(run_shape, np.nan)
     alive = np.ones(run_shape, dtype=bool)
+    all_alive = True
+    # The disturbance at the RK4 stage times of the first sample; the last stage of a sample is
+    # the first of the next, and its first stage is the logged d(t_k).
+    d_offsets = stage_times(0.0, dt, substeps)
 
-    for k, t in enumerate(times):
-        q_ref = np.stack(np.broadcast_arrays(ref.x[k], ref.y[k], ref.theta[k]), axis=-1)
-        v_ref, w_ref = ref.v[k], ref.w[k]
-        e = posture_error(q_ref, q)
-        if fuzzy:
-            v_ff, w_ff = law.feedforward(
-                ff_state, q, e[..., 2], v_ref, w_ref, p["ff_gamma_v"], p["ff_gamma_w"], dt, mode
-            )
-            v_fb, w_fb = law.fuzzy_feedback(
-                e, int_ex, flc_v, flc_w, p["fuzzy_kv"], p["fuzzy_kw"], scale
-            )
-            v_cmd, w_cmd = v_ff + v_fb, w_ff + w_fb
-            out["v_ff"][k], out["w_ff"][k], out["v_fb"][k], out["w_fb"][k] = v_ff, w_ff, v_fb, w_fb
-        else:
-            v_cmd, w_cmd = law.backstepping(e, v_ref, w_ref, p["bs_kx"], p["bs_ky"], p["bs_ktheta"])
-        v, w = law.saturate(v_cmd, w_cmd, p["limiter_v_max"], p["limiter_w_max"])
-        d = source(t)
-        for name, value in (
-            ("x", q[..., 0]), ("y", q[..., 1]), ("theta", q[..., 2]),
-            ("e_x", e[..., 0]), ("e_y", e[..., 1]), ("e_theta", e[..., 2]),
-            ("v_cmd", v_cmd), ("w_cmd", w_cmd), ("v", v), ("w", w),
-            ("d_x", d[..., 0]), ("d_y", d[..., 1]), ("d_theta", d[..., 2]),
-        ):  # fmt: skip
-            out[name][k] = value
-        if k == times.size - 1:
-            break
-        u = np.stack(np.broadcast_arrays(v, w), axis=-1)
-        q_next = unicycle_step(t, q, u, dt, p["plant_uncertainty"], source, substeps)
-        finite = np.isfinite(q_next).all(axis=-1) & np.isfinite(u).all(axis=-1)
-        newly = alive & ~finite
-        diverged_at = np.where(newly, t + dt, diverged_at)
-        alive &= finite
-        if not alive.any():
-            for arr in out.values():
-                arr[k + 1 :] = np.nan
-            break
-        # Frozen runs keep their last finite state so that they cannot poison the batch.
-        keep = alive[..., None]
-        if fuzzy:
-            u_ff = np.stack(np.broadcast_arrays(v_ff, w_ff), axis=-1)
-            ff_state = np.where(keep, law.feedforward_update(q, u, u_ff), ff_state)
-            int_ex = np.where(alive, law.integral_update(int_ex, e[..., 0], dt, limit), int_ex)
-        q = np.where(keep, q_next, q)
-        if progress is not None and k % 500 == 0:
-            progress(k)
+    # A diverging run overflows on its way out; it is marked and frozen below, and its warnings
+    # would only bury the others' results.
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k, t in enumerate(times):
+            e = posture_error(ref_pose[k], q)
+            v_ref, w_ref = ref.v[k], ref.w[k]
+            if fuzzy:
+                v_ff, w_ff = law.feedforward(
+                    ff_state, q, e[..., 2], v_ref, w_ref, p["ff_gamma_v"], p["ff_gamma_w"], dt, mode
+                )
+                v_fb, w_fb = law.fuzzy_feedback(
+                    e, int_ex, flc_v, flc_w, p["fuzzy_kv"], p["fuzzy_kw"], scale
+                )
+                v_cmd, w_cmd = v_ff + v_fb, w_ff + w_fb
+                signals = {"v_ff": v_ff, "w_ff": w_ff, "v_fb": v_fb, "w_fb": w_fb}
+            else:
+                v_cmd, w_cmd = law.backstepping(
+                    e, v_ref, w_ref, p["bs_kx"], p["bs_ky"], p["bs_ktheta"]
+                )
+                signals = {}
+            v, w = law.saturate(v_cmd, w_cmd, p["limiter_v_max"], p["limiter_w_max"])
+            last = k == times.size - 1
+            # Stage times of [t_k, t_k+1]; the final sample only needs d(t_N) for the log.
+            d = np.asarray(source(t + d_offsets[: 1 if last else None]), dtype=float)
+            signals.update(x=q[..., 0], y=q[..., 1], theta=q[..., 2], e_x=e[..., 0], e_y=e[..., 1])
+            signals.update(e_theta=e[..., 2], v_cmd=v_cmd, w_cmd=w_cmd, v=v, w=w)
+            signals.update(d_x=d[0, ..., 0], d_y=d[0, ..., 1], d_theta=d[0, ..., 2])
+            for name, arr in out.items():
+                if name in signals:
+                    arr[k] = signals[name]
+            if bound is not None:
+                far = ~(np.hypot(ref_pose[k, 0] - q[..., 0], ref_pose[k, 1] - q[..., 1]) <= bound)
+                newly = alive & far
+                if newly.any():
+                    diverged_at = np.where(newly, t, diverged_at)
+                    alive &= ~far
+                    all_alive = False
+                    if not alive.any():
+                        break  # every row from here on is blanked below
+            if last:
+                break
+            u = layout.empty(np.broadcast_shapes(np.shape(v), np.shape(w)), 2)
+            u[..., 0], u[..., 1] = v, w
+            q_next = unicycle_step(t, q, u, dt, p["plant_uncertainty"], d, substeps)
+            # One sum is finite exactly when every term is (or it overflowed: then look closer).
+            if not (all_alive and np.isfinite(q_next.sum() + u.sum())):
+                finite = np.isfinite(q_next).all(axis=-1) & np.isfinite(u).all(axis=-1)
+                newly = alive & ~finite
+                diverged_at = np.where(newly, t + dt, diverged_at)
+                alive &= finite
+                all_alive = False
+                if not alive.any():
+                    for arr in out.values():
+                        arr[k + 1 :] = np.nan
+                    break
+            if fuzzy:
+                u_ff = layout.empty(np.broadcast_shapes(np.shape(v_ff), np.shape(w_ff)), 2)
+                u_ff[..., 0], u_ff[..., 1] = v_ff, w_ff
+                ff_next = law.feedforward_update(q, u, u_ff)
+                int_next = law.integral_update(int_ex, e[..., 0], dt, limit)
+            if all_alive:
+                q = q_next
+                if fuzzy:
+                    ff_state, int_ex = ff_next, int_next
+            else:
+                # Frozen runs keep their last finite state so that they cannot poison the batch.
+                keep = alive[..., None]
+                q = np.where(keep, q_next, q)
+                if fuzzy:
+                    ff_state = np.where(keep, ff_next, ff_state)
+                    int_ex = np.where(alive, int_next, int_ex)
+            if progress is not None and k % 500 == 0:
+                progress(k)
+    if progress is not None:
+        progress(times.size - 1)
     # A diverged run's samples from its divergence on are not results: blank them.
-    after = times.reshape((-1,) + (1,) * len(run_shape)) >= diverged_at
-    for arr in out.values():
-        arr[after] = np.nan
+    if not all_alive:
+        after = times.reshape((-1,) + (1,) * len(run_shape)) >= diverged_at
+        for arr in out.values():
+            arr[after] = np.nan
     return LoopResult(times, out, diverged_at)

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import layout
+
 SIGNALS = ("e_x", "e_y", "e_theta")
 
 
@@ -36,8 +38,9 @@ def posture_error(q_ref, q):
     dx = q_ref[..., 0] - q[..., 0]
     dy = q_ref[..., 1] - q[..., 1]
     c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
-    # Filling a preallocated array costs a fraction of np.stack(np.broadcast_arrays(...)).
-    e = np.empty(np.broadcast_shapes(q_ref.shape, q.shape))
+    # Filling a preallocated array costs a fraction of np.stack(np.broadcast_arrays(...)), and
+    # its channel-major layout keeps each channel contiguous in a batch (wmrctl.layout).
+    e = layout.empty(np.broadcast_shapes(q_ref.shape, q.shape)[:-1], 3)
     e[..., 0] = c * dx + s * dy
     e[..., 1] = c * dy - s * dx
     e[..., 2] = wrap_angle(q_ref[..., 2] - q[..., 2])

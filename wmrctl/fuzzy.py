@@ -184,6 +184,7 @@ class FLC:
     U: np.ndarray = field(init=False, repr=False, compare=False)
     _q: np.ndarray = field(init=False, repr=False, compare=False)
     _loga: np.ndarray = field(init=False, repr=False, compare=False)
+    _UT: np.ndarray = field(init=False, repr=False, compare=False)
     # The same constants as Python lists for the scalar fast path (math.exp is cheaper than numpy
     # for seven numbers).
     _lists: tuple = field(init=False, repr=False, compare=False)
@@ -212,6 +213,7 @@ class FLC:
             ("U", u),
             ("_q", q),
             ("_loga", loga),
+            ("_UT", np.ascontiguousarray(u.T)),
             ("_lists", lists),
         ):
             object.__setattr__(self, name, value)
@@ -259,14 +261,30 @@ class FLC:
             num += m1i * (r0 * a0 + r1 * a1 + r2 * a2 + r3 * a3 + r4 * a4 + r5 * a5 + r6 * a6)
         return num / (sum(m1) * sum(m2))
 
+    def _mu_first(self, x):
+        """Memberships of clipped inputs with the terms on the *first* axis: ``(7,) + x.shape``.
+
+        A batch of R inputs then gives seven contiguous rows of R numbers, which NumPy's ufuncs
+        and the 7×7 contraction run through far faster than R rows of seven (wmrctl.layout).
+        """
+        col = (len(TERMS),) + (1,) * x.ndim
+        d = x - CENTRES.reshape(col)
+        return np.exp(self._q.reshape(col) * (d * d) + self._loga.reshape(col))
+
     def _evaluate_array(self, x1, x2):
         """Eq. (12), factorised, for float arrays of any broadcastable shapes."""
         _check_nan(x1, "x1")
         _check_nan(x2, "x2")
-        m1 = self._mu(np.clip(x1, -1.0, 1.0))
-        m2 = self._mu(np.clip(x2, -1.0, 1.0))
-        num = np.sum((m1 @ self.U) * m2, axis=-1)
-        return num / (np.sum(m1, axis=-1) * np.sum(m2, axis=-1))
+        ndim = max(x1.ndim, x2.ndim)
+        # Same number of axes for both, so that the term axis leads in both (clip: see docs).
+        x1 = np.minimum(np.maximum(x1, -1.0), 1.0).reshape((1,) * (ndim - x1.ndim) + x1.shape)
+        x2 = np.minimum(np.maximum(x2, -1.0), 1.0).reshape((1,) * (ndim - x2.ndim) + x2.shape)
+        m1 = self._mu_first(x1)
+        m2 = self._mu_first(x2)
+        # num = Σ_j (Σ_i U_ij μ_i(x1)) μ_j(x2); den = Σ_i μ_i(x1) · Σ_j μ_j(x2).
+        rows = (self._UT @ m1.reshape(len(TERMS), -1)).reshape(m1.shape)
+        num = np.sum(rows * m2, axis=0)
+        return num / (np.sum(m1, axis=0) * np.sum(m2, axis=0))
 
     def evaluate(self, x1, x2):
         """Crisp output of eq. (12) for normalised inputs.

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import layout
+
 STATES = ("x", "y", "theta")
 INPUTS = ("v", "w")
 
@@ -44,10 +46,7 @@ def unicycle_rhs(q, u, uncertainty=0.0, d=0.0):
     theta = q[..., 2]
     # Filling a preallocated array is several times cheaper than np.stack on small arrays,
     # and this function is the innermost loop of every simulation.
-    if v.shape == q.shape[:-1]:
-        qdot = np.empty(q.shape)
-    else:
-        qdot = np.empty(np.broadcast_shapes(q.shape, v.shape + (3,)))
+    qdot = layout.empty(np.broadcast_shapes(q.shape[:-1], v.shape), 3)
     qdot[..., 0] = v * np.cos(theta)
     qdot[..., 1] = v * np.sin(theta)
     qdot[..., 2] = gain * u[..., 1]
@@ -138,7 +137,7 @@ def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     cos_sum = np.tensordot(weights, np.cos(stages), axes=1)
     sin_sum = np.tensordot(weights, np.sin(stages), axes=1)
     d_total = (h / 6.0) * d_sum.sum(axis=0)  # (..., 3)
-    out = np.empty(run_shape + (3,))
+    out = layout.empty(run_shape, 3)
     out[..., 0] = q[..., 0] + v_real * cos_sum + d_total[..., 0]
     out[..., 1] = q[..., 1] + v_real * sin_sum + d_total[..., 1]
     out[..., 2] = theta + increment.sum(axis=0)
