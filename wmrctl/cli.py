@@ -1,8 +1,10 @@
 """The ``wmrctl`` command line.
 
 Exit codes: 0 success; 2 bad input (a malformed scenario, a bad option, an output folder that
-cannot be written); 3 a simulation diverged (its files are still written, with
-``status = diverged``). Errors are one line on stderr, never a traceback.
+cannot be written); 3 a run that is not a result: it diverged, or the checks of
+:mod:`wmrctl.checks` found its sampled loop unstable or its integration inaccurate (its files are
+still written, with ``status = diverged | unstable | inaccurate``); 130 / 143 interrupted by
+SIGINT / SIGTERM (nothing written). Errors are one line on stderr, never a traceback.
 
 Subcommands are registered in :data:`COMMANDS`: each entry maps a name to a function that adds
 its parser and returns the function that runs it, so a new command is one module and one line.
@@ -25,9 +27,13 @@ class CommandError(Exception):
 
 
 def _load(path):
+    from .checks import preflight
     from .scenario import load_scenario
 
-    return load_scenario(path)
+    scenario = load_scenario(path)
+    # A reference that is not finite is bad input: say so, naming the file, before any run.
+    preflight(scenario, source=str(path) if path is not None else "paper.toml")
+    return scenario
 
 
 def _simulate_one(args):
@@ -192,7 +198,8 @@ def build_parser():
         prog="wmrctl",
         description="Trajectory-tracking controllers of differential-drive robots: "
         "feed-forward + fuzzy feedback vs. backstepping, as python-control blocks.",
-        epilog="exit codes: 0 ok, 2 bad input, 3 a simulation diverged",
+        epilog="exit codes: 0 ok, 2 bad input, 3 a run diverged or is not trustworthy "
+        "(status unstable or inaccurate), 130/143 interrupted",
     )
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     runners = {}
@@ -202,22 +209,47 @@ def build_parser():
     return parser, runners
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that staged output folders are removed on the way out."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated
+
+
 def main(argv=None) -> int:
     """Entry point of the ``wmrctl`` console script."""
+    import signal
+    import threading
+
     from .mujoco_robot import MujocoNotInstalledError
-    from .output import OutputError
+    from .output import OutputError, check_destination
     from .scenario import ScenarioError
 
     parser, runners = build_parser()
     args = parser.parse_args(argv)
+    # Python's default SIGTERM handling exits without unwinding, which would leave a staged
+    # folder behind; signal handlers can only be set from the main thread.
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
+        if getattr(args, "out", None) is not None:
+            # Refuse a bad destination before a long simulation, not after it.
+            check_destination(args.out, getattr(args, "force", False))
         code = runners[args.command](args)
     except (ScenarioError, OutputError, CommandError, MujocoNotInstalledError) as exc:
         print(f"wmrctl: error: {exc}", file=sys.stderr)
         code = EXIT_BAD_INPUT
+    except _Terminated:
+        print("wmrctl: terminated", file=sys.stderr)
+        code = 143
     except KeyboardInterrupt:
         print("wmrctl: interrupted", file=sys.stderr)
         code = 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return code
 
 

@@ -4,31 +4,131 @@ Every command writes into a fresh temporary folder beside the destination and re
 place only when everything has been written, so a failed or killed run leaves no half-written
 CSV behind. Files written one at a time (``write_text_atomic``) go through a temporary file and
 ``os.replace`` for the same reason.
+
+Hostile cases handled here (``tests/test_hardening.py``):
+
+* An existing non-empty destination is refused unless ``force``; and ``force`` only replaces a
+  folder that wmrctl wrote itself (it carries the marker file :data:`MARKER`), never the current
+  folder or one containing it, the home folder or a filesystem root: ``--out . --force`` would
+  otherwise delete the folder the user works in.
+* The destination is checked again at the moment of the rename: a folder that another process
+  filled while this run was simulating is not overwritten (the rename itself is atomic).
+* A run killed by SIGKILL (or a power cut) cannot clean up; it leaves a hidden
+  ``.<name>.partial-<pid>-*`` folder beside the destination, never a partial destination. The next
+  write to that destination removes such leftovers of processes that no longer exist.
+* Any ``OSError`` (unwritable parent, a path through a file, a full disk) becomes an
+  :class:`OutputError` naming the folder: one line, no traceback, no partial output.
+* The staged folder is created private by ``mkdtemp`` (mode 0700); it is given the usual
+  permissions (0777 minus the umask) before it is renamed into place, as ``mkdir`` would.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
 from pathlib import Path
+
+#: Name of the file that marks a folder as written by wmrctl (``--force`` may replace it).
+MARKER = ".wmrctl-output"
+
+_MARKER_TEXT = "This folder was written by wmrctl; `--force` may replace it as a whole.\n"
 
 
 class OutputError(RuntimeError):
     """The destination cannot be written (exists and is not empty, or is not a folder)."""
 
 
+def _protected(path: Path) -> str:
+    """Why ``path`` (resolved) must never be replaced as a whole, or ``""``."""
+    cwd = Path.cwd().resolve()
+    if path == cwd or path in cwd.parents:
+        return "is the current folder or contains it"
+    if path == Path.home().resolve():
+        return "is the home folder"
+    if path.parent == path:
+        return "is a filesystem root"
+    return ""
+
+
 def check_destination(path, force=False) -> Path:
-    """Refuse a destination that is a file, or a non-empty folder unless ``force``."""
+    """Refuse a destination that is a file, or a non-empty folder unless ``force``.
+
+    With ``force``, a non-empty folder is replaced only if it is a wmrctl output folder (it holds
+    :data:`MARKER`) and is not the current folder, one of its parents, the home folder or a root.
+
+    Raises
+    ------
+    OutputError
+    """
     path = Path(path)
-    if path.exists() and not path.is_dir():
-        raise OutputError(f"--out {path}: exists and is not a folder")
-    if path.is_dir() and any(path.iterdir()) and not force:
-        raise OutputError(
-            f"--out {path}: folder exists and is not empty (use --force to replace it)"
-        )
+    try:
+        if path.exists() and not path.is_dir():
+            raise OutputError(f"--out {path}: exists and is not a folder")
+        if not (path.is_dir() and any(path.iterdir())):
+            return path
+        if not force:
+            raise OutputError(
+                f"--out {path}: folder exists and is not empty (use --force to replace it)"
+            )
+        why = _protected(path.resolve())
+        if why:
+            raise OutputError(f"--out {path}: {why}; refusing to replace it, even with --force")
+        if not (path / MARKER).is_file():
+            raise OutputError(
+                f"--out {path}: not a folder written by wmrctl (it has no {MARKER} file); "
+                "refusing to replace it, even with --force: choose another folder or empty it"
+            )
+    except OSError as err:
+        raise OutputError(f"--out {path}: {err.strerror or err}") from None
     return path
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def _sweep_leftovers(path: Path) -> None:
+    """Remove the staging and trash folders of dead processes beside ``path``."""
+    for kind in ("partial", "old"):
+        for left in path.parent.glob(f".{path.name}.{kind}-*-*"):
+            pid = left.name[len(f".{path.name}.{kind}-") :].split("-", 1)[0]
+            if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+                shutil.rmtree(left, ignore_errors=True)
+
+
+def _default_mode() -> int:
+    umask = os.umask(0o022)
+    os.umask(umask)
+    return 0o777 & ~umask
+
+
+def _install(stage: Path, path: Path, force: bool) -> None:
+    """Rename ``stage`` to ``path``, re-checking the destination now (it may have changed)."""
+    check_destination(path, force)
+    if force and path.is_dir() and any(path.iterdir()):
+        trash = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-{os.getpid()}-", dir=path.parent))
+        os.replace(path, trash / path.name)
+        os.replace(stage, path)
+        shutil.rmtree(trash, ignore_errors=True)
+        return
+    try:
+        # Atomic, and refuses to overwrite a folder that became non-empty since the check.
+        os.rename(stage, path)
+    except OSError as err:
+        if err.errno in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR):
+            raise OutputError(
+                f"--out {path}: was filled by another process during this run; not replaced"
+            ) from None
+        raise
 
 
 @contextlib.contextmanager
@@ -40,23 +140,36 @@ def staged_folder(path, force=False):
     path : path-like
         Destination folder.
     force : bool
-        Replace a non-empty destination.
+        Replace a non-empty destination that wmrctl wrote (see :func:`check_destination`).
+
+    Raises
+    ------
+    OutputError
+        If the destination is refused or cannot be written; nothing is left at ``path`` then.
     """
     path = check_destination(path, force).resolve()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{path.name}.partial-", dir=path.parent))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        _sweep_leftovers(path)
+        stage = Path(
+            tempfile.mkdtemp(prefix=f".{path.name}.partial-{os.getpid()}-", dir=path.parent)
+        )
+    except FileExistsError as err:  # mkdir(exist_ok=True) met a file on the way
+        raise OutputError(
+            f"--out {path}: cannot create it: {err.filename} is not a folder"
+        ) from None
+    except OSError as err:
+        raise OutputError(f"--out {path}: cannot create it: {err.strerror or err}") from None
     try:
         yield stage
-    except BaseException:
+        (stage / MARKER).write_text(_MARKER_TEXT, encoding="utf-8")
+        os.chmod(stage, _default_mode())
+        _install(stage, path, force)
+    except BaseException as exc:
         shutil.rmtree(stage, ignore_errors=True)
+        if isinstance(exc, OSError):
+            raise OutputError(f"--out {path}: cannot write it: {exc.strerror or exc}") from None
         raise
-    if path.exists():
-        trash = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
-        os.replace(path, trash / path.name)
-        os.replace(stage, path)
-        shutil.rmtree(trash, ignore_errors=True)
-    else:
-        os.replace(stage, path)
 
 
 def write_text_atomic(path, text: str) -> None:

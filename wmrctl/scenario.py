@@ -100,6 +100,11 @@ _SAMPLE_TOLERANCE = 1e-9
 #: a MemoryError (or an OverflowError, for duration / dt = inf) after the loop has started.
 MAX_SAMPLES = 10_000_000
 
+#: Largest |coordinate| of a pose [m for x, y; rad for theta]. float64 resolves 1e-10 there; far
+#: beyond, a step is lost in rounding (a heading of 1e300 rad cannot change at all: its spacing
+#: is 1e284), so the robot would silently stand still. wmrctl.checks applies it to the reference.
+MAX_COORDINATE = 1e6
+
 _BUILTIN_FILE = "paper.toml"
 
 
@@ -392,7 +397,12 @@ class Simulation(Section):
 
     duration: float = key(60.0, "s", "length of the run, a whole number of samples", _gt(0))
     dt: float = key(0.01, "s", "controller sample time", _gt(0))
-    initial_pose: Triple = key((0.0, 0.0, 0.0), "m, m, rad", "robot pose q(0) = [x, y, theta]")
+    initial_pose: Triple = key(
+        (0.0, 0.0, 0.0),
+        "m, m, rad",
+        "robot pose q(0) = [x, y, theta]",
+        _Check(f"within +-{MAX_COORDINATE:g}", lambda v: abs(v) <= MAX_COORDINATE),
+    )
     substeps: int = key(
         4,
         "",

@@ -9,7 +9,9 @@ carries a pandas time series with one row per sample and the metrics of :mod:`wm
 A run *diverges* when its pose or command becomes non-finite, or when its position error grows
 beyond a sane bound (ten times the size of the problem: the reference's extent plus the initial
 offset, at least 10 m). A diverged run has ``status = "diverged"``, NaN metrics (never numbers that
-look like results) and a message saying when and why.
+look like results) and a message saying when and why. The checks of :mod:`wmrctl.checks` add
+two more statuses for runs that did not diverge but must not pass for results: ``unstable`` and
+``inaccurate``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from .blocks import DivergedError
+from .checks import preflight, quiet_fp, verify_run
 from .diagram import (
     COMMON_OUTPUTS,
     CONTROLLER_OUTPUTS,
@@ -56,9 +59,14 @@ class SimulationResult:
         ``v_ff, w_ff, v_fb, w_fb``). Units: m, rad, s, m/s, rad/s.
     metrics : dict
         ``controller``, ``status`` and every column of :data:`wmrctl.metrics.COLUMNS`.
-    status : {"ok", "diverged"}
+    status : {"ok", "unstable", "inaccurate", "diverged"}
+        See :mod:`wmrctl.checks` for ``unstable`` (dt too large for the gains) and
+        ``inaccurate`` (plant integration error per sample too large).
     message : str
-        Empty when ok; why and when it diverged otherwise.
+        Empty when ok; why and when it diverged (or is not trustworthy) otherwise.
+    checks : dict
+        The numbers behind the status (:func:`wmrctl.checks.verify_run`): ``rho_max``,
+        ``rho_time``, ``integration_error``, ``integration_time``.
     """
 
     scenario: object
@@ -67,6 +75,7 @@ class SimulationResult:
     metrics: dict = field(default_factory=dict)
     status: str = "ok"
     message: str = ""
+    checks: dict = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -108,7 +117,8 @@ def _direct_loop(scenario, controller, params):
     return run_loop(scenario, controller, params=params)
 
 
-def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None):
+@quiet_fp
+def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None, checks=True):
     """Simulate ``controller`` on ``scenario`` and compute its metrics.
 
     Parameters
@@ -121,14 +131,25 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
         (:func:`wmrctl.mujoco_plant.run_loop` for ``[plant] model = "mujoco"``).
     params : dict, optional
         Block-parameter overrides (see :mod:`wmrctl.params`).
+    checks : bool
+        Run the numerical-honesty checks of :mod:`wmrctl.checks` (a finite reference before the
+        run; sampled-loop stability and plant integration accuracy after it, which may set
+        ``status`` to ``"unstable"`` or ``"inaccurate"``). Default True.
 
     Returns
     -------
     SimulationResult
+
+    Raises
+    ------
+    ScenarioError
+        With ``checks``, if the reference is not finite on the sample grid.
     """
     check_controller(controller)
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r} (expected one of: {', '.join(ENGINES)})")
+    if checks:
+        preflight(scenario)
     message = ""
     if engine == "interconnect":
         try:
@@ -156,9 +177,17 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
                 f"simulation diverged at t = {t_div:.4g} s: position error "
                 f"{err[beyond[0]]:.3g} m exceeds the bound {bound:.3g} m"
             )
+            # As for a non-finite state (wmrctl.engine): samples from the divergence on are not
+            # results, and values of 1e150 m would only wreck the figures' axes.
+            timeseries.iloc[beyond[0] :, 1:] = np.nan
     status = "diverged" if message else "ok"
+    verdict = {}
+    if checks:
+        status, message, verdict = verify_run(
+            scenario, controller, timeseries, params, status, message
+        )
     metrics = {"controller": controller, "status": status}
-    if status == "ok":
+    if status != "diverged":
         m = scenario.metrics
         values = tracking_metrics(
             timeseries, timeseries["time"].to_numpy(), m.band, m.steady_fraction
@@ -166,7 +195,7 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
         metrics.update({k: float(v) for k, v in values.items()})
     else:
         metrics.update({k: float("nan") for k in METRIC_COLUMNS})
-    return SimulationResult(scenario, controller, timeseries, metrics, status, message)
+    return SimulationResult(scenario, controller, timeseries, metrics, status, message, verdict)
 
 
 def metrics_table(results) -> pd.DataFrame:
