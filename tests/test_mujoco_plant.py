@@ -284,3 +284,32 @@ def test_without_mujoco_the_plant_says_the_extra_is_missing(paper, tmp_path, mon
         assert wmrctl.simulate(with_overrides(sc, {"plant.model": "kinematic"}), "fuzzy").ok
     finally:
         mujoco_plant._robot.cache_clear()
+
+
+def test_report_section_runs_the_other_plant_and_links_its_files(mujoco, paper, tmp_path):
+    """The report's section: given runs on one plant, it runs the other, writes, links, tabulates.
+
+    Without the extra it says so in one line instead of failing the report.
+    """
+    sc = with_overrides(paper, {"simulation.duration": 1.0})
+    kin = [wmrctl.simulate(sc, c, engine="direct") for c in ("fuzzy", "backstepping")]
+    text = physics_report.report_section(tmp_path, kin)
+    assert text.startswith("## Kinematic vs MuJoCo physics plant")
+    assert "](physics/plants.png)" in text and (tmp_path / "physics" / "plants.png").exists()
+    rows = [line for line in text.splitlines() if line.startswith("| fuzzy") or "| backst" in line]
+    assert len(rows) == 4 and sum("MuJoCo" in row for row in rows) == 2
+    assert len(pd.read_csv(tmp_path / "physics" / "plants.csv")) == 4
+
+
+def test_report_section_without_mujoco_says_so(paper, tmp_path, monkeypatch):
+    """No ``mujoco``: the section is one paragraph naming the missing extra, no files."""
+    monkeypatch.setitem(sys.modules, "mujoco", None)
+    mujoco_plant._robot.cache_clear()
+    try:
+        sc = with_overrides(paper, {"simulation.duration": 0.5})
+        kin = [wmrctl.simulate(sc, "backstepping", engine="direct")]
+        text = physics_report.report_section(tmp_path, kin)
+        assert "Not run" in text and "wmrctl[mujoco]" in text
+        assert not (tmp_path / "physics").exists()
+    finally:
+        mujoco_plant._robot.cache_clear()

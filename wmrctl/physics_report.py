@@ -32,6 +32,7 @@ __all__ = [
     "comparison_table",
     "lateral_speed",
     "plant_scenario",
+    "report_section",
     "run_comparison",
     "summary",
     "write_comparison",
@@ -189,7 +190,8 @@ def comparison_figure(results, title=None):
         title
         or (
             f"Kinematic vs MuJoCo plant, {scenario.name}: Δ = {scenario.plant.uncertainty:g}, "
-            f"floor friction {mj.floor_friction:g}, servo gain {mj.servo_gain:g} N·m·s/rad"
+            f"d(t) {scenario.disturbance.kind}, floor friction {mj.floor_friction:g}, "
+            f"servo gain {mj.servo_gain:g} N·m·s/rad"
         )
     )
     return fig
@@ -217,6 +219,96 @@ def write_comparison(folder, results, dpi=120) -> pd.DataFrame:
     table.to_csv(folder / "plants.csv", index=False, float_format="%.10g")
     plots.save(comparison_figure(results), folder / "plants.png", dpi=dpi)
     return table
+
+
+#: Columns of the report's markdown table: (column, heading, unit).
+REPORT_COLUMNS = (
+    ("rmse_err_x", "RMS x_r − x", "m"),
+    ("rmse_err_y", "RMS y_r − y", "m"),
+    ("rmse_ss_err_x", "steady-state RMS x", "m"),
+    ("rmse_ss_err_y", "steady-state RMS y", "m"),
+    ("settle_err_x", "settling x", "s"),
+    ("settle_err_y", "settling y", "s"),
+    ("effort_w", "effort ∫w² dt", "rad²/s"),
+    ("lateral_speed_rms", "RMS sideways speed", "m/s"),
+)
+
+
+def _markdown_table(table) -> str:
+    head = ["controller", "plant", "status"] + [f"{h} [{u}]" for _, h, u in REPORT_COLUMNS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for row in table.itertuples(index=False):
+        values = [f"{getattr(row, c):.4g}" for c, _, _ in REPORT_COLUMNS]
+        plant = PLANT_LABELS.get(row.plant, row.plant)
+        lines.append("| " + " | ".join([row.controller, plant, row.status, *values]) + " |")
+    return "\n".join(lines)
+
+
+def report_section(folder, results, engine="direct", subfolder="physics") -> str:
+    """The report's "kinematic vs physics plant" section: run, write files, return markdown.
+
+    Parameters
+    ----------
+    folder : path-like
+        The report's folder; ``plants.csv`` and ``plants.png`` go into ``folder/subfolder``.
+    results : sequence of wmrctl.simulate.SimulationResult
+        The report's runs of both controllers on one plant; the same scenario is run here on
+        the other plant (so the report's own runs are not repeated).
+    engine : {"direct", "interconnect"}
+        Engine of the runs made here (they give the same time series).
+    subfolder : str
+        Sub-folder of ``folder`` for the files (created).
+
+    Returns
+    -------
+    str
+        Markdown: a ``##`` heading, what the physics plant is, the table and the figure, with
+        links relative to ``folder``. Without the optional ``mujoco`` package, a short section
+        saying so (the rest of the report does not need it).
+    """
+    from pathlib import Path
+
+    from .mujoco_robot import MujocoNotInstalledError
+    from .simulate import simulate
+
+    heading = "## Kinematic vs MuJoCo physics plant"
+    results = list(results)
+    scenario = results[0].scenario
+    other = "kinematic" if scenario.plant.model == "mujoco" else "mujoco"
+    try:
+        extra = [
+            simulate(plant_scenario(scenario, other), r.controller, engine=engine) for r in results
+        ]
+    except MujocoNotInstalledError as exc:
+        return f"{heading}\n\nNot run: {exc}.\n"
+    out = Path(folder) / subfolder
+    out.mkdir(parents=True, exist_ok=True)
+    table = write_comparison(out, results + extra)
+    mj = scenario.mujoco
+    text = [
+        heading,
+        "",
+        "Both controllers, unchanged, on the kinematic unicycle of eq. (1) and on a MuJoCo "
+        "rigid-body robot (`wmrctl/mujoco_plant.py`): a "
+        f"{mj.chassis_mass:g} kg chassis on two {mj.wheel_mass:g} kg wheels of radius "
+        f"{mj.wheel_radius:g} m, {mj.track_width:g} m apart, driven by velocity servos "
+        f"(gain {mj.servo_gain:g} N·m·s/rad, torque limit {mj.torque_limit:g} N·m) on a floor "
+        f"of friction {mj.floor_friction:g}. On the physics plant Δ = "
+        f"{scenario.plant.uncertainty:g} is a wheel-radius mismatch (the controller assumes "
+        "r / (1 + Δ)) and d(t) is a force and torque on the chassis "
+        f"({mj.disturbance_force_gain:g} N per m/s, {mj.disturbance_torque_gain:g} N·m per "
+        "rad/s), which friction and the servos resist, where the kinematic plant adds d(t) "
+        "to the velocity. The sideways speed of the axle midpoint measures wheel slip on the "
+        "physics plant; on the kinematic plant it is the sideways part of d(t).",
+        "",
+        _markdown_table(table),
+        "",
+        f"All metric columns: [`{subfolder}/plants.csv`]({subfolder}/plants.csv).",
+        "",
+        f"![Kinematic vs MuJoCo plant]({subfolder}/plants.png)",
+        "",
+    ]
+    return "\n".join(text)
 
 
 def summary(table) -> str:
