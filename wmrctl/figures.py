@@ -1,0 +1,272 @@
+"""The paper's figures and the fuzzy controllers made visible, for the reproduction report.
+
+Every function takes results of :func:`wmrctl.simulate` (or the FLCs of a scenario) and returns a
+matplotlib ``Figure``; :func:`wmrctl.plots.save` writes it. The style (colours, line widths,
+controller labels) is :mod:`wmrctl.plots`' so that the report's figures and those of
+``wmrctl compare`` look alike. Figure numbers in titles refer to the paper (Figs. 4-7).
+
+The FLC figures show both the normalised universe on which Tables I-II and eq. (12) live and the
+physical units the loop sees: ``v_fb = TABLE_SIGN·k_v·FLC1(e_x/s_ex, ∫e_x/s_iex)`` [m/s] and
+``w_fb = TABLE_SIGN·k_w·FLC2(e_y/s_ey, e_θ/s_eθ)`` [rad/s] (:mod:`wmrctl.controllers`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import plots
+from .controllers import TABLE_SIGN
+from .diagram import make_flcs
+from .fuzzy import TERMS
+from .plots import plt  # pyplot with the Agg backend that plots selects
+
+# The four FLC inputs: (symbol, unit, index into [fuzzy] input_scale).
+FLC_INPUTS = (
+    ("e_x", "m", 0),
+    ("∫e_x dt", "m·s", 1),
+    ("e_y", "m", 2),
+    ("e_θ", "rad", 3),
+)
+
+
+def _label(result):
+    return plots.LABELS.get(result.controller, result.controller)
+
+
+def _finish(ax, xlabel, ylabel, legend=True):
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    if legend:
+        ax.legend(loc="best", fontsize=8)
+
+
+def reference_velocities_figure(result):
+    """Fig. 4: the reference linear and angular velocities v_r (eq. 6) and w_r (eq. 7)."""
+    ts = result.timeseries
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.0), sharex=True, layout="constrained")
+    for ax, col, ylabel, name in (
+        (axes[0], "v_ref", "v_r [m/s]", "v_r (eq. 6)"),
+        (axes[1], "w_ref", "w_r [rad/s]", "w_r (eq. 7)"),
+    ):
+        ax.plot(ts["time"], ts[col], label=name, **plots.STYLE["reference"])
+        ax.axhline(0.0, color="0.6", linewidth=0.8)
+        _finish(ax, "", ylabel)
+    axes[-1].set_xlabel("time [s]")
+    kind = result.scenario.reference.kind
+    fig.suptitle(f"Fig. 4 — reference velocities of the {kind}")
+    return fig
+
+
+def path_figure(results):
+    """Fig. 5: the reference path and both robots' paths, start and direction marked."""
+    kind = results[0].scenario.reference.kind
+    return plots.path_figure(
+        results, title=f"Fig. 5 — tracking of the {kind} under disturbance and uncertainty"
+    )
+
+
+def disturbance_figure(result):
+    """Fig. 6: the disturbance d(t) of eq. (1), at the sample times."""
+    ts = result.timeseries
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.0), sharex=True, layout="constrained")
+    axes[0].plot(ts["time"], ts["d_x"], label="d_x", color="tab:green", linewidth=1.4)
+    axes[0].plot(ts["time"], ts["d_y"], label="d_y", color="tab:purple", linewidth=1.4)
+    _finish(axes[0], "", "d_x, d_y [m/s]")
+    axes[1].plot(ts["time"], ts["d_theta"], label="d_θ", color="tab:brown", linewidth=1.4)
+    _finish(axes[1], "time [s]", "d_θ [rad/s]")
+    kind = result.scenario.disturbance.kind
+    fig.suptitle(f"Fig. 6 — disturbance signals d(t) ({kind})")
+    return fig
+
+
+def error_figure(results, column, ylabel, title):
+    """One error signal of every controller against time (Figs. 7a, 7b and e_θ)."""
+    fig, ax = plt.subplots(figsize=(7.5, 3.8), layout="constrained")
+    for r in results:
+        ts = r.timeseries
+        ax.plot(ts["time"], ts[column], label=_label(r), **plots._style(r.controller))
+    ax.axhline(0.0, color="0.6", linewidth=0.8)
+    band = results[0].scenario.metrics.band
+    if column.startswith("err_"):
+        for sign in (-1, 1):
+            ax.axhline(sign * band, color="0.6", linewidth=0.8, linestyle=":")
+        ax.plot([], [], color="0.6", linestyle=":", label=f"settling band ±{band:g} m")
+    _finish(ax, "time [s]", ylabel)
+    ax.set_title(title)
+    return fig
+
+
+def commands_figure(results):
+    """The commands v, w of both controllers against v_r, w_r."""
+    return plots.commands_figure(results, title="Velocity commands of both controllers")
+
+
+def feedforward_feedback_figure(result):
+    """The proposed controller's command split into its feed-forward and fuzzy feedback parts."""
+    ts = result.timeseries
+    fig, axes = plt.subplots(2, 1, figsize=(7.5, 5.5), sharex=True, layout="constrained")
+    for ax, sym, unit in ((axes[0], "v", "m/s"), (axes[1], "w", "rad/s")):
+        ax.plot(ts["time"], ts[f"{sym}_ref"], label=f"{sym}_r", **plots.STYLE["reference"])
+        ax.plot(ts["time"], ts[f"{sym}_ff"], label=f"{sym}_ff (eq. 9)", color="tab:green", lw=1.3)
+        ax.plot(ts["time"], ts[f"{sym}_fb"], label=f"{sym}_fb (FLC)", color="tab:orange", lw=1.3)
+        ax.plot(ts["time"], ts[sym], label=f"{sym} = {sym}_ff + {sym}_fb", color="tab:blue", lw=1)
+        ax.axhline(0.0, color="0.6", linewidth=0.8)
+        _finish(ax, "", f"{sym} [{unit}]")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(
+        "Proposed controller: feed-forward and fuzzy feedback parts of the command (eq. 8)"
+    )
+    return fig
+
+
+def _input_scales(scenario):
+    return [float(v) for v in scenario.fuzzy.input_scale]
+
+
+def membership_figure(scenario):
+    """Membership functions (eq. 13) of the four FLC inputs, in physical units.
+
+    Each panel's bottom axis is the physical input, its top axis the normalised universe
+    [-1, 1]; beyond the universe the input is clipped, which the shaded margins show.
+    """
+    flc = make_flcs(scenario.fuzzy)[0]  # both FLCs share σ and heights (make_flcs)
+    scales = _input_scales(scenario)
+    fig, axes = plt.subplots(2, 2, figsize=(9.0, 6.2), layout="constrained")
+    xn = np.linspace(-1.25, 1.25, 501)
+    mu = flc.membership(np.clip(xn, -1.0, 1.0))
+    colours = plt.get_cmap("coolwarm")(np.linspace(0.0, 1.0, len(TERMS)))
+    for ax, (sym, unit, k) in zip(axes.flat, FLC_INPUTS, strict=True):
+        s = scales[k]
+        for j, term in enumerate(TERMS):
+            ax.plot(xn * s, mu[:, j], color=colours[j], linewidth=1.4, label=term)
+        for side in (-1, 1):
+            ax.axvspan(side * s, side * 1.25 * s, color="0.9", zorder=0)
+        ax.set_xlim(-1.25 * s, 1.25 * s)
+        ax.set_ylim(0.0, 1.08)
+        flc_no = 1 if k < 2 else 2
+        ax.set_title(f"FLC {flc_no} input {sym} (scale {s:g} {unit})", fontsize=10)
+        _finish(ax, f"{sym} [{unit}]", "membership μ", legend=False)
+        top = ax.secondary_xaxis("top", functions=(lambda x, s=s: x / s, lambda x, s=s: x * s))
+        top.set_xlabel("normalised input", fontsize=8)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside right center", fontsize=8, title="term")
+    sigma = scenario.fuzzy.sigma
+    fig.suptitle(
+        f"Gaussian membership functions of the FLC inputs (eq. 13), σ = {sigma:g} normalised\n"
+        "shaded: beyond the universe [-1, 1], where the input is clipped"
+    )
+    return fig
+
+
+def _surface_axes(fig, pos, x1, x2, f, xlabel, ylabel, zlabel, title, azim):
+    ax = fig.add_subplot(2, 2, pos, projection="3d")
+    ax.plot_surface(x1, x2, f, cmap="viridis", linewidth=0, antialiased=True, alpha=0.95)
+    ax.set_xlabel(xlabel, fontsize=8, labelpad=2)
+    ax.set_ylabel(ylabel, fontsize=8, labelpad=2)
+    ax.set_zlabel(zlabel, fontsize=8, labelpad=2)
+    ax.tick_params(labelsize=7, pad=0)
+    ax.set_title(title, fontsize=10)
+    # Look from the surface's low corner so that its slope is not foreshortened.
+    ax.view_init(elev=28, azim=azim)
+    ax.set_box_aspect(None, zoom=0.85)
+    return ax
+
+
+def surfaces_figure(scenario, n=41):
+    """Control surfaces of FLC 1 and FLC 2 (gensurf-style), normalised and in physical units."""
+    flc_v, flc_w = make_flcs(scenario.fuzzy)
+    scales = _input_scales(scenario)
+    kv, kw = float(scenario.fuzzy.kv), float(scenario.fuzzy.kw)
+    fig = plt.figure(figsize=(10.0, 8.4), layout="constrained")
+    for col, (flc, (a, b), gain, out, unit) in enumerate(
+        (
+            (flc_v, (FLC_INPUTS[0], FLC_INPUTS[1]), kv, "v_fb", "m/s"),
+            (flc_w, (FLC_INPUTS[2], FLC_INPUTS[3]), kw, "w_fb", "rad/s"),
+        )
+    ):
+        x1, x2, f = flc.surface(n)
+        no = col + 1
+        tilde = "ṽ_fb" if no == 1 else "w̃_fb"
+        _surface_axes(
+            fig, 1 + col, x1, x2, f, f"{a[0]} (normalised)", f"{b[0]} (normalised)",
+            tilde, f"FLC {no} (Table {'I' * no}), normalised universe", 55.0,
+        )  # fmt: skip
+        sa, sb = scales[a[2]], scales[b[2]]
+        _surface_axes(
+            fig, 3 + col, x1 * sa, x2 * sb, TABLE_SIGN * gain * f, f"{a[0]} [{a[1]}]",
+            f"{b[0]} [{b[1]}]", f"{out} [{unit}]",
+            f"{out} = {'−' if TABLE_SIGN < 0 else ''}{'k_v' if no == 1 else 'k_w'}·FLC {no} "
+            f"({'k_v' if no == 1 else 'k_w'} = {gain:g} {unit}), physical units",
+            55.0 if TABLE_SIGN > 0 else -125.0,
+        )  # fmt: skip
+    fig.suptitle(
+        "Fuzzy control surfaces, eq. (12) (sign and gains of eqs. 10-11 in the bottom row)"
+    )
+    return fig
+
+
+def firing_instant(result):
+    """A transient instant worth showing: the first sample where the position error has halved.
+
+    Returns the sample index (0 if the error never halves).
+    """
+    ts = result.timeseries
+    err = np.hypot(ts["err_x"].to_numpy(), ts["err_y"].to_numpy())
+    below = np.flatnonzero(err <= 0.5 * err[0]) if err[0] > 0 else np.array([], int)
+    return int(below[0]) if below.size else 0
+
+
+def firing_figure(scenario, e, int_ex, time):
+    """Which rules fire, and how strongly, at one instant: both FLCs' normalised firing maps.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    e : array_like, shape (3,)
+        Posture error ``[e_x, e_y, e_θ]`` at the instant [m, m, rad].
+    int_ex : float
+        ∫e_x dt at the instant [m·s].
+    time : float
+        The instant [s] (for the title).
+    """
+    flc_v, flc_w = make_flcs(scenario.fuzzy)
+    s = _input_scales(scenario)
+    kv, kw = float(scenario.fuzzy.kv), float(scenario.fuzzy.kw)
+    e = np.asarray(e, dtype=float)
+    cases = (
+        (flc_v, (e[0] / s[0], int_ex / s[1]), ("e_x", "∫e_x"), (e[0], int_ex), ("m", "m·s"),
+         TABLE_SIGN * kv, "v_fb", "m/s"),
+        (flc_w, (e[1] / s[2], e[2] / s[3]), ("e_y", "e_θ"), (e[1], e[2]), ("m", "rad"),
+         TABLE_SIGN * kw, "w_fb", "rad/s"),
+    )  # fmt: skip
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 5.4), layout="constrained")
+    for no, (ax, (flc, xn, names, phys, units, gain, out, unit)) in enumerate(
+        zip(axes, cases, strict=True), start=1
+    ):
+        w = flc.firing(*xn)
+        im = ax.imshow(w, cmap="Blues", vmin=0.0, vmax=max(w.max(), 1e-12), origin="upper")
+        for i in range(len(TERMS)):
+            for j in range(len(TERMS)):
+                strong = w[i, j] > 0.5 * w.max()
+                ax.text(
+                    j, i, f"{flc.table[i][j]}\n{w[i, j]:.2f}", ha="center", va="center",
+                    fontsize=7, color="white" if strong else "0.2",
+                )  # fmt: skip
+        ax.set_xticks(range(len(TERMS)), TERMS)
+        ax.set_yticks(range(len(TERMS)), TERMS)
+        ax.set_xlabel(
+            f"{names[1]} term (input {xn[1]:+.2f} normalised = {phys[1]:+.3f} {units[1]})"
+        )
+        ax.set_ylabel(
+            f"{names[0]} term (input {xn[0]:+.2f} normalised = {phys[0]:+.3f} {units[0]})"
+        )
+        value = flc.evaluate(*xn)
+        ax.set_title(
+            f"FLC {no}: output {value:+.3f} → {out} = {gain * value:+.3f} {unit}", fontsize=10
+        )
+        fig.colorbar(im, ax=ax, shrink=0.8, label="normalised firing strength ξ (eq. 12)")
+    fig.suptitle(
+        f"Rule firing at t = {time:.2f} s (cell: consequent term and its share of the output)"
+    )
+    return fig

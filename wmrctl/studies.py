@@ -1,0 +1,621 @@
+"""The four linearisation studies (``wmrctl linearize``, ``analyses/lin_*.py``, the report).
+
+Each study computes with :mod:`wmrctl.linearize`, writes its CSV tables and PNG figures into a
+folder and returns a summary dict (the numbers that its README paragraph quotes, and its file
+names):
+
+1. :func:`plant_study`: ``control.linearize`` of the continuous plant along the reference
+   against the analytic Jacobian of eq. (1).
+2. :func:`error_dynamics_study`: A(t), B(t) of eq. (5) about zero error along the scenario's
+   reference and along a reference that starts from rest and stops (the built-in waypoints), the
+   finite-difference check against the simulated error map, and the controllability rank.
+3. :func:`closed_loop_study`: eigenvalues of both closed loops along the reference, analytic
+   and by ``control.linearize``, with the local natural frequency and damping.
+4. :func:`sampled_data_study`: the ZOH closed loop's spectral radius against dt and a common
+   gain factor, the dt beyond which each controller loses local stability, a check against the
+   python-control loop's own linearisation, and simulations on both sides of the boundary.
+
+:func:`run_all` runs all four; :func:`summary_markdown` turns their summaries into the README
+text. Every number in that text comes from the summaries.
+
+Decisions
+---------
+* Points along the reference: 121 (31 with ``quick``) evenly over the run's duration.
+* Gain sweep: one common factor g on every feedback gain of a controller (k_x, k_y, k_θ; or
+  k_v, k_w); g in 0.25 … 4 (0.5 … 2 with ``quick``).
+* Confirmation by simulation: near the boundary dt*, at dt = f·dt* for f on both sides, the
+  nominal loop is run twice, from the reference pose and 1 mm beside it. Local stability means
+  the two runs' posture errors converge: the *growth* (largest separation over the final
+  quarter of the run divided by the initial 1 mm) is < 1. Comparing two runs, rather than one
+  run against zero error, measures stability of the orbit the sampled loop actually follows (at
+  large dt even a stable loop keeps a tracking error from holding the command while the
+  reference turns).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import linearize as L
+from . import plots
+from .diagram import CONTROLLERS, closed_loop
+from .plots import plt  # pyplot with the Agg backend that plots selects
+from .scenario import with_overrides
+from .trajectory import _STILL_SPEED_SQ as STILL_SPEED_SQ
+from .trajectory import make_reference
+
+#: Initial offset [m] of the perturbed confirmation run.
+PERTURBATION_M = 1e-3
+#: dt factors f (dt = f·dt*) of the confirmation runs.
+CONFIRM_FACTORS = (0.7, 0.8, 0.9, 0.95, 1.05, 1.1, 1.2, 1.3)
+QUICK_CONFIRM_FACTORS = (0.8, 1.2)
+GAIN_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
+QUICK_GAIN_SCALES = (0.5, 1.0, 2.0)
+#: The plant linearisation must match the analytic Jacobian to this [1/s, -].
+PLANT_TOLERANCE = 1e-6
+
+
+def _points(scenario, quick):
+    return np.linspace(0.0, scenario.simulation.duration, 31 if quick else 121)
+
+
+def _save(fig, folder, name):
+    plots.save(fig, Path(folder) / name)
+    return name
+
+
+def _csv(df, folder, name):
+    df.to_csv(Path(folder) / name, index=False, float_format="%.10g")
+    return name
+
+
+def _label(controller):
+    return plots.LABELS.get(controller, controller)
+
+
+def _colour(controller):
+    return plots.STYLE.get(controller, {}).get("color")
+
+
+# --------------------------------------------------------------------------------------------
+# 1. Plant
+
+
+def plant_study(scenario, folder, quick=False):
+    """Study 1: the continuous plant linearised by python-control vs eq. (1)'s Jacobian."""
+    times = np.linspace(0.0, scenario.simulation.duration, 13 if quick else 25)
+    table = L.plant_linearization(scenario, times)
+    files = [_csv(table, folder, "plant_jacobian.csv")]
+    fig, ax = plt.subplots(figsize=(7.5, 3.8), layout="constrained")
+    for col, label in (
+        ("max_abs_dA", "∂q̇/∂q (A)"), ("max_abs_dB", "∂q̇/∂u (B)"), ("max_abs_dBd", "∂q̇/∂d (I)")
+    ):  # fmt: skip
+        ax.semilogy(table["time"], np.maximum(table[col], 1e-17), "o-", ms=3, label=label)
+    ax.axhline(PLANT_TOLERANCE, color="0.4", linestyle=":", label="tolerance 1e-6")
+    ax.set_xlabel("time along the reference [s]")
+    ax.set_ylabel("largest |ct.linearize − analytic|")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title("Study 1 — plant (eq. 1): control.linearize vs the analytic Jacobian")
+    files.append(_save(fig, folder, "plant_jacobian.png"))
+    worst = {c: float(table[c].max()) for c in ("max_abs_dA", "max_abs_dB", "max_abs_dBd")}
+    return {"points": len(table), "worst": worst, "files": files}
+
+
+# --------------------------------------------------------------------------------------------
+# 2. Error dynamics
+
+
+def stopping_reference(scenario):
+    """A reference that starts from rest and stops: the built-in waypoints, 5 s past the stop."""
+    stop = with_overrides(scenario, {"reference": {"kind": "waypoints"}})
+    ref = make_reference(stop.reference, 1.0)
+    horizon = ref.end_time + 5.0
+    return make_reference(stop.reference, horizon), horizon
+
+
+def error_dynamics_study(scenario, folder, quick=False):
+    """Study 2: A(t), B(t) of eq. (5), their FD check and the controllability rank."""
+    n = 31 if quick else 121
+    substeps = scenario.simulation.substeps
+    ref = L.reference_of(scenario)
+    main = L.error_dynamics_table(
+        ref, _points(scenario, quick), scenario.reference.kind, substeps, 1 if quick else 4
+    )
+    stop_ref, horizon = stopping_reference(scenario)
+    # Include the instants where the waypoint reference starts (t = 0) and stops exactly.
+    t_stop = np.union1d(np.linspace(0.0, horizon, n), [stop_ref.end_time])
+    stop = L.error_dynamics_table(
+        stop_ref, t_stop, "waypoints (stops)", substeps, 1 if quick else 4
+    )
+    table = pd.concat([main, stop], ignore_index=True)
+    files = [_csv(table, folder, "error_dynamics.csv")]
+
+    fig, axes = plt.subplots(3, 2, figsize=(11.0, 7.6), sharex="col", layout="constrained")
+    for col, (name, df) in enumerate(((scenario.reference.kind, main), ("waypoints", stop))):
+        ax = axes[0, col]
+        ax.plot(df["time"], df["v_ref"], color="tab:blue", label="v_r [m/s]")
+        ax.plot(df["time"], df["w_ref"], color="tab:orange", label="w_r [rad/s]")
+        ax.axhline(0.0, color="0.6", linewidth=0.8)
+        ax.set_ylabel("v_r [m/s], w_r [rad/s]")
+        ax.set_title(f"{name} reference" + (" (starts from rest, stops)" if col else ""))
+        ax.legend(fontsize=8, loc="best")
+        ax = axes[1, col]
+        for k in (1, 2, 3):
+            ax.semilogy(df["time"], np.maximum(df[f"sv_{k}"], 1e-17), label=f"σ_{k}")
+        ax.set_ylabel("singular values of [B AB A²B]")
+        ax.legend(fontsize=8, loc="best")
+        ax = axes[2, col]
+        ax.step(df["time"], df["rank"], where="mid", color="k", label="controllability rank")
+        ax.set_ylim(1.5, 3.5)
+        ax.set_yticks([2, 3])
+        ax.set_ylabel("rank")
+        ax.set_xlabel("time [s]")
+        ax.legend(fontsize=8, loc="lower right")
+        for a in axes[:, col]:
+            a.grid(True, which="both", alpha=0.3)
+    fig.suptitle(
+        "Study 2 — error dynamics (eq. 5) about zero error: linear controllability is lost "
+        "where v_r = w_r = 0"
+    )
+    files.append(_save(fig, folder, "error_dynamics.png"))
+
+    # "Stands still" as the reference defines it (below its speed threshold w_r is set to 0).
+    still = (stop["v_ref"] ** 2 <= STILL_SPEED_SQ) & (stop["w_ref"] == 0)
+    dropped = stop["rank"] < 3
+    return {
+        "kind": scenario.reference.kind,
+        "min_rank_main": int(main["rank"].min()),
+        "min_sv_main": float(main["sv_3"].min()),
+        "stop_points": int(len(stop)),
+        "stop_dropped": int(dropped.sum()),
+        "stop_still": int(still.sum()),
+        "drop_exactly_where_still": bool((dropped == still).all()),
+        "stop_time": float(stop_ref.end_time),
+        "stop_direction": stop.loc[dropped, ["dir_e_x", "dir_e_y", "dir_e_theta"]]
+        .abs()
+        .max()
+        .tolist()
+        if dropped.any()
+        else None,
+        "fd_worst_A": float(np.nanmax(table["fd_max_abs_dA"])),
+        "fd_worst_B": float(np.nanmax(table["fd_max_abs_dB"])),
+        "files": files,
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# 3. Closed loops, continuous
+
+
+def closed_loop_study(scenario, folder, quick=False):
+    """Study 3: eigenvalues, natural frequency and damping of both linearised closed loops."""
+    times = _points(scenario, quick)
+    r = L.reference_of(scenario)(times)
+    rows, summary, checks = [], {}, {}
+    for c in CONTROLLERS:
+        M = L.closed_loop_matrix(scenario, c, r.v, r.w)
+        M_ct = L.closed_loop_by_linearize(scenario, c, times)
+        checks[c] = float(np.max(np.abs(M - M_ct)))
+        lam = L.sorted_eigenvalues(M)
+        wn, zeta = L.modes(lam)
+        for j in range(lam.shape[1]):
+            rows.append(
+                pd.DataFrame(
+                    {
+                        "controller": c, "time": times, "v_ref": r.v, "w_ref": r.w, "mode": j,
+                        "real": lam[:, j].real, "imag": lam[:, j].imag, "wn": wn[:, j],
+                        "zeta": zeta[:, j],
+                    }
+                )
+            )  # fmt: skip
+        dom = np.argmax(lam.real, axis=1)
+        pick = np.arange(times.size)
+        summary[c] = {
+            "max_real": float(lam.real.max()),
+            "dominant_wn": (float(wn[pick, dom].min()), float(wn[pick, dom].max())),
+            "dominant_zeta": (float(np.nanmin(zeta[pick, dom])), float(np.nanmax(zeta[pick, dom]))),
+            "min_zeta": float(np.nanmin(zeta)),
+            "wn": (float(wn.min()), float(wn.max())),
+            "states": L.state_labels(c),
+        }
+        if c == "fuzzy":
+            K_e, K_i = L.feedback_gains(scenario, c, 0.0)
+            summary[c]["gains"] = {
+                "v_fb per e_x [1/s]": float(K_e[0, 0]),
+                "v_fb per ∫e_x [1/s²]": float(K_i[0, 0]),
+                "w_fb per e_y [rad/(m·s)]": float(K_e[1, 1]),
+                "w_fb per e_θ [1/s]": float(K_e[1, 2]),
+            }
+    table = pd.concat(rows, ignore_index=True)
+    files = [_csv(table, folder, "closed_loop_eigenvalues.csv")]
+    modes = pd.DataFrame(
+        [
+            {
+                "controller": c, "states": " ".join(s["states"]), "max_real_eig": s["max_real"],
+                "dominant_wn_min": s["dominant_wn"][0], "dominant_wn_max": s["dominant_wn"][1],
+                "dominant_zeta_min": s["dominant_zeta"][0],
+                "dominant_zeta_max": s["dominant_zeta"][1], "min_zeta_all_modes": s["min_zeta"],
+                "max_abs_analytic_minus_ct_linearize": checks[c],
+            }
+            for c, s in summary.items()
+        ]
+    )  # fmt: skip
+    files.append(_csv(modes, folder, "closed_loop_modes.csv"))
+
+    fig, axes = plt.subplots(2, 2, figsize=(11.0, 7.6), layout="constrained")
+    ax = axes[0, 0]
+    for c in CONTROLLERS:
+        d = table[table["controller"] == c]
+        ax.scatter(d["real"], d["imag"], s=6, color=_colour(c), label=_label(c), alpha=0.6)
+    ax.axvline(0.0, color="0.6", linewidth=0.8)
+    ax.set_xlabel("Re λ [1/s]")
+    ax.set_ylabel("Im λ [rad/s]")
+    ax.set_title("Eigenvalues along the reference (all points)")
+    ax.legend(fontsize=8, loc="best")
+    for ax, col, ylabel, title in (
+        (axes[0, 1], "real", "Re λ [1/s]", "Real parts over time"),
+        (axes[1, 0], "wn", "ω_n = |λ| [rad/s]", "Natural frequency of each mode"),
+        (axes[1, 1], "zeta", "ζ = −Re λ / |λ|", "Damping ratio of each mode"),
+    ):
+        for c in CONTROLLERS:
+            d = table[table["controller"] == c]
+            ax.scatter(d["time"], d[col], s=5, color=_colour(c), label=_label(c), alpha=0.6)
+        ax.set_xlabel("time along the reference [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        ax.legend(fontsize=8, loc="best")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(
+        "Study 3 — closed loops linearised about zero error along the "
+        f"{scenario.reference.kind} (frozen time, nominal plant)"
+    )
+    files.append(_save(fig, folder, "closed_loop_eigenvalues.png"))
+    return {"controllers": summary, "ct_check": checks, "files": files}
+
+
+# --------------------------------------------------------------------------------------------
+# 4. Sampled data
+
+
+def _confirm_scenario(scenario, dt, offset):
+    """The nominal loop at sample time dt, starting ``offset`` m beside the reference pose."""
+    r0 = make_reference(scenario.reference, scenario.simulation.duration)(0.0)
+    n = max(8, round(scenario.simulation.duration / dt))
+    return with_overrides(
+        L.nominal(scenario),
+        {
+            "simulation.dt": dt,
+            "simulation.duration": n * dt,
+            "simulation.initial_pose": [float(r0.x) + offset, float(r0.y), float(r0.theta)],
+        },
+    )
+
+
+def perturbation_growth(scenario, controller, dt, engine="interconnect"):
+    """Growth of a 1 mm initial perturbation of the sampled nominal loop at sample time dt.
+
+    Returns
+    -------
+    growth : float
+        Largest separation of the two runs' posture errors over the final quarter of the run,
+        divided by :data:`PERTURBATION_M` (inf if a run diverged).
+    time : numpy.ndarray
+    separation : numpy.ndarray
+        |e_perturbed − e_on_reference| at every sample [m, rad combined].
+    statuses : tuple of str
+    """
+    from .simulate import simulate
+
+    runs = [
+        simulate(_confirm_scenario(scenario, dt, off), controller, engine=engine)
+        for off in (0.0, PERTURBATION_M)
+    ]
+    e = [r.timeseries[["e_x", "e_y", "e_theta"]].to_numpy() for r in runs]
+    sep = np.linalg.norm(e[1] - e[0], axis=1)
+    t = runs[0].timeseries["time"].to_numpy()
+    final = t >= t[-1] - 0.25 * (t[-1] - t[0])
+    diverged = any(r.status == "diverged" for r in runs) or not np.all(np.isfinite(sep[final]))
+    growth = float("inf") if diverged else float(np.max(sep[final]) / PERTURBATION_M)
+    return growth, t, sep, tuple(r.status for r in runs)
+
+
+def sampled_data_study(scenario, folder, quick=False, engine="interconnect"):
+    """Study 4: local stability of the sampled loops against dt and the gains."""
+    times = _points(scenario, quick)
+    reference = L.reference_of(scenario)
+    dt0 = scenario.simulation.dt
+    grid = np.geomspace(min(0.005, dt0), 10.0, 25 if quick else 90)
+    scales = QUICK_GAIN_SCALES if quick else GAIN_SCALES
+    rho_rows, bound_rows = [], []
+    boundary = {}
+    for c in CONTROLLERS:
+        for g in scales:
+            dt_star, rho = L.stability_boundary(scenario, c, times, grid, g, reference)
+            rho_rows.append(
+                pd.DataFrame({"controller": c, "gain_scale": g, "dt": grid, "rho_max": rho})
+            )
+            bound_rows.append({"controller": c, "gain_scale": g, "dt_star": dt_star})
+            if g == 1.0:
+                boundary[c] = dt_star
+    rho_table = pd.concat(rho_rows, ignore_index=True)
+    bounds = pd.DataFrame(bound_rows)
+    files = [
+        _csv(rho_table, folder, "sampled_rho.csv"),
+        _csv(bounds, folder, "sampled_boundary.csv"),
+    ]
+    at_dt = {
+        c: float(np.max(L.rho_along(scenario, c, times, dt0, 1.0, reference))) for c in CONTROLLERS
+    }
+
+    # The python-control loop's own linearisation against the ZOH model.
+    check_rows = []
+    check_times = times[:: max(1, times.size // (6 if quick else 12))]
+    for c in CONTROLLERS:
+        for dt in (dt0, 0.8 * boundary[c]) if np.isfinite(boundary[c]) else (dt0,):
+            sc = with_overrides(scenario, {"simulation.dt": dt, "simulation.duration": dt * round(
+                scenario.simulation.duration / dt)})  # fmt: skip
+            loop = closed_loop(L.nominal(sc), c)
+            for t in check_times:
+                rho_loop = float(L.spectral_radius(L.loop_error_map(sc, c, t, loop)))
+                rho_zoh = float(L.rho_along(scenario, c, [t], dt, 1.0, reference)[0])
+                check_rows.append(
+                    {"controller": c, "dt": dt, "time": t, "rho_loop": rho_loop,
+                     "rho_zoh": rho_zoh, "abs_diff": abs(rho_loop - rho_zoh)}
+                )  # fmt: skip
+    check = pd.DataFrame(check_rows)
+    files.append(_csv(check, folder, "sampled_loop_check.csv"))
+
+    # Simulations on both sides of the boundary.
+    factors = QUICK_CONFIRM_FACTORS if quick else CONFIRM_FACTORS
+    confirm_rows, traces = [], []
+    for c in CONTROLLERS:
+        if not np.isfinite(boundary[c]):
+            continue
+        for f in factors:
+            dt = f * boundary[c]
+            growth, t, sep, statuses = perturbation_growth(scenario, c, dt, engine)
+            predicted = "stable" if f < 1 else "unstable"
+            observed = "stable" if growth < 1 else "unstable"
+            confirm_rows.append(
+                {"controller": c, "factor": f, "dt": dt, "predicted": predicted,
+                 "growth": growth, "observed": observed, "agrees": predicted == observed,
+                 "status_on_reference": statuses[0], "status_perturbed": statuses[1]}
+            )  # fmt: skip
+            traces.append((c, f, t, sep))
+    confirm = pd.DataFrame(confirm_rows)
+    files.append(_csv(confirm, folder, "sampled_confirmation.csv"))
+
+    files.append(
+        _save(_rho_figure(rho_table, bounds, boundary, dt0, scenario), folder, "sampled_rho.png")
+    )
+    files.append(_save(_confirm_figure(traces, boundary), folder, "sampled_confirmation.png"))
+    return {
+        "dt": dt0,
+        "boundary": boundary,
+        "rho_at_dt": at_dt,
+        "bounds": bounds,
+        "loop_check_worst": float(check["abs_diff"].max()) if len(check) else float("nan"),
+        "loop_check_worst_small_dt": float(check.loc[check["dt"] == dt0, "abs_diff"].max()),
+        "confirm": confirm,
+        "files": files,
+    }
+
+
+def _rho_figure(rho_table, bounds, boundary, dt0, scenario):
+    fig, axes = plt.subplots(1, 3, figsize=(14.0, 4.6), layout="constrained")
+    ax = axes[0]
+    for c in CONTROLLERS:
+        d = rho_table[(rho_table["controller"] == c) & (rho_table["gain_scale"] == 1.0)]
+        ax.semilogx(d["dt"], d["rho_max"], color=_colour(c), label=_label(c))
+        if np.isfinite(boundary[c]):
+            ax.axvline(boundary[c], color=_colour(c), linestyle="--", linewidth=1,
+                       label=f"dt* = {boundary[c]:.3g} s")  # fmt: skip
+    ax.axhline(1.0, color="k", linewidth=0.9, label="ρ = 1")
+    ax.axvline(dt0, color="0.5", linestyle=":", label=f"scenario dt = {dt0:g} s")
+    ax.set_xlabel("sample time dt [s]")
+    ax.set_ylim(0.6, 1.6)
+    ax.set_ylabel("max over the reference of ρ(Φ)")
+    ax.set_title("Spectral radius vs dt (scenario gains)")
+    ax.legend(fontsize=7, loc="upper left")
+    for ax, c in zip(axes[1:], CONTROLLERS, strict=True):
+        d = rho_table[rho_table["controller"] == c]
+        scales = np.sort(d["gain_scale"].unique())
+        grid = np.sort(d["dt"].unique())
+        Z = d.pivot(index="gain_scale", columns="dt", values="rho_max").loc[scales, grid].to_numpy()
+        # Linear colours centred on ρ = 1 and capped: what matters is which side of 1.
+        mesh = ax.pcolormesh(grid, scales, Z, cmap="RdBu_r", vmin=0.5, vmax=1.5,
+                             shading="nearest")  # fmt: skip
+        b = bounds[bounds["controller"] == c]
+        ax.plot(b["dt_star"], b["gain_scale"], "k.-", label="boundary ρ = 1 (dt*)")
+        ax.set_xscale("log")
+        ax.set_yscale("log", base=2)
+        ax.set_xlabel("sample time dt [s]")
+        ax.set_ylabel("gain factor g (all feedback gains × g)")
+        ax.set_title(f"{_label(c)}: ρ_max")
+        ax.legend(fontsize=7, loc="upper right")
+        fig.colorbar(mesh, ax=ax, label="ρ_max (> 1: unstable; colours capped at 1.5)")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.3)
+    fig.suptitle(
+        f"Study 4 — sampled-data (ZOH) closed loops about zero error along the "
+        f"{scenario.reference.kind}: largest eigenvalue magnitude"
+    )
+    return fig
+
+
+def _confirm_figure(traces, boundary):
+    fig, axes = plt.subplots(1, 2, figsize=(12.0, 4.4), layout="constrained", sharey=True)
+    for ax, c in zip(axes, CONTROLLERS, strict=True):
+        mine = [tr for tr in traces if tr[0] == c]
+        cmap = plt.get_cmap("coolwarm")
+        for _, f, t, sep in mine:
+            colour = cmap(0.15 if f < 1 else 0.85)
+            alpha = 0.4 + 0.6 * min(1.0, abs(f - 1.0) / 0.3)
+            side = "stable" if f < 1 else "unstable"
+            label = f"dt = {f:g}·dt* ({side} predicted)"
+            ax.semilogy(t, np.maximum(sep, 1e-16), color=colour, alpha=alpha, label=label)
+        ax.axhline(PERTURBATION_M, color="k", linewidth=0.8, linestyle=":", label="initial 1 mm")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("|e_perturbed − e| (m, rad)")
+        dt_star = boundary.get(c, float("nan"))
+        ax.set_title(f"{_label(c)}: dt* = {dt_star:.3g} s")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+    fig.suptitle(
+        "Study 4 — simulation near the boundary: a 1 mm initial perturbation decays below dt* "
+        "and grows above it (nominal plant)"
+    )
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# All four, and their text
+
+
+def run_all(scenario, folder, quick=False, engine="interconnect", progress=None):
+    """Run the four studies into ``folder`` (created if missing); return their summaries."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda msg: None)
+    out = {}
+    say("study 1: plant")
+    out["plant"] = plant_study(scenario, folder, quick)
+    say("study 2: error dynamics")
+    out["error_dynamics"] = error_dynamics_study(scenario, folder, quick)
+    say("study 3: closed loops")
+    out["closed_loop"] = closed_loop_study(scenario, folder, quick)
+    say("study 4: sampled data")
+    out["sampled"] = sampled_data_study(scenario, folder, quick, engine)
+    (folder / "README.md").write_text(
+        f"# Linearisation studies: {scenario.name}\n\n" + summary_markdown(out) + "\n",
+        encoding="utf-8",
+    )
+    return out
+
+
+def _links(files, prefix):
+    return ", ".join(f"[`{f}`]({prefix}{f})" for f in files)
+
+
+def _g(v, digits=3):
+    if v is None or (isinstance(v, float) and not np.isfinite(v)):
+        return "n/a" if v is None or np.isnan(v) else "∞"
+    return f"{v:.{digits}g}"
+
+
+def summary_markdown(summary, prefix=""):
+    """The studies' README text: what each found, with its numbers and links to its files."""
+    p, e, c, s = (summary[k] for k in ("plant", "error_dynamics", "closed_loop", "sampled"))
+    lines = []
+    w = p["worst"]
+    ok = max(w.values()) <= PLANT_TOLERANCE
+    lines += [
+        "### 1. Plant (eq. 1): `control.linearize` vs the analytic Jacobian",
+        "",
+        f"At {p['points']} points along the reference (reference pose and velocities, the "
+        "scenario's Δ), the largest differences are "
+        f"{_g(w['max_abs_dA'])} in ∂q̇/∂q, {_g(w['max_abs_dB'])} in ∂q̇/∂u and "
+        f"{_g(w['max_abs_dBd'])} in ∂q̇/∂d: "
+        + ("within" if ok else "**beyond**")
+        + f" the {PLANT_TOLERANCE:g} tolerance (python-control's forward difference, step 1e-6). "
+        + _links(p["files"], prefix),
+        "",
+        "### 2. Error dynamics (eq. 5) about zero error; controllability",
+        "",
+        "A(t) = [[0, w_r, 0], [−w_r, 0, v_r], [0, 0, 0]], B = [[−1, 0], [0, 0], [0, −1]]; "
+        "against a central finite-difference linearisation of the simulated error map (sampled "
+        f"plant step, then eq. 4) the largest differences are {_g(e['fd_worst_A'])} (A) and "
+        f"{_g(e['fd_worst_B'])} (B). Along the {e['kind']} the Kalman rank of [B AB A²B] is "
+        f"{e['min_rank_main']} everywhere (smallest singular value {_g(e['min_sv_main'])}). "
+        f"Along a waypoint reference that starts from rest and stops at "
+        f"t = {_g(e['stop_time'], 4)} s, the rank drops to 2 at {e['stop_dropped']} of "
+        f"{e['stop_points']} points, and v_r = w_r = 0 at {e['stop_still']}: "
+        + (
+            "the rank drops exactly where the reference stands still"
+            if e["drop_exactly_where_still"]
+            else "**the drop and the standstill do not coincide**"
+        )
+        + (
+            f"; the direction lost is e_y (|components| e_x, e_y, e_θ: "
+            f"{', '.join(_g(v) for v in e['stop_direction'])}): a sideways error cannot be "
+            "corrected to first order by v and w when the reference does not move, the "
+            "nonholonomic constraint."
+            if e["stop_direction"] is not None
+            else "."
+        )
+        + " "
+        + _links(e["files"], prefix),
+        "",
+        "### 3. Closed loops about zero error along the reference (continuous, frozen time)",
+        "",
+        "| controller | states | max Re λ [1/s] | dominant ω_n [rad/s] | dominant ζ | "
+        "min ζ (all modes) | analytic vs `control.linearize` |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, d in c["controllers"].items():
+        lines.append(
+            f"| {plots.LABELS.get(name, name)} | {', '.join(d['states'])} | "
+            f"{_g(d['max_real'])} | {_g(d['dominant_wn'][0])} … {_g(d['dominant_wn'][1])} | "
+            f"{_g(d['dominant_zeta'][0])} … {_g(d['dominant_zeta'][1])} | {_g(d['min_zeta'])} | "
+            f"{_g(c['ct_check'][name])} |"
+        )
+    gains = c["controllers"]["fuzzy"].get("gains", {})
+    lines += [
+        "",
+        "Backstepping linearised: δu = [[k_x, 0, 0], [0, v_r k_y, v_r k_θ]] δe. The fuzzy "
+        "feedback linearised through the FLC slopes at the origin: "
+        + ", ".join(f"{k} = {_g(v, 4)}" for k, v in gains.items())
+        + "; the feed-forward adds v_r cos e_θ (its delayed velocity error vanishes for the "
+        "nominal plant). The dominant mode is the eigenvalue with the largest real part at each "
+        "point; 'analytic vs control.linearize' is the largest entry difference against "
+        "`control.linearize` of an error-space interconnection of the same law functions "
+        "(forward difference, step 1e-6). " + _links(c["files"], prefix),
+        "",
+        "### 4. Sampled data (zero-order hold): largest eigenvalue magnitude vs dt and gains",
+        "",
+        "| controller | ρ_max at the scenario's dt | dt* (ρ_max = 1) | simulations near dt* |",
+        "|---|---|---|---|",
+    ]
+    conf = s["confirm"]
+    for name in CONTROLLERS:
+        d = conf[conf["controller"] == name] if len(conf) else conf
+        if len(d):
+            sims = "; ".join(
+                f"{r.factor:g}·dt*: growth {_g(r.growth)} ({r.observed})" for r in d.itertuples()
+            )
+            agree = int(d["agrees"].sum())
+            sims += f" — {agree} of {len(d)} agree with the prediction"
+        else:
+            sims = "no boundary found"
+        lines.append(
+            f"| {plots.LABELS.get(name, name)} | {_g(s['rho_at_dt'][name], 6)} | "
+            f"{_g(s['boundary'][name], 4)} s | {sims} |"
+        )
+    bounds = s["bounds"]
+    per_gain = "; ".join(
+        f"{plots.LABELS.get(n, n)}: "
+        + ", ".join(
+            f"g = {r.gain_scale:g} → {_g(r.dt_star)} s"
+            for r in bounds[bounds["controller"] == n].itertuples()
+        )
+        for n in CONTROLLERS
+    )
+    lines += [
+        "",
+        f"Scenario dt = {s['dt']:g} s. Φ is the ZOH closed loop about zero error (frozen "
+        "time, nominal plant), maximised over the points along the reference. Boundary dt* for "
+        f"a common factor g on all feedback gains: {per_gain}. The python-control loop of "
+        "Fig. 3 linearised by `control.linearize` and mapped to error coordinates gives the same "
+        f"spectral radius to {_g(s['loop_check_worst_small_dt'])} at the scenario's dt and "
+        f"{_g(s['loop_check_worst'])} at worst (at 0.8·dt*, where the reference turns "
+        "noticeably within one sample). Simulations: the nominal loop at dt = f·dt*, from the "
+        "reference pose and 1 mm beside it; growth = largest separation of the two runs' "
+        "errors over the final quarter / 1 mm (< 1: the perturbation decays, locally stable). "
+        + _links(s["files"], prefix),
+    ]
+    return "\n".join(lines)
