@@ -272,6 +272,20 @@ def flc_slopes(flc, h=FLC_SLOPE_STEP):
     return float(d1), float(d2)
 
 
+def flc_slope_ratio(flc, n=401):
+    """Range of the local slope ∂f/∂x1 over the universe, relative to its value at the origin.
+
+    Returns
+    -------
+    (float, float)
+        Smallest and largest ``(∂f/∂x1)(x1, x2) / (∂f/∂x1)(0, 0)`` on an n×n grid of [-1, 1]².
+    """
+    x1, _, f = flc.surface(n)
+    slope = np.gradient(f, x1[:, 0], axis=0)
+    ratio = slope / flc_slopes(flc)[0]
+    return float(ratio.min()), float(ratio.max())
+
+
 def state_labels(controller):
     """States of the linearised error-space loop: e, plus ∫e_x for the fuzzy controller."""
     check_controller(controller)

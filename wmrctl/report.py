@@ -447,7 +447,7 @@ def write_report(folder, results, *, quick=False, linearization=True, progress=N
     -------
     list of Claim
     """
-    from . import studies
+    from . import physics_report, studies
     from .animation import animate, frame_step
 
     folder = Path(folder)
@@ -468,5 +468,8 @@ def write_report(folder, results, *, quick=False, linearization=True, progress=N
         lin_text = studies.summary_markdown(lin, prefix=f"{LINEARIZATION_DIR}/")
     claims = assess_claims(results)
     text = readme_text(scenario, results, claims, figure_files, ANIMATION, lin_text)
+    say("kinematic vs MuJoCo plant")
+    # Both controllers on the other plant too, side by side (a one-line note without mujoco).
+    text += "\n" + physics_report.report_section(folder, results)
     (folder / "README.md").write_text(text, encoding="utf-8")
     return claims

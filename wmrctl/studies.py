@@ -24,9 +24,10 @@ Decisions
 * Gain sweep: one common factor g on every feedback gain of a controller (k_x, k_y, k_θ; or
   k_v, k_w); g in 0.25 … 4 (0.5 … 2 with ``quick``).
 * Confirmation by simulation: near the boundary dt*, at dt = f·dt* for f on both sides, the
-  nominal loop is run twice, from the reference pose and 1 mm beside it. Local stability means
-  the two runs' posture errors converge: the *growth* (largest separation over the final
-  quarter of the run divided by the initial 1 mm) is < 1. Comparing two runs, rather than one
+  nominal loop is run twice, from the reference pose and from 1 mm, 1 mm, 1 mrad off it (every
+  coordinate, so that every mode is excited). Local stability means the two runs' posture
+  errors converge: the *growth* (largest separation over the final quarter of the run divided
+  by the initial separation) is < 1. Comparing two runs, rather than one
   run against zero error, measures stability of the orbit the sampled loop actually follows (at
   large dt even a stable loop keeps a tracking error from holding the command while the
   reference turns).
@@ -41,14 +42,15 @@ import pandas as pd
 
 from . import linearize as L
 from . import plots
-from .diagram import CONTROLLERS, closed_loop
+from .diagram import CONTROLLERS, closed_loop, make_flcs
 from .plots import plt  # pyplot with the Agg backend that plots selects
 from .scenario import with_overrides
 from .trajectory import _STILL_SPEED_SQ as STILL_SPEED_SQ
 from .trajectory import make_reference
 
-#: Initial offset [m] of the perturbed confirmation run.
-PERTURBATION_M = 1e-3
+#: Initial pose offset [m, m, rad] of the perturbed confirmation run: every coordinate, so that
+#: every mode is excited (on a straight reference e_x decouples from e_y, e_θ).
+PERTURBATION = (1e-3, 1e-3, 1e-3)
 #: dt factors f (dt = f·dt*) of the confirmation runs.
 CONFIRM_FACTORS = (0.7, 0.8, 0.9, 0.95, 1.05, 1.1, 1.2, 1.3)
 QUICK_CONFIRM_FACTORS = (0.8, 1.2)
@@ -230,6 +232,7 @@ def closed_loop_study(scenario, folder, quick=False):
                 "w_fb per e_y [rad/(m·s)]": float(K_e[1, 1]),
                 "w_fb per e_θ [1/s]": float(K_e[1, 2]),
             }
+            summary[c]["slope_ratio"] = L.flc_slope_ratio(make_flcs(scenario.fuzzy)[0])
     table = pd.concat(rows, ignore_index=True)
     files = [_csv(table, folder, "closed_loop_eigenvalues.csv")]
     modes = pd.DataFrame(
@@ -283,7 +286,7 @@ def closed_loop_study(scenario, folder, quick=False):
 
 
 def _confirm_scenario(scenario, dt, offset):
-    """The nominal loop at sample time dt, starting ``offset`` m beside the reference pose."""
+    """The nominal loop at sample time dt, starting ``offset`` (3,) from the reference pose."""
     r0 = make_reference(scenario.reference, scenario.simulation.duration)(0.0)
     n = max(8, round(scenario.simulation.duration / dt))
     return with_overrides(
@@ -291,19 +294,23 @@ def _confirm_scenario(scenario, dt, offset):
         {
             "simulation.dt": dt,
             "simulation.duration": n * dt,
-            "simulation.initial_pose": [float(r0.x) + offset, float(r0.y), float(r0.theta)],
+            "simulation.initial_pose": [
+                float(r0.x) + offset[0],
+                float(r0.y) + offset[1],
+                float(r0.theta) + offset[2],
+            ],
         },
     )
 
 
 def perturbation_growth(scenario, controller, dt, engine="interconnect"):
-    """Growth of a 1 mm initial perturbation of the sampled nominal loop at sample time dt.
+    """Growth of a small initial perturbation of the sampled nominal loop at sample time dt.
 
     Returns
     -------
     growth : float
         Largest separation of the two runs' posture errors over the final quarter of the run,
-        divided by :data:`PERTURBATION_M` (inf if a run diverged).
+        divided by their initial separation (:data:`PERTURBATION`; inf if a run diverged).
     time : numpy.ndarray
     separation : numpy.ndarray
         |e_perturbed − e_on_reference| at every sample [m, rad combined].
@@ -313,14 +320,14 @@ def perturbation_growth(scenario, controller, dt, engine="interconnect"):
 
     runs = [
         simulate(_confirm_scenario(scenario, dt, off), controller, engine=engine)
-        for off in (0.0, PERTURBATION_M)
+        for off in ((0.0, 0.0, 0.0), PERTURBATION)
     ]
     e = [r.timeseries[["e_x", "e_y", "e_theta"]].to_numpy() for r in runs]
     sep = np.linalg.norm(e[1] - e[0], axis=1)
     t = runs[0].timeseries["time"].to_numpy()
     final = t >= t[-1] - 0.25 * (t[-1] - t[0])
     diverged = any(r.status == "diverged" for r in runs) or not np.all(np.isfinite(sep[final]))
-    growth = float("inf") if diverged else float(np.max(sep[final]) / PERTURBATION_M)
+    growth = float("inf") if diverged else float(np.max(sep[final]) / sep[0])
     return growth, t, sep, tuple(r.status for r in runs)
 
 
@@ -394,9 +401,16 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect"):
         _save(_rho_figure(rho_table, bounds, boundary, dt0, scenario), folder, "sampled_rho.png")
     )
     files.append(_save(_confirm_figure(traces, boundary), folder, "sampled_confirmation.png"))
+    # Closed form for backstepping where w_r = 0: the (e_y, e_θ) pair of Φ has
+    # |z|² = det = 1 − v k_θ dt + v² k_y dt²/2, which reaches 1 at dt = 2 k_θ / (v k_y),
+    # whatever common factor scales the gains (while the pair is complex).
+    bs = scenario.backstepping
+    v_max = float(np.max(reference(times).v))
+    pair_formula = 2.0 * bs.ktheta / (v_max * bs.ky) if bs.ky > 0 and v_max > 0 else float("nan")
     return {
         "dt": dt0,
         "boundary": boundary,
+        "bs_pair_formula": pair_formula,
         "rho_at_dt": at_dt,
         "bounds": bounds,
         "loop_check_worst": float(check["abs_diff"].max()) if len(check) else float("nan"),
@@ -449,7 +463,7 @@ def _rho_figure(rho_table, bounds, boundary, dt0, scenario):
 
 
 def _confirm_figure(traces, boundary):
-    fig, axes = plt.subplots(1, 2, figsize=(12.0, 4.4), layout="constrained", sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13.5, 4.4), layout="constrained", sharey=True)
     for ax, c in zip(axes, CONTROLLERS, strict=True):
         mine = [tr for tr in traces if tr[0] == c]
         cmap = plt.get_cmap("coolwarm")
@@ -459,15 +473,18 @@ def _confirm_figure(traces, boundary):
             side = "stable" if f < 1 else "unstable"
             label = f"dt = {f:g}·dt* ({side} predicted)"
             ax.semilogy(t, np.maximum(sep, 1e-16), color=colour, alpha=alpha, label=label)
-        ax.axhline(PERTURBATION_M, color="k", linewidth=0.8, linestyle=":", label="initial 1 mm")
+        ax.axhline(traces[0][3][0] if traces else 1e-3, color="k", linewidth=0.8, linestyle=":",
+                   label="initial separation")  # fmt: skip
         ax.set_xlabel("time [s]")
         ax.set_ylabel("|e_perturbed − e| (m, rad)")
         dt_star = boundary.get(c, float("nan"))
         ax.set_title(f"{_label(c)}: dt* = {dt_star:.3g} s")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
+    # Both panels run the same factors: one legend, outside, so that it hides no curve.
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="outside right center")
     fig.suptitle(
-        "Study 4 — simulation near the boundary: a 1 mm initial perturbation decays below dt* "
+        "Study 4 — simulation near the boundary: a small initial perturbation decays below dt* "
         "and grows above it (nominal plant)"
     )
     return fig
@@ -506,6 +523,26 @@ def _g(v, digits=3):
     if v is None or (isinstance(v, float) and not np.isfinite(v)):
         return "n/a" if v is None or np.isnan(v) else "∞"
     return f"{v:.{digits}g}"
+
+
+def _disagreement_note(confirm, slope_ratio):
+    """A sentence on the simulations that disagree with the zero-error prediction, if any."""
+    if not len(confirm) or confirm["agrees"].all():
+        return ""
+    bad = confirm[~confirm["agrees"]]
+    runs = ", ".join(
+        f"{plots.LABELS.get(r.controller, r.controller)} at {r.factor:g}·dt*"
+        for r in bad.itertuples()
+    )
+    text = f"**Disagreements**: {runs}. "
+    if (bad["controller"] == "fuzzy").any() and slope_ratio > 1:
+        text += (
+            "The prediction is about zero error; at such a dt the sampled orbit keeps errors "
+            "that move the FLCs off their origin, where the surface is up to "
+            f"{_g(slope_ratio)}× steeper, so the local gain is higher and stability is lost "
+            "at a smaller dt than predicted. "
+        )
+    return text
 
 
 def summary_markdown(summary, prefix=""):
@@ -574,7 +611,12 @@ def summary_markdown(summary, prefix=""):
         "nominal plant). The dominant mode is the eigenvalue with the largest real part at each "
         "point; 'analytic vs control.linearize' is the largest entry difference against "
         "`control.linearize` of an error-space interconnection of the same law functions "
-        "(forward difference, step 1e-6). " + _links(c["files"], prefix),
+        "(forward difference, step 1e-6). The slopes hold at the origin only: over the "
+        "universe the FLC's local slope ∂f/∂x1 ranges from "
+        f"{_g(c['controllers']['fuzzy']['slope_ratio'][0])} to "
+        f"{_g(c['controllers']['fuzzy']['slope_ratio'][1])} times its value at the origin "
+        "(Gaussian sets 1/3 apart make the surface a smoothed staircase). "
+        + _links(c["files"], prefix),
         "",
         "### 4. Sampled data (zero-order hold): largest eigenvalue magnitude vs dt and gains",
         "",
@@ -609,13 +651,18 @@ def summary_markdown(summary, prefix=""):
         "",
         f"Scenario dt = {s['dt']:g} s. Φ is the ZOH closed loop about zero error (frozen "
         "time, nominal plant), maximised over the points along the reference. Boundary dt* for "
-        f"a common factor g on all feedback gains: {per_gain}. The python-control loop of "
+        f"a common factor g on all feedback gains: {per_gain}. For backstepping at a point "
+        "with w_r = 0 the (e_y, e_θ) pair of Φ has |z|² = 1 − v_r k_θ dt + v_r² k_y dt²/2, "
+        "which reaches 1 at dt = 2 k_θ / (v_r k_y) whatever g (while the pair is complex): "
+        f"{_g(s['bs_pair_formula'], 4)} s at the largest v_r. The python-control loop of "
         "Fig. 3 linearised by `control.linearize` and mapped to error coordinates gives the same "
         f"spectral radius to {_g(s['loop_check_worst_small_dt'])} at the scenario's dt and "
         f"{_g(s['loop_check_worst'])} at worst (at 0.8·dt*, where the reference turns "
         "noticeably within one sample). Simulations: the nominal loop at dt = f·dt*, from the "
-        "reference pose and 1 mm beside it; growth = largest separation of the two runs' "
-        "errors over the final quarter / 1 mm (< 1: the perturbation decays, locally stable). "
+        "reference pose and from 1 mm, 1 mm, 1 mrad off it; growth = largest separation of "
+        "the two runs' errors over the final quarter / their initial separation (< 1: the "
+        "perturbation decays, locally stable). "
+        + _disagreement_note(conf, c["controllers"]["fuzzy"]["slope_ratio"][1])
         + _links(s["files"], prefix),
     ]
     return "\n".join(lines)
