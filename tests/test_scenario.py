@@ -56,6 +56,7 @@ def test_builtin_loads_with_every_section(paper):
         "robot",
         "metrics",
         "mujoco",
+        "montecarlo",
     }
 
 

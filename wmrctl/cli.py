@@ -195,8 +195,14 @@ def _report_commands():
     return [cmd_report, cmd_animate, cmd_linearize]
 
 
+def _montecarlo_commands():
+    from .cli_montecarlo import cmd_montecarlo
+
+    return [cmd_montecarlo]
+
+
 # name -> parser factory; a factory adds its subparser and returns the function that runs it.
-COMMANDS = [cmd_simulate, cmd_compare, cmd_scenario, *_report_commands()]
+COMMANDS = [cmd_simulate, cmd_compare, cmd_scenario, *_report_commands(), *_montecarlo_commands()]
 
 
 def build_parser():

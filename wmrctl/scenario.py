@@ -16,6 +16,7 @@ Layout of a file (every section and every key is optional; omitted ones take the
     [robot]        v_max, w_max
     [metrics]      band, steady_fraction
     [mujoco]       wheel_radius, track_width, masses, servo, floor_friction, ... (MuJoCo plant)
+    [montecarlo]   runs, seed, uncertainty, amplitude_min/max, phase_min/max, pose_offset
 
 Extending
 ---------
@@ -59,6 +60,7 @@ __all__ = [
     "Lemniscate",
     "Line",
     "Metrics",
+    "MonteCarlo",
     "Mujoco",
     "NoDisturbance",
     "Noise",
@@ -661,6 +663,60 @@ class Mujoco(Section):
             )
 
 
+#: Largest number of Monte Carlo cases (memory and time grow with it; split bigger studies).
+MAX_MONTECARLO_RUNS = 1_000_000
+
+
+@dataclass(frozen=True)
+class MonteCarlo(Section):
+    """Monte Carlo robustness study (wmrctl montecarlo): ranges sampled uniformly per case.
+
+    Each case draws Delta, the disturbance amplitude and phase per channel and an offset of the
+    initial pose, independently and uniformly within the ranges (min = max fixes a value). The
+    amplitude applies to a sinusoid, step or noise [disturbance], the phase to a sinusoid only;
+    with kind = "none" no disturbance is sampled. Both controllers run on the same cases.
+    """
+
+    runs: int = key(
+        1000,
+        "",
+        "number of sampled cases, each run by both controllers",
+        _ge(1),
+        _Check(f"<= {MAX_MONTECARLO_RUNS}", lambda v: v <= MAX_MONTECARLO_RUNS),
+    )
+    seed: int = key(0, "", "seed of the sampling (the same seed draws the same cases)", _ge(0))
+    uncertainty: Pair = key((-0.2, 0.2), "", "range [min, max] of Delta", _gt(-1))
+    amplitude_min: Triple = key(
+        (0.0, 0.0, 0.0), _CHANNELS, "lowest disturbance amplitude [x, y, theta]", _ge(0)
+    )
+    amplitude_max: Triple = key(
+        (0.04, 0.04, 0.1), _CHANNELS, "highest disturbance amplitude [x, y, theta]", _ge(0)
+    )
+    phase_min: Triple = key((0.0, 0.0, 0.0), "rad", "lowest sinusoid phase [x, y, theta]")
+    phase_max: Triple = key(
+        (2 * math.pi, 2 * math.pi, 2 * math.pi), "rad", "highest sinusoid phase [x, y, theta]"
+    )
+    pose_offset: Triple = key(
+        (0.2, 0.2, 0.5),
+        "m, m, rad",
+        "half-widths of the uniform offsets added to [simulation] initial_pose [x, y, theta]",
+        _ge(0),
+    )
+
+    def _validate(self) -> None:
+        lo, hi = self.uncertainty
+        if lo > hi:
+            raise self._error("uncertainty", f"needs min <= max, got {_show(self.uncertainty)}")
+        for name in ("amplitude", "phase"):
+            lows, highs = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
+            for i, (a, b) in enumerate(zip(lows, highs, strict=True)):
+                if a > b:
+                    raise self._error(
+                        f"{name}_max",
+                        f"element {i} ({b!r}) is below {name}_min's ({a!r})",
+                    )
+
+
 # --------------------------------------------------------------------------------------------------
 # Scenario
 
@@ -683,6 +739,7 @@ class Scenario:
     robot: Robot = section(Robot)
     metrics: Metrics = section(Metrics)
     mujoco: Mujoco = section(Mujoco)
+    montecarlo: MonteCarlo = section(MonteCarlo)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():

@@ -1,0 +1,514 @@
+"""Batch simulation: many runs of one controller at once, with per-run status and metrics.
+
+A batch is a scenario and a set of *cases*: a mapping from dotted scenario keys (the keys of
+:func:`wmrctl.scenario.with_overrides`) to arrays whose first axis is the run::
+
+    cases = {"plant.uncertainty": [0.0, 0.1, -0.2],                     # (R,)
+             "simulation.initial_pose": [[0, 0, 0], [0.1, 0, 0], [0, 0.2, 0.5]],  # (R, 3)
+             "backstepping.kx": [1.0, 2.0, 3.0]}
+    result = run_batch(scenario, "backstepping", cases)
+    result.metrics                 # one row per run: status and every metric of metrics.csv
+
+Run i of the batch *is* :func:`case_scenario` ``(scenario, cases, i)``, the scenario with the i-th
+value of every varied key, simulated as :func:`wmrctl.simulate` simulates it: the batch steps all
+runs together through :func:`wmrctl.engine.run_loop` (the same block functions as the
+python-control blocks, broadcast over a leading run axis), and a test checks several runs
+against ``control.input_output_response`` of the interconnected loop to 1e-9. Every case is
+validated like a scenario file (a bad value is a :class:`~wmrctl.scenario.ScenarioError` naming
+the key and the run).
+
+The keys that may vary per run are :data:`BATCH_KEYS`: the initial pose, the uncertainty Δ, the
+disturbance's amplitude, frequency and phase, the gains of both controllers and the actuator
+limits. Structural keys (dt, duration, the reference, σ of the FLCs, the eq. (9) mode) are the
+same for every run of a batch: vary them with one batch each.
+
+Divergence is per run, with the criteria of :func:`wmrctl.simulate`: a non-finite pose or
+command, or a position error beyond :func:`wmrctl.simulate.divergence_bound`. A diverged run is
+frozen from then on (it cannot poison the others), gets ``status = "diverged"`` and NaN metrics.
+
+Speed
+-----
+Runs are stepped in chunks of ``chunk_size`` (default 1000: NumPy's per-call overhead is then
+spread over enough runs while a step's temporaries stay in cache), chunks go to ``workers``
+processes, and :func:`run_batches` runs several controllers' chunks on one pool. Only the signals
+the metrics need are logged unless ``record`` asks for more. See ``benchmarks/`` and
+``reports/benchmarks.md`` for measured numbers.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import dataclasses
+import os
+import platform
+import queue as queue_module
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import numpy as np
+import pandas as pd
+
+from .diagram import COMMON_OUTPUTS, CONTROLLER_OUTPUTS, check_controller
+from .disturbance import make_disturbance
+from .engine import run_loop
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .metrics import tracking_metrics
+from .params import scenario_params
+from .scenario import ScenarioError, with_overrides
+from .simulate import divergence_bound
+from .trajectory import make_reference
+
+__all__ = [
+    "BATCH_KEYS",
+    "BatchResult",
+    "case_scenario",
+    "cases_frame",
+    "normalise_cases",
+    "run_batch",
+    "run_batches",
+]
+
+#: Scenario keys that may take a different value in each run of a batch.
+BATCH_KEYS = (
+    "simulation.initial_pose",
+    "plant.uncertainty",
+    "disturbance.amplitude",
+    "disturbance.frequency",
+    "disturbance.phase",
+    "backstepping.kx",
+    "backstepping.ky",
+    "backstepping.ktheta",
+    "fuzzy.gamma",
+    "fuzzy.kv",
+    "fuzzy.kw",
+    "fuzzy.input_scale",
+    "fuzzy.integral_limit",
+    "robot.v_max",
+    "robot.w_max",
+)
+
+#: Names of the elements of the array-valued batch keys (for table columns such as
+#: ``disturbance.amplitude[theta]``).
+COMPONENTS = {
+    "simulation.initial_pose": ("x", "y", "theta"),
+    "disturbance.amplitude": ("x", "y", "theta"),
+    "disturbance.frequency": ("x", "y", "theta"),
+    "disturbance.phase": ("x", "y", "theta"),
+    "fuzzy.gamma": ("v", "w"),
+    "fuzzy.input_scale": ("e_x", "int_e_x", "e_y", "e_theta"),
+}
+
+# Signals the metrics are computed from (err_x, err_y come from x, y and the reference).
+_METRIC_SIGNALS = ("x", "y", "e_x", "e_y", "e_theta", "v", "w")
+
+# Below this many run-samples a batch runs in-process: starting workers costs more than it saves.
+_PARALLEL_MIN_RUN_SAMPLES = 2_000_000
+
+DEFAULT_CHUNK_SIZE = 1000
+
+
+@dataclass
+class BatchResult:
+    """The runs of one controller in a batch.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The base scenario.
+    controller : str
+    cases : dict of str -> numpy.ndarray
+        The varied keys, each an array with the run on its first axis (see :func:`case_scenario`).
+    metrics : pandas.DataFrame
+        One row per run (index ``run``): ``status`` and every column of
+        :data:`wmrctl.metrics.COLUMNS` (NaN for a diverged run).
+    diverged_at : numpy.ndarray, shape (R,)
+        Time [s] at which each run diverged, NaN where it did not.
+    time : numpy.ndarray, shape (K,)
+        Sample times [s].
+    signals : dict of str -> numpy.ndarray, shape (K, R)
+        The signals asked for with ``record`` (samples from a divergence on are NaN).
+    """
+
+    scenario: object
+    controller: str
+    cases: dict
+    metrics: pd.DataFrame
+    diverged_at: np.ndarray
+    time: np.ndarray
+    signals: dict = field(default_factory=dict)
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs R."""
+        return len(self.metrics)
+
+    @property
+    def status(self) -> np.ndarray:
+        """``"ok"`` or ``"diverged"`` per run."""
+        return self.metrics["status"].to_numpy()
+
+    def frame(self) -> pd.DataFrame:
+        """One row per run: ``run, controller``, the case values, ``status`` and the metrics."""
+        head = pd.DataFrame({"run": np.arange(self.n_runs), "controller": self.controller})
+        body = self.metrics.reset_index(drop=True)
+        return pd.concat([head, cases_frame(self.cases, self.n_runs), body], axis=1)
+
+
+def normalise_cases(cases=None, n_runs=None):
+    """Check a cases mapping and return it as float arrays, with the number of runs.
+
+    Parameters
+    ----------
+    cases : mapping of str -> array_like, optional
+        Dotted keys of :data:`BATCH_KEYS` to arrays with the run on the first axis.
+    n_runs : int, optional
+        Number of runs; required when ``cases`` is empty (R identical runs), else checked.
+
+    Returns
+    -------
+    cases : dict of str -> numpy.ndarray
+    n_runs : int
+
+    Raises
+    ------
+    ScenarioError
+        For a key that cannot vary per run, or arrays of different lengths.
+    """
+    out = {}
+    for key, values in dict(cases or {}).items():
+        if key not in BATCH_KEYS:
+            raise ScenarioError(
+                f"cannot vary per run in a batch (keys that can: {', '.join(BATCH_KEYS)})",
+                source="<cases>",
+                key=str(key),
+            )
+        try:
+            arr = np.asarray(values, dtype=float)
+        except (TypeError, ValueError):
+            raise ScenarioError("expected an array of numbers", source="<cases>", key=key) from None
+        if arr.ndim == 0:
+            raise ScenarioError("expected one value per run (an array)", source="<cases>", key=key)
+        out[key] = arr
+    lengths = {len(a) for a in out.values()}
+    if n_runs is not None:
+        lengths.add(int(n_runs))
+    if len(lengths) > 1:
+        sizes = ", ".join(f"{k}: {len(a)}" for k, a in out.items())
+        extra = f", n_runs: {n_runs}" if n_runs is not None else ""
+        raise ScenarioError(
+            f"every key needs one value per run, got {sizes}{extra}", source="<cases>"
+        )
+    n = lengths.pop() if lengths else 1
+    if n < 1:
+        raise ScenarioError("a batch needs at least one run", source="<cases>")
+    return out, n
+
+
+def _value(arr):
+    """A case value as with_overrides takes it: a float or a list of floats."""
+    return float(arr) if np.ndim(arr) == 0 else [float(v) for v in np.ravel(arr)]
+
+
+def case_scenario(scenario, cases, i):
+    """The scenario of run ``i`` of a batch: ``scenario`` with the i-th value of each case key.
+
+    This is the definition of a batch run: simulating it with :func:`wmrctl.simulate` gives the
+    batch's run ``i``.
+
+    Raises
+    ------
+    ScenarioError
+        If a value is invalid (the message names the key and the run).
+    """
+    cases, _ = normalise_cases(cases)
+    overrides = {key: _value(arr[i]) for key, arr in cases.items()}
+    return with_overrides(scenario, overrides, source=f"<cases> run {i}")
+
+
+def cases_frame(cases, n_runs=None) -> pd.DataFrame:
+    """The case values as a table: one row per run, one column per scalar.
+
+    Array-valued keys give one column per element, named by :data:`COMPONENTS`
+    (``disturbance.amplitude[theta]``) or by index.
+    """
+    cases, n = normalise_cases(cases, n_runs)
+    columns = {}
+    for key, arr in cases.items():
+        if arr.ndim == 1:
+            columns[key] = arr
+            continue
+        flat = arr.reshape(n, -1)
+        names = COMPONENTS.get(key, ())
+        for j in range(flat.shape[1]):
+            label = names[j] if flat.shape[1] == len(names) else str(j)
+            columns[f"{key}[{label}]"] = flat[:, j]
+    return pd.DataFrame(columns, index=pd.RangeIndex(n))
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """Per-run inputs of the engine, for runs ``start .. start + n``."""
+
+    start: int
+    params: dict
+    initial_pose: np.ndarray
+    disturbance: dict
+    bound: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return len(self.initial_pose)
+
+    def slice(self, lo, hi) -> _Inputs:
+        def cut(v):
+            return v[lo:hi] if isinstance(v, np.ndarray) and v.ndim and len(v) == self.n else v
+
+        return _Inputs(
+            self.start + lo,
+            {k: cut(v) for k, v in self.params.items()},
+            self.initial_pose[lo:hi],
+            {k: cut(v) for k, v in self.disturbance.items()},
+            self.bound[lo:hi],
+        )
+
+
+def _stack(values):
+    """One value if all runs share it, else an array with the run first."""
+    first = values[0]
+    if all(v == first for v in values[1:]):
+        return first
+    return np.asarray(values, dtype=float)
+
+
+def _engine_inputs(scenario, cases, n_runs) -> _Inputs:
+    """Validate every run's scenario and gather the engine's per-run inputs."""
+    if cases:
+        runs = [case_scenario(scenario, cases, i) for i in range(n_runs)]
+    else:
+        runs = [scenario] * n_runs
+    per_run = [scenario_params(s) for s in runs]
+    params = {}
+    for key in per_run[0]:
+        value = _stack([p[key] for p in per_run])
+        if isinstance(value, np.ndarray):
+            params[key] = value
+    dist = {"kind": scenario.disturbance.kind}
+    for f in dataclasses.fields(scenario.disturbance):
+        if f.name != "kind":
+            dist[f.name] = _stack([getattr(s.disturbance, f.name) for s in runs])
+    poses = np.array([s.simulation.initial_pose for s in runs], dtype=float)
+    ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
+    ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
+    bound = np.array([divergence_bound(s, ref_xy) for s in runs])
+    return _Inputs(0, params, poses, dist, bound)
+
+
+# Progress messages of worker processes: (run-samples done) integers on this queue.
+_PROGRESS_QUEUE = None
+
+
+def _init_worker(progress_queue):
+    global _PROGRESS_QUEUE
+    _PROGRESS_QUEUE = progress_queue
+    prefer_heap_memory()
+
+
+def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None):
+    """Run one chunk of a batch; return its metrics, divergence times and recorded signals."""
+    source = make_disturbance(SimpleNamespace(**inputs.disturbance))
+    if progress is None and _PROGRESS_QUEUE is not None:
+        progress = _PROGRESS_QUEUE.put
+    done = [0]
+
+    def report(k):
+        if progress is not None and k > done[0]:
+            progress((k - done[0]) * inputs.n)
+            done[0] = k
+
+    loop = run_loop(
+        scenario,
+        controller,
+        params=inputs.params,
+        initial_pose=inputs.initial_pose,
+        disturbance=source,
+        progress=report,
+        record=tuple(_METRIC_SIGNALS) + tuple(record),
+        bound=inputs.bound,
+    )
+    sig, t = loop.signals, loop.time
+    ref = make_reference(scenario.reference, scenario.simulation.duration)(t)
+    data = {name: sig[name] for name in ("e_x", "e_y", "e_theta", "v", "w")}
+    data["err_x"] = ref.x[:, None] - sig["x"]
+    data["err_y"] = ref.y[:, None] - sig["y"]
+    m = scenario.metrics
+    with np.errstate(invalid="ignore"):
+        values = tracking_metrics(data, t, m.band, m.steady_fraction)
+    diverged = np.isfinite(loop.diverged_at)
+    metrics = {k: np.where(diverged, np.nan, np.asarray(v, dtype=float)) for k, v in values.items()}
+    return {
+        "start": inputs.start,
+        "metrics": metrics,
+        "diverged_at": loop.diverged_at,
+        "signals": {name: sig[name] for name in record},
+    }
+
+
+def _check_record(controller, record):
+    if record is None:
+        return ()
+    names = list(COMMON_OUTPUTS) + list(CONTROLLER_OUTPUTS[controller])
+    record = tuple(names) if record == "all" else tuple(record)
+    unknown = sorted(set(record) - set(names))
+    if unknown:
+        raise ValueError(f"unknown signal(s) {unknown} for {controller!r}; known: {names}")
+    return record
+
+
+def run_batches(
+    scenario,
+    controllers,
+    cases=None,
+    *,
+    n_runs=None,
+    record=None,
+    chunk_size=DEFAULT_CHUNK_SIZE,
+    workers=None,
+    progress=None,
+):
+    """Run the same cases with several controllers; chunks of all of them share one pool.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    controllers : sequence of {"fuzzy", "backstepping"}
+    cases : mapping of str -> array_like, optional
+        Per-run values of :data:`BATCH_KEYS` (see the module docstring).
+    n_runs : int, optional
+        Number of runs when ``cases`` is empty.
+    record : iterable of str or "all", optional
+        Signals to keep in :attr:`BatchResult.signals` (memory: 8 bytes × samples × runs each).
+    chunk_size : int
+        Runs stepped together.
+    workers : int, optional
+        Worker processes; default: one per core for batches above two million run-samples,
+        else none (in-process). 1 forces in-process.
+    progress : callable, optional
+        Called with the number of run-samples just completed (for a progress bar whose total is
+        ``len(controllers) × n_runs × n_samples``).
+
+    Returns
+    -------
+    dict of str -> BatchResult
+        Keyed by controller, in the order given.
+    """
+    controllers = [check_controller(c) for c in controllers]
+    records = {c: _check_record(c, record) for c in controllers}
+    cases, n = normalise_cases(cases, n_runs)
+    chunk_size = max(1, int(chunk_size))
+    inputs = _engine_inputs(scenario, cases, n)
+    jobs = [
+        (c, inputs.slice(lo, min(lo + chunk_size, n)))
+        for c in controllers
+        for lo in range(0, n, chunk_size)
+    ]
+    if workers is None:
+        big = len(controllers) * n * scenario.n_samples >= _PARALLEL_MIN_RUN_SAMPLES
+        workers = min(len(jobs), os.cpu_count() or 1) if big else 1
+    workers = max(1, min(int(workers), len(jobs)))
+    if workers == 1:
+        prefer_heap_memory()
+        parts = [_run_chunk(scenario, c, chunk, records[c], progress) for c, chunk in jobs]
+    else:
+        parts = _run_parallel(scenario, jobs, records, workers, progress)
+    results = {}
+    for c in controllers:
+        mine = [part for (job_c, _), part in zip(jobs, parts, strict=True) if job_c == c]
+        metrics = {k: np.concatenate([p["metrics"][k] for p in mine]) for k in METRIC_COLUMNS}
+        diverged_at = np.concatenate([p["diverged_at"] for p in mine])
+        table = pd.DataFrame(metrics, index=pd.RangeIndex(n, name="run"))
+        table.insert(0, "status", np.where(np.isfinite(diverged_at), "diverged", "ok"))
+        signals = {
+            name: np.concatenate([p["signals"][name] for p in mine], axis=1) for name in records[c]
+        }
+        results[c] = BatchResult(scenario, c, cases, table, diverged_at, scenario.times, signals)
+    return results
+
+
+def _run_parallel(scenario, jobs, records, workers, progress):
+    import multiprocessing
+
+    ctx = multiprocessing.get_context()
+    progress_queue = ctx.Queue()
+    # The costliest jobs first, so that the last ones to finish are short (fuzzy > backstepping).
+    order = sorted(range(len(jobs)), key=lambda j: (jobs[j][0] != "fuzzy", j))
+    pool = ctx.Pool(workers, initializer=_init_worker, initargs=(progress_queue,))
+    try:
+        pending = {
+            j: pool.apply_async(_run_chunk, (scenario, jobs[j][0], jobs[j][1], records[jobs[j][0]]))
+            for j in order
+        }
+        while not all(r.ready() for r in pending.values()):
+            with contextlib.suppress(queue_module.Empty):
+                done = progress_queue.get(timeout=0.2)
+                if progress is not None:
+                    progress(done)
+        parts = [pending[j].get() for j in range(len(jobs))]
+        pool.close()
+    except BaseException:
+        # Interrupted (Ctrl-C, SIGTERM) or a worker failed: stop the others at once.
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
+    # Progress sent just before a worker finished may still be queued.
+    while True:
+        try:
+            done = progress_queue.get(timeout=0.05)
+        except queue_module.Empty:
+            break
+        if progress is not None:
+            progress(done)
+    progress_queue.close()
+    return parts
+
+
+def run_batch(scenario, controller, cases=None, **options) -> BatchResult:
+    """Run the cases of a batch with one controller (see :func:`run_batches` for the options).
+
+    Examples
+    --------
+    >>> from wmrctl import load_scenario, with_overrides
+    >>> sc = with_overrides(load_scenario(), {"simulation.duration": 2.0})
+    >>> res = run_batch(sc, "backstepping", {"backstepping.kx": [0.5, 1.0, 2.0]})
+    >>> res.metrics["status"].tolist()
+    ['ok', 'ok', 'ok']
+    """
+    return run_batches(scenario, [controller], cases, **options)[controller]
+
+
+_HEAP_TUNED = False
+
+
+def prefer_heap_memory():
+    """Keep NumPy's per-step temporaries on the heap instead of fresh ``mmap`` pages (glibc).
+
+    A batch step allocates and frees dozens of arrays of ~100-200 kB. glibc serves blocks above
+    its mmap threshold (128 kB, adapting upward) with fresh pages and returns them on free, so
+    every step pays page faults, which are expensive in a virtual machine: measured here, a
+    ``B*B + C*C`` on (9, 3, 1000) arrays took ~450 µs instead of ~45 µs. Raising the mmap and
+    trim thresholds (to 32 and 128 MiB) lets freed blocks be reused. Process-wide, harmless
+    elsewhere (memory is reused, not leaked); a no-op off glibc.
+    """
+    global _HEAP_TUNED
+    if _HEAP_TUNED:
+        return
+    _HEAP_TUNED = True
+    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
+        return
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        m_trim_threshold, m_mmap_threshold = -1, -3
+        libc.mallopt(m_mmap_threshold, 32 * 1024 * 1024)
+        libc.mallopt(m_trim_threshold, 128 * 1024 * 1024)

@@ -1,0 +1,447 @@
+"""Monte Carlo robustness study: both controllers on the same sampled cases.
+
+The ``[montecarlo]`` section of a scenario (:class:`wmrctl.scenario.MonteCarlo`) gives the ranges;
+:func:`sample_cases` draws ``runs`` cases from them with ``numpy.random.default_rng(seed)``:
+
+* ``plant.uncertainty``: Δ uniform in ``uncertainty = [min, max]``;
+* ``disturbance.amplitude``: per channel uniform in ``[amplitude_min, amplitude_max]`` (sinusoid,
+  step and noise disturbances);
+* ``disturbance.phase``: per channel uniform in ``[phase_min, phase_max]`` (sinusoid only);
+* ``simulation.initial_pose``: the scenario's ``initial_pose`` plus an offset per coordinate
+  uniform in ``±pose_offset``.
+
+All four are drawn for every case in this order whatever the disturbance kind, so a seed draws
+the same Δ and poses for any kind. :func:`run_study` runs both controllers on the cases with the
+batch engine (:mod:`wmrctl.batch`); each case ``i`` is the scenario
+``wmrctl.batch.case_scenario(scenario, study.cases, i)``, reproducible on its own with
+:func:`wmrctl.simulate`.
+
+Outputs (:func:`write_study`): ``runs.csv`` (one row per case and controller: ``run``,
+``controller``, the sampled values, ``status`` and every metric of ``metrics.csv``),
+``summary.csv`` (per controller and metric over the runs that did not diverge: ``runs``,
+``diverged``, ``mean``, ``std`` (ddof = 1), ``p5``, ``p50``, ``p95`` and ``worst``, the largest
+value: every metric is smaller-is-better), ``distributions.png`` and ``scenario.toml``. The same
+scenario and seed give the same files, byte for byte.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from .batch import DEFAULT_CHUNK_SIZE, run_batches
+from .diagram import CONTROLLERS
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .scenario import with_overrides
+
+__all__ = [
+    "FIGURE_METRICS",
+    "configure",
+    "STATISTICS",
+    "Study",
+    "distribution_figure",
+    "format_summary",
+    "metric_title",
+    "metric_unit",
+    "percentile",
+    "run_study",
+    "sample_cases",
+    "summary_table",
+    "write_study",
+]
+
+#: Columns of ``summary.csv`` after ``controller, metric``.
+STATISTICS = ("runs", "diverged", "mean", "std", "p5", "p50", "p95", "worst")
+
+#: Metrics shown in the distributions figure and the printed table.
+FIGURE_METRICS = (
+    "rmse_err_x",
+    "rmse_err_y",
+    "rmse_e_theta",
+    "rmse_ss_err_x",
+    "rmse_ss_err_y",
+    "rmse_ss_e_theta",
+    "maxabs_err_x",
+    "maxabs_err_y",
+    "iae_err_x",
+    "iae_err_y",
+    "settle_err_x",
+    "settle_err_y",
+    "effort_v",
+    "effort_w",
+)
+
+_FLOAT_FORMAT = "%.10g"
+_SIGNAL_UNITS = {"e_x": "m", "e_y": "m", "err_x": "m", "err_y": "m", "e_theta": "rad"}
+
+
+_KIND_NAMES = {
+    "iae": "IAE",
+    "ise": "ISE",
+    "itae": "ITAE",
+    "rmse": "RMS",
+    "rmse_ss": "steady-state RMS",
+    "maxabs": "max |·|",
+    "settle": "settling time",
+}
+_SIGNAL_NAMES = {
+    "e_x": "e_x",
+    "e_y": "e_y",
+    "e_theta": "e_θ",
+    "err_x": "x_ref − x",
+    "err_y": "y_ref − y",
+}
+
+
+def _split(metric: str):
+    if metric.startswith("rmse_ss_"):
+        return "rmse_ss", metric[len("rmse_ss_") :]
+    kind, _, signal = metric.partition("_")
+    return kind, signal
+
+
+def metric_title(metric: str) -> str:
+    """A readable name of a metric column, e.g. ``"RMS of x_ref − x"`` for rmse_err_x."""
+    if metric == "effort_v":
+        return "effort ∫v² dt"
+    if metric == "effort_w":
+        return "effort ∫w² dt"
+    kind, signal = _split(metric)
+    return f"{_KIND_NAMES[kind]} of {_SIGNAL_NAMES[signal]}"
+
+
+def metric_unit(metric: str) -> str:
+    """Unit of a metric column of :data:`wmrctl.metrics.COLUMNS` (e.g. ``"m·s"`` for iae_err_x)."""
+    if metric == "effort_v":
+        return "m²/s"
+    if metric == "effort_w":
+        return "rad²/s"
+    kind, signal = _split(metric)
+    u = _SIGNAL_UNITS[signal]
+    return {
+        "iae": f"{u}·s",
+        "ise": f"{u}²·s",
+        "itae": f"{u}·s²",
+        "rmse": u,
+        "rmse_ss": u,
+        "maxabs": u,
+        "settle": "s",
+    }[kind]
+
+
+def configure(scenario, runs=None, seed=None):
+    """``scenario`` with ``[montecarlo] runs`` and ``seed`` overridden where given (validated)."""
+    overrides = {}
+    if runs is not None:
+        overrides["montecarlo.runs"] = runs
+    if seed is not None:
+        overrides["montecarlo.seed"] = seed
+    if overrides:
+        scenario = with_overrides(scenario, overrides, source="<command line>")
+    return scenario
+
+
+def sample_cases(scenario, runs=None, seed=None):
+    """Draw the cases of a study from the scenario's ``[montecarlo]`` ranges.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    runs, seed : int, optional
+        Override ``[montecarlo] runs`` and ``seed``.
+
+    Returns
+    -------
+    dict of str -> numpy.ndarray
+        Batch cases (:mod:`wmrctl.batch`): ``plant.uncertainty`` (R,), and where the
+        disturbance kind has them ``disturbance.amplitude`` (R, 3) and ``disturbance.phase``
+        (R, 3); ``simulation.initial_pose`` (R, 3).
+    """
+    mc = configure(scenario, runs, seed).montecarlo
+    rng = np.random.default_rng(mc.seed)
+    n = mc.runs
+    delta = rng.uniform(*mc.uncertainty, size=n)
+    amplitude = rng.uniform(mc.amplitude_min, mc.amplitude_max, size=(n, 3))
+    phase = rng.uniform(mc.phase_min, mc.phase_max, size=(n, 3))
+    offset = rng.uniform(-1.0, 1.0, size=(n, 3)) * np.asarray(mc.pose_offset)
+    cases = {"plant.uncertainty": delta}
+    kind = scenario.disturbance.kind
+    if kind in ("sinusoid", "step", "noise"):
+        cases["disturbance.amplitude"] = amplitude
+    if kind == "sinusoid":
+        cases["disturbance.phase"] = phase
+    cases["simulation.initial_pose"] = np.asarray(scenario.simulation.initial_pose) + offset
+    return cases
+
+
+@dataclass
+class Study:
+    """A finished Monte Carlo study.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario, with ``[montecarlo] runs`` and ``seed`` as run.
+    cases : dict of str -> numpy.ndarray
+        The sampled cases.
+    results : dict of str -> wmrctl.batch.BatchResult
+        Per controller.
+    runs : pandas.DataFrame
+        ``runs.csv``.
+    summary : pandas.DataFrame
+        ``summary.csv``.
+    wall_time : float
+        Seconds taken by the simulations (not written to any file: files depend on the seed only).
+    """
+
+    scenario: object
+    cases: dict
+    results: dict
+    runs: pd.DataFrame
+    summary: pd.DataFrame
+    wall_time: float
+
+    @property
+    def n_diverged(self) -> dict:
+        """Diverged runs per controller."""
+        return {c: int((r.status == "diverged").sum()) for c, r in self.results.items()}
+
+
+def run_study(
+    scenario,
+    runs=None,
+    seed=None,
+    *,
+    controllers=CONTROLLERS,
+    workers=None,
+    chunk_size=DEFAULT_CHUNK_SIZE,
+    progress=None,
+):
+    """Sample the cases and run every controller on them.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    runs, seed : int, optional
+        Override ``[montecarlo] runs`` and ``seed``.
+    controllers : sequence of str
+        Default both.
+    workers, chunk_size, progress
+        As for :func:`wmrctl.batch.run_batches`; ``progress`` counts run-samples, out of
+        ``len(controllers) × runs × n_samples``.
+
+    Returns
+    -------
+    Study
+    """
+    scenario = configure(scenario, runs, seed)
+    cases = sample_cases(scenario)
+    start = time.perf_counter()
+    results = run_batches(
+        scenario, controllers, cases, workers=workers, chunk_size=chunk_size, progress=progress
+    )
+    wall = time.perf_counter() - start
+    table = pd.concat([r.frame() for r in results.values()], ignore_index=True)
+    return Study(scenario, cases, results, table, summary_table(table), wall)
+
+
+def percentile(values, q) -> float:
+    """The q-th percentile with linear interpolation between order statistics (NumPy's default).
+
+    Unlike ``np.percentile``, a percentile next to an infinite value (a run that never settles)
+    is inf, not NaN.
+    """
+    s = np.sort(np.asarray(values, dtype=float))
+    pos = q / 100.0 * (s.size - 1)
+    lo = int(np.floor(pos))
+    hi = min(lo + 1, s.size - 1)
+    t = pos - lo
+    a, b = s[lo], s[hi]
+    if t == 0.0 or a == b:
+        return float(a)
+    return float(b) if np.isinf(b) else float(a + (b - a) * t)
+
+
+def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per controller and metric: :data:`STATISTICS` over the runs that did not diverge."""
+    rows = []
+    for controller, group in runs.groupby("controller", sort=False):
+        ok = group[group["status"] == "ok"]
+        diverged = int((group["status"] == "diverged").sum())
+        for metric in METRIC_COLUMNS:
+            v = ok[metric].to_numpy(dtype=float)
+            row = {"controller": controller, "metric": metric, "runs": len(v), "diverged": diverged}
+            if v.size:
+                # settle_* is inf for a run that never settles: its mean is inf, its std NaN.
+                with np.errstate(invalid="ignore"):
+                    row.update(
+                        mean=float(np.mean(v)),
+                        std=float(np.std(v, ddof=1)) if v.size > 1 else float("nan"),
+                        p5=percentile(v, 5.0),
+                        p50=percentile(v, 50.0),
+                        p95=percentile(v, 95.0),
+                        worst=float(np.max(v)),
+                    )
+            rows.append(row)
+    return pd.DataFrame(rows, columns=["controller", "metric", *STATISTICS])
+
+
+def _ranges_text(scenario, cases) -> list[str]:
+    mc = scenario.montecarlo
+    lines = [f"Δ in [{mc.uncertainty[0]:g}, {mc.uncertainty[1]:g}]"]
+    if "disturbance.amplitude" in cases:
+        lines.append(
+            "disturbance amplitude in "
+            + ", ".join(
+                f"[{a:g}, {b:g}]" for a, b in zip(mc.amplitude_min, mc.amplitude_max, strict=True)
+            )
+            + " (x, y [m/s], theta [rad/s])"
+        )
+    if "disturbance.phase" in cases:
+        lines.append(
+            "disturbance phase in "
+            + ", ".join(
+                f"[{a:.4g}, {b:.4g}]" for a, b in zip(mc.phase_min, mc.phase_max, strict=True)
+            )
+            + " rad"
+        )
+    pose = scenario.simulation.initial_pose
+    lines.append(
+        "initial pose "
+        + ", ".join(f"{p:g} ± {o:g}" for p, o in zip(pose, mc.pose_offset, strict=True))
+        + " (m, m, rad)"
+    )
+    return lines
+
+
+def format_summary(study, metrics=FIGURE_METRICS) -> str:
+    """The printed summary: what was sampled, divergences, and the statistics of key metrics."""
+    sc = study.scenario
+    mc = sc.montecarlo
+    lines = [
+        f"scenario: {sc.name}, {mc.runs} cases (seed {mc.seed}), "
+        f"{sc.simulation.duration:g} s at dt = {sc.simulation.dt:g} s, "
+        f"{sc.disturbance.kind} disturbance",
+        "sampled: " + "; ".join(_ranges_text(sc, study.cases)),
+        "diverged: " + ", ".join(f"{c} {n}/{mc.runs}" for c, n in study.n_diverged.items()),
+        "",
+    ]
+    table = study.summary[study.summary["metric"].isin(metrics)].copy()
+    table["metric"] = [f"{m} [{metric_unit(m)}]" for m in table["metric"]]
+    table = table.drop(columns=["runs", "diverged"]).set_index(["metric", "controller"])
+    order = [f"{m} [{metric_unit(m)}]" for m in metrics]
+    table = table.reindex(
+        pd.MultiIndex.from_product([order, list(study.results)], names=["metric", "controller"])
+    )
+    lines.append(table.to_string(float_format=lambda v: f"{v:.4g}"))
+    return "\n".join(lines)
+
+
+def distribution_figure(study, metrics=FIGURE_METRICS):
+    """Box plots of the metric distributions, both controllers side by side in each panel.
+
+    Each box spans p25-p75 with the median line, whiskers at p5 and p95, and a diamond at the
+    mean; runs that diverged (or, for settling times, never settled) are left out and counted
+    in the panel.
+    """
+    import matplotlib.pyplot as plt
+
+    from .plots import LABELS, STYLE
+
+    ncols = 4
+    nrows = -(-len(metrics) // ncols)
+    fig, axes = plt.subplots(
+        nrows, ncols, figsize=(3.1 * ncols, 2.6 * nrows + 0.9), layout="constrained", squeeze=False
+    )
+    controllers = list(study.results)
+    colors = [STYLE.get(c, {}).get("color", f"C{i}") for i, c in enumerate(controllers)]
+    runs = study.runs
+    for ax, metric in zip(axes.flat, metrics, strict=False):
+        data, left_out = [], []
+        for c in controllers:
+            v = runs.loc[(runs["controller"] == c) & (runs["status"] == "ok"), metric].to_numpy()
+            finite = v[np.isfinite(v)]
+            data.append(finite)
+            left_out.append(int((runs["controller"] == c).sum()) - finite.size)
+        box = ax.boxplot(
+            [d if d.size else [np.nan] for d in data],
+            whis=(5, 95),
+            showfliers=False,
+            showmeans=True,
+            widths=0.55,
+            patch_artist=True,
+            meanprops={"marker": "D", "markerfacecolor": "white", "markeredgecolor": "k"},
+            medianprops={"color": "k"},
+        )
+        for patch, color in zip(box["boxes"], colors, strict=True):
+            patch.set_facecolor(color)
+            patch.set_alpha(0.55)
+        ax.set_xticks(range(1, len(controllers) + 1))
+        ax.set_xticklabels(
+            [
+                _short(c) + (f"\n({n} left out)" if n else "")
+                for c, n in zip(controllers, left_out, strict=True)
+            ]
+        )
+        ax.set_title(metric_title(metric), fontsize=9)
+        ax.set_ylabel(f"{metric} [{metric_unit(metric)}]", fontsize=8)
+        ax.tick_params(labelsize=8)
+        ax.grid(True, axis="y", alpha=0.3)
+    for ax in list(axes.flat)[len(metrics) :]:
+        ax.set_visible(False)
+    handles = [
+        plt.Rectangle((0, 0), 1, 1, facecolor=color, alpha=0.55, edgecolor="k") for color in colors
+    ]
+    labels = [LABELS.get(c, c) for c in controllers]
+    handles.append(plt.Line2D([], [], marker="D", linestyle="", markerfacecolor="white", color="k"))
+    labels.append("mean (box: p25-p75, line: median, whiskers: p5-p95)")
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=8)
+    sc = study.scenario
+    fig.suptitle(
+        f"Monte Carlo robustness: {sc.montecarlo.runs} cases (seed {sc.montecarlo.seed}) of "
+        f"scenario {sc.name}, both controllers on the same cases\n"
+        + _ranges_short(sc, study.cases)
+        + "\n(left out: diverged runs, and settling times of runs that never settle)",
+        fontsize=9,
+    )
+    return fig
+
+
+def _ranges_short(scenario, cases) -> str:
+    mc = scenario.montecarlo
+
+    def vec(v):
+        return "(" + ", ".join(f"{x:.3g}" for x in v) + ")"
+
+    parts = [f"Δ ∈ [{mc.uncertainty[0]:g}, {mc.uncertainty[1]:g}]"]
+    if "disturbance.amplitude" in cases:
+        parts.append(f"amplitude of d ∈ [{vec(mc.amplitude_min)}, {vec(mc.amplitude_max)}]")
+    if "disturbance.phase" in cases:
+        parts.append(f"phase ∈ [{vec(mc.phase_min)}, {vec(mc.phase_max)}] rad")
+    pose = scenario.simulation.initial_pose
+    parts.append(f"q(0) = {vec(pose)} ± {vec(mc.pose_offset)}")
+    return "; ".join(parts)
+
+
+def _short(controller: str) -> str:
+    return {"fuzzy": "proposed", "backstepping": "backstepping"}.get(controller, controller)
+
+
+def write_study(study, folder) -> None:
+    """Write ``runs.csv``, ``summary.csv``, ``distributions.png`` and ``scenario.toml`` to a folder.
+
+    Use an empty folder, e.g. the one of :func:`wmrctl.output.staged_folder`.
+    """
+    from pathlib import Path
+
+    from . import plots
+    from .scenario import scenario_to_toml
+
+    folder = Path(folder)
+    study.runs.to_csv(folder / "runs.csv", index=False, float_format=_FLOAT_FORMAT)
+    study.summary.to_csv(folder / "summary.csv", index=False, float_format=_FLOAT_FORMAT)
+    plots.save(distribution_figure(study), folder / "distributions.png")
+    (folder / "scenario.toml").write_text(scenario_to_toml(study.scenario), encoding="utf-8")
