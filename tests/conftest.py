@@ -35,3 +35,18 @@ def nominal(scenario, **sections):
 
 def max_abs(df, cols):
     return float(np.abs(df[list(cols)].to_numpy()).max())
+
+
+# Tests marked ``slow`` (minutes each, e.g. the 1-hour run of tests/test_trajectories.py) stay
+# out of the quick default run; ``pytest -m slow`` runs them (CI should run both).
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: takes minutes; skipped unless selected with -m slow")
+
+
+def pytest_collection_modifyitems(config, items):
+    if "slow" in (config.getoption("markexpr") or ""):
+        return
+    skip = pytest.mark.skip(reason="slow: run with `pytest -m slow`")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)

@@ -113,7 +113,8 @@ def _default_mode() -> int:
 
 def _install(stage: Path, path: Path, force: bool) -> None:
     """Rename ``stage`` to ``path``, re-checking the destination now (it may have changed)."""
-    check_destination(path, force)
+    if force:
+        check_destination(path, force)
     if force and path.is_dir() and any(path.iterdir()):
         trash = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-{os.getpid()}-", dir=path.parent))
         os.replace(path, trash / path.name)
