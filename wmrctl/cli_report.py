@@ -143,8 +143,10 @@ def cmd_linearize(sub):
             )  # fmt: skip
         s = summary["sampled"]
         for name, dt_star in s["boundary"].items():
-            print(f"{name}: sampled loop locally stable for dt < {dt_star:.4g} s "
-                  f"(rho_max at dt = {s['dt']:g} s: {s['rho_at_dt'][name]:.6f})")  # fmt: skip
+            print(
+                f"{name}: sampled loop, linearised about zero error, stable for "
+                f"dt < {dt_star:.4g} s (rho_max at dt = {s['dt']:g} s: {s['rho_at_dt'][name]:.6f})"
+            )
         print(f"wrote {args.out}/ (README.md)")
         return cli.EXIT_OK
 
