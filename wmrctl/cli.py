@@ -201,8 +201,15 @@ def _montecarlo_commands():
     return [cmd_montecarlo]
 
 
+def _tune_commands():
+    from .cli_tune import cmd_tune
+
+    return [cmd_tune]
+
+
 # name -> parser factory; a factory adds its subparser and returns the function that runs it.
 COMMANDS = [cmd_simulate, cmd_compare, cmd_scenario, *_report_commands(), *_montecarlo_commands()]
+COMMANDS += _tune_commands()
 
 
 def build_parser():

@@ -1,0 +1,671 @@
+"""Fair tuning of both controllers: one objective, one optimiser, one budget, one training set.
+
+The paper compares a tuned proposal with a backstepping controller whose gains it never gives,
+so its figures cannot tell a better design from a better tuning. :func:`tune` tunes either
+controller by exactly the same procedure:
+
+* **Training set**: ``training_runs`` cases drawn by :func:`wmrctl.montecarlo.sample_cases` from
+  the scenario's ``[montecarlo]`` ranges (Δ, disturbance amplitude and phase, initial-pose
+  offset) with their own seed ``training_seed`` (default ``[montecarlo] seed``). Both
+  controllers see the same cases.
+* **Objective** (smaller is better), the mean over the training cases of the per-run cost ::
+
+      J = ITAE + w_effort · U + w_limit · S
+
+  with, on the sample grid t_0 .. t_N (trapezoidal rule, as :mod:`wmrctl.metrics`):
+
+  - ``ITAE = ∫ t · ‖p_r(t) − p(t)‖ dt`` [m·s²], the ITAE of the *world-frame position error*
+    (the Euclidean distance between the reference point and the robot; rotation invariant,
+    unlike ``itae_err_x + itae_err_y``);
+  - ``U = ∫ ((v − v_r) / V)² + ((w − w_r) / W)² dt`` [s], the control effort beyond what the
+    reference itself requires (the applied, saturated commands v, w against the reference
+    velocities v_r, w_r of eqs. 6-7), so that the effort both controllers must spend to move
+    along the path at all is not penalised;
+  - ``S = ∫ (max(0, |v_cmd| − v_max) / V)² + (max(0, |w_cmd| − w_max) / W)² dt`` [s], the
+    squared excess of the *pre-saturation* commands over the robot's ``[robot]`` limits (the
+    simulation saturates the commands anyway; this term discourages gains that ask for what
+    the actuators cannot give). A channel without a limit adds nothing;
+  - V, W: the limits ``v_max`` [m/s], ``w_max`` [rad/s], or where a limit is not set the peak
+    reference speed max|v_r|, max|w_r|, so that U and S are dimensionless times seconds;
+  - a run that diverges (:mod:`wmrctl.batch`'s criteria) costs ``b · T² / 2 · (2 − t_d / T)``
+    instead, with b its divergence bound [m] (:func:`wmrctl.simulate.divergence_bound`), T the
+    duration and t_d the divergence time: at least the ITAE of a run that sits on the bound
+    all the time, and more the earlier it diverged (large, finite, never NaN, and graded so
+    that the optimiser can tell a late divergence from an early one).
+
+  The weights are :class:`Objective` (defaults ``w_effort = 1 m·s``, ``w_limit = 10 m·s``).
+  The history reports the four parts separately (means over the training set, a diverged run
+  contributing only its penalty), so ``objective = itae + w_effort·effort + w_limit·excess +
+  penalty`` holds in every row.
+* **Optimiser**: :func:`scipy.optimize.differential_evolution` (``best1bin``, dithered mutation
+  (0.5, 1), recombination 0.7: scipy's defaults), seeded, ``polish=False``,
+  ``vectorized=True`` with ``updating="deferred"``: a whole generation × the training set is
+  ONE batch of the batch engine. The initial population is an explicit seeded Latin hypercube of
+  ``population`` members (the same size for both controllers) whose first member is the
+  scenario's own gains (clipped into the bounds), so the result is never worse than the start
+  on the training objective.
+* **Budget**: the number of candidate parameter sets evaluated, counted exactly: the initial
+  population, then generations of ``population`` trials; in a last, partial generation only
+  the first trials are simulated and the others get ``+inf`` (so DE rejects them). The
+  convergence test is disabled (``tol = 0``, ``atol = −inf``): the budget alone ends the search.
+* **Search space** (:data:`PARAMETERS`): documented bounds per parameter, searched in log10
+  where a gain spans decades. Seeded: the same scenario, options and seeds give the same
+  history, byte for byte.
+
+:func:`write_tuning` writes ``tuned.toml`` (the scenario with the tuned values, as
+:func:`wmrctl.scenario.scenario_to_toml` writes it, after a comment header saying how it was
+tuned), ``history.csv`` (one row per evaluated candidate) and ``convergence.png``. The command is
+``wmrctl tune`` (:mod:`wmrctl.cli_tune`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from .batch import DEFAULT_CHUNK_SIZE, case_scenario, normalise_cases, run_batch
+from .diagram import CONTROLLERS, check_controller
+from .metrics import trapezoid
+from .scenario import scenario_to_toml, with_overrides
+from .simulate import divergence_bound
+from .trajectory import make_reference
+
+__all__ = [
+    "DEFAULT_POPULATION",
+    "DEFAULT_TRAINING_RUNS",
+    "MIN_POPULATION",
+    "PARAMETERS",
+    "Objective",
+    "Parameter",
+    "TuningResult",
+    "convergence_figure",
+    "evaluate_cases",
+    "parameter_values",
+    "tune",
+    "tuned_scenario",
+    "write_tuning",
+]
+
+#: Candidates per generation (the same for both controllers). 20 is about twice the fuzzy
+#: controller's 9 dimensions: small for DE, but a generation then fits a budget of a few hundred.
+DEFAULT_POPULATION = 20
+#: differential_evolution needs at least 5 members (best1bin draws 2 besides the target).
+MIN_POPULATION = 5
+#: Training cases drawn from [montecarlo] by default.
+DEFAULT_TRAINING_RUNS = 8
+
+_FLOAT_FORMAT = "%.12g"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One tuned parameter: where it lives in the scenario, its unit and its search bounds.
+
+    Attributes
+    ----------
+    name : str
+        Column name in ``history.csv``.
+    key : str
+        Dotted scenario key (a :data:`wmrctl.batch.BATCH_KEYS` entry).
+    index : int or None
+        Element of an array-valued key (``fuzzy.gamma``, ``fuzzy.input_scale``), else None.
+    unit : str
+    lower, upper : float
+        Search bounds, in the parameter's unit.
+    log : bool
+        Search log10 of the value (for gains that span decades).
+    doc : str
+        What it is and why the bounds are where they are.
+    """
+
+    name: str
+    key: str
+    index: int | None
+    unit: str
+    lower: float
+    upper: float
+    log: bool
+    doc: str
+
+    def to_search(self, value):
+        """Value(s) in the optimiser's coordinate (log10 where ``log``)."""
+        value = np.asarray(value, dtype=float)
+        return np.log10(value) if self.log else value
+
+    def from_search(self, z):
+        """Inverse of :meth:`to_search`."""
+        z = np.asarray(z, dtype=float)
+        return 10.0**z if self.log else z
+
+    @property
+    def search_bounds(self) -> tuple[float, float]:
+        return (float(self.to_search(self.lower)), float(self.to_search(self.upper)))
+
+
+#: The tuned parameters and their bounds, per controller. The paper's defaults (the built-in
+#: scenario: k_x = 1, k_y = 10, k_θ = 3; k_v = 1, k_w = 3, γ = 0.5, scales 0.5, 1, 0.5, 1) lie
+#: well inside; the bounds span one to two decades either side where the gain is a loop gain.
+PARAMETERS: dict[str, tuple[Parameter, ...]] = {
+    "backstepping": (
+        Parameter("kx", "backstepping.kx", None, "1/s", 0.05, 20.0, True,
+                  "k_x: along-track gain (the e_x loop's bandwidth)"),
+        Parameter("ky", "backstepping.ky", None, "1/m^2", 0.1, 200.0, True,
+                  "k_y: cross-track gain, times v_r"),
+        Parameter("ktheta", "backstepping.ktheta", None, "1/m", 0.05, 50.0, True,
+                  "k_theta: heading gain, times v_r"),
+    ),
+    "fuzzy": (
+        Parameter("kv", "fuzzy.kv", None, "m/s", 0.05, 5.0, True,
+                  "k_v: output gain of FLC 1 (largest v_fb); 5 m/s is 5x the tuning v_max"),
+        Parameter("kw", "fuzzy.kw", None, "rad/s", 0.1, 20.0, True,
+                  "k_w: output gain of FLC 2 (largest w_fb); 20 rad/s is 5x the tuning w_max"),
+        Parameter("gamma_v", "fuzzy.gamma", 0, "", 0.0, 1.5, False,
+                  "gamma_1 of eq. (9): 1 cancels a model error Delta in one sample; the "
+                  "velocity-error recursion stays stable for |gamma Delta| < 1"),
+        Parameter("gamma_w", "fuzzy.gamma", 1, "", 0.0, 1.5, False,
+                  "gamma_2 of eq. (9), as gamma_1 for the turn rate"),
+        Parameter("scale_ex", "fuzzy.input_scale", 0, "m", 0.02, 2.0, True,
+                  "e_x at the edge of FLC 1's universe"),
+        Parameter("scale_iex", "fuzzy.input_scale", 1, "m*s", 0.05, 10.0, True,
+                  "integral of e_x at the edge of FLC 1's universe"),
+        Parameter("scale_ey", "fuzzy.input_scale", 2, "m", 0.02, 2.0, True,
+                  "e_y at the edge of FLC 2's universe"),
+        Parameter("scale_etheta", "fuzzy.input_scale", 3, "rad", 0.05, math.pi, True,
+                  "e_theta at the edge of FLC 2's universe (pi: the whole circle)"),
+    ),
+}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Objective:
+    """Weights of the tuning objective ``J = ITAE + w_effort·U + w_limit·S`` (module docstring).
+
+    Attributes
+    ----------
+    effort_weight : float
+        w_effort [m·s]: ITAE [m·s²] per second of normalised effort U.
+    limit_weight : float
+        w_limit [m·s]: ITAE per second of normalised squared excess S over the limits.
+    """
+
+    effort_weight: float = 1.0
+    limit_weight: float = 10.0
+
+    def __post_init__(self):
+        for name in ("effort_weight", "limit_weight"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"Objective.{name}: must be a finite number >= 0, got {value!r}")
+
+    def text(self) -> str:
+        """The objective in one line, with its weights."""
+        return (
+            f"J = mean over the training set of ITAE(|p_r - p|) + {self.effort_weight:g}·U "
+            f"+ {self.limit_weight:g}·S"
+        )
+
+
+#: Per-run columns of :func:`evaluate_cases` (besides ``status``).
+COST_COLUMNS = (
+    "cost", "itae", "effort", "excess", "penalty",
+    "iae_pos", "maxabs_pos", "rmse_ss_pos", "saturated",
+)  # fmt: skip
+
+_RECORD = ("x", "y", "v_cmd", "w_cmd", "v", "w")
+
+
+def _scales(scenario):
+    """V [m/s], W [rad/s] of the effort terms, and the limits (inf where none)."""
+    ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
+    rb = scenario.robot
+    v_lim = math.inf if rb.v_max is None else rb.v_max
+    w_lim = math.inf if rb.w_max is None else rb.w_max
+    v_scale = rb.v_max if rb.v_max is not None else float(np.max(np.abs(ref.v)))
+    w_scale = rb.w_max if rb.w_max is not None else float(np.max(np.abs(ref.w)))
+    # A reference that stands still or never turns has a zero peak: fall back to 1 m/s, 1 rad/s.
+    return ref, v_scale if v_scale > 0 else 1.0, w_scale if w_scale > 0 else 1.0, v_lim, w_lim
+
+
+def evaluate_cases(
+    scenario,
+    controller,
+    cases=None,
+    objective=Objective(),
+    *,
+    n_runs=None,
+    workers=None,
+    chunk_size=DEFAULT_CHUNK_SIZE,
+    progress=None,
+):
+    """Run a batch and compute every run's tuning cost and its parts.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    controller : {"fuzzy", "backstepping"}
+    cases : mapping of str -> array_like, optional
+        Batch cases (:mod:`wmrctl.batch`), gains included.
+    objective : Objective
+    n_runs, workers, chunk_size, progress
+        As for :func:`wmrctl.batch.run_batches`.
+
+    Returns
+    -------
+    batch : wmrctl.batch.BatchResult
+        The batch (its ``metrics`` hold every column of ``metrics.csv``).
+    costs : pandas.DataFrame
+        One row per run: ``status`` and :data:`COST_COLUMNS`: ``cost`` (J of the run), its parts
+        ``itae`` [m·s²], ``effort`` (U) [s], ``excess`` (S) [s], ``penalty`` (divergence cost,
+        0 for a run that did not diverge; a diverged run's other parts are 0), and for reports
+        ``iae_pos`` [m·s], ``maxabs_pos`` [m], ``rmse_ss_pos`` [m] (RMS of ‖p_r − p‖ over the final
+        ``[metrics] steady_fraction``) and ``saturated``, the fraction of samples at which a
+        pre-saturation command exceeded a limit (these four are NaN for a diverged run).
+    """
+    check_controller(controller)
+    cases, n = normalise_cases(cases, n_runs)
+    batch = run_batch(
+        scenario, controller, cases, record=_RECORD, workers=workers, chunk_size=chunk_size,
+        progress=progress,
+    )  # fmt: skip
+    ref, v_scale, w_scale, v_lim, w_lim = _scales(scenario)
+    t = batch.time
+    sig = batch.signals
+    tt = t[:, None]
+    T = float(t[-1] - t[0])
+    with np.errstate(invalid="ignore"):
+        err = np.hypot(ref.x[:, None] - sig["x"], ref.y[:, None] - sig["y"])
+        itae = trapezoid(tt * err, t)
+        iae = trapezoid(err, t)
+        effort = trapezoid(
+            ((sig["v"] - ref.v[:, None]) / v_scale) ** 2
+            + ((sig["w"] - ref.w[:, None]) / w_scale) ** 2,
+            t,
+        )
+        over_v = np.maximum(0.0, np.abs(sig["v_cmd"]) - v_lim)
+        over_w = np.maximum(0.0, np.abs(sig["w_cmd"]) - w_lim)
+        excess = trapezoid((over_v / v_scale) ** 2 + (over_w / w_scale) ** 2, t)
+        saturated = np.mean((over_v > 0) | (over_w > 0), axis=0)
+        steady = t >= t[-1] - scenario.metrics.steady_fraction * T
+        rmse_ss = np.sqrt(np.mean(err[steady] ** 2, axis=0))
+        maxabs = np.max(err, axis=0)
+    diverged = np.isfinite(batch.diverged_at)
+    ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
+    if diverged.any():
+        bounds = np.array(
+            [
+                divergence_bound(case_scenario(scenario, cases, i), ref_xy) if diverged[i] else 0.0
+                for i in range(n)
+            ]
+        )
+    else:
+        bounds = np.zeros(n)
+    lost = np.where(diverged, 2.0 - (batch.diverged_at - t[0]) / max(T, 1e-12), 0.0)
+    penalty = np.where(diverged, bounds * T**2 / 2.0 * lost, 0.0)
+    parts = {"itae": itae, "effort": effort, "excess": excess}
+    # A diverged run (or, defensively, any non-finite part) costs the penalty alone.
+    bad = diverged | ~np.isfinite(itae + effort + excess)
+    if (bad & ~diverged).any():
+        bound_all = divergence_bound(scenario, ref_xy)
+        penalty = np.where(bad & ~diverged, bound_all * T**2, penalty)
+    parts = {k: np.where(bad, 0.0, v) for k, v in parts.items()}
+    cost = (
+        parts["itae"]
+        + objective.effort_weight * parts["effort"]
+        + objective.limit_weight * parts["excess"]
+        + penalty
+    )
+    table = pd.DataFrame(
+        {
+            "status": batch.status,
+            "cost": cost,
+            **parts,
+            "penalty": penalty,
+            "iae_pos": np.where(bad, np.nan, iae),
+            "maxabs_pos": np.where(bad, np.nan, maxabs),
+            "rmse_ss_pos": np.where(bad, np.nan, rmse_ss),
+            "saturated": np.where(bad, np.nan, saturated),
+        },
+        index=pd.RangeIndex(n, name="run"),
+    )
+    return batch, table
+
+
+def parameter_values(scenario, controller) -> np.ndarray:
+    """The scenario's current values of the controller's tuned parameters, in their units."""
+    out = []
+    for p in PARAMETERS[check_controller(controller)]:
+        section, name = p.key.split(".")
+        value = getattr(getattr(scenario, section), name)
+        out.append(float(value if p.index is None else value[p.index]))
+    return np.array(out)
+
+
+def _cases_of(controller, values) -> dict:
+    """Batch cases of candidate parameter sets ``values`` (S, P) -> one value per key per run."""
+    values = np.atleast_2d(np.asarray(values, dtype=float))
+    params = PARAMETERS[controller]
+    cases: dict = {}
+    for j, p in enumerate(params):
+        if p.index is None:
+            cases[p.key] = values[:, j]
+    for key in {p.key for p in params if p.index is not None}:
+        cols = sorted((p.index, j) for j, p in enumerate(params) if p.key == key)
+        cases[key] = np.stack([values[:, j] for _, j in cols], axis=1)
+    return cases
+
+
+def tuned_scenario(scenario, controller, values, name=None):
+    """``scenario`` with the controller's tuned parameters set to ``values`` (validated)."""
+    cases = _cases_of(check_controller(controller), values)
+    overrides = {
+        k: (float(v[0]) if v.ndim == 1 else [float(x) for x in v[0]]) for k, v in cases.items()
+    }
+    if name is not None:
+        overrides["name"] = name
+    return with_overrides(scenario, overrides, source="<tuned values>")
+
+
+@dataclass
+class TuningResult:
+    """A finished tuning run.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The tuned scenario (the input scenario with the best values).
+    base : Scenario
+        The scenario as given.
+    controller : str
+    parameters : tuple of Parameter
+    start : numpy.ndarray
+        The starting values (the scenario's, clipped into the bounds): candidate 0.
+    best : numpy.ndarray
+        The best values found.
+    history : pandas.DataFrame
+        One row per evaluated candidate (``history.csv``).
+    settings : dict
+        budget, population, seed, training_runs, training_seed, objective weights, generations.
+    training_cases : dict
+        The training set (batch cases).
+    """
+
+    scenario: object
+    base: object
+    controller: str
+    parameters: tuple
+    start: np.ndarray
+    best: np.ndarray
+    history: pd.DataFrame
+    settings: dict = field(default_factory=dict)
+    training_cases: dict = field(default_factory=dict)
+
+    @property
+    def start_objective(self) -> float:
+        return float(self.history["objective"].iloc[0])
+
+    @property
+    def best_objective(self) -> float:
+        return float(self.history["objective"].min())
+
+    def summary(self) -> str:
+        """A few printable lines: the objective before and after, the values with their bounds."""
+        s = self.settings
+        lines = [
+            f"tuned {self.controller} on {self.base.name}: {s['budget']} candidates "
+            f"({s['population']} per generation, {_plural(s['generations'], 'generation')} "
+            f"after the initial population), seed {s['seed']}; training set "
+            f"{_plural(s['training_runs'], 'case')} "
+            f"(seed {s['training_seed']}), {self.base.simulation.duration:g} s each",
+            f"objective: {Objective(s['effort_weight'], s['limit_weight']).text()}",
+            f"start {self.start_objective:.6g} -> best {self.best_objective:.6g} "
+            f"({100 * (1 - self.best_objective / self.start_objective):.1f} % lower)",
+            f"{'parameter':<14}{'unit':<7}{'start':>10}{'tuned':>10}   bounds",
+        ]
+        for p, a, b in zip(self.parameters, self.start, self.best, strict=True):
+            scale = "log" if p.log else "lin"
+            lines.append(
+                f"{p.name:<14}{p.unit:<7}{a:>10.4g}{b:>10.4g}   [{p.lower:g}, {p.upper:g}] {scale}"
+            )
+        return "\n".join(lines)
+
+
+def _plural(n, word):
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def _check_options(controller, budget, population, training_runs):
+    check_controller(controller)
+    if isinstance(population, bool) or int(population) != population or population < MIN_POPULATION:
+        raise ValueError(f"population: must be an integer >= {MIN_POPULATION}, got {population!r}")
+    if isinstance(budget, bool) or int(budget) != budget or budget < population:
+        raise ValueError(
+            f"budget: must be an integer >= the population size ({population}), got {budget!r}"
+        )
+    if isinstance(training_runs, bool) or int(training_runs) != training_runs or training_runs < 1:
+        raise ValueError(f"training_runs: must be an integer >= 1, got {training_runs!r}")
+
+
+def tune(
+    scenario,
+    controller,
+    budget,
+    seed=0,
+    *,
+    population=DEFAULT_POPULATION,
+    training_runs=DEFAULT_TRAINING_RUNS,
+    training_seed=None,
+    objective=Objective(),
+    workers=None,
+    progress=None,
+):
+    """Tune one controller's parameters by differential evolution (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+        The training scenario (its reference, time grid, ``[robot]`` limits and
+        ``[montecarlo]`` ranges); the controller's current gains are the starting point.
+    controller : {"fuzzy", "backstepping"}
+    budget : int
+        Candidate parameter sets to evaluate, at least ``population``.
+    seed : int
+        Seed of the initial Latin hypercube and of the optimiser.
+    population : int
+        Candidates per generation (>= 5).
+    training_runs : int
+        Training cases.
+    training_seed : int, optional
+        Seed of the training set; default ``[montecarlo] seed``.
+    objective : Objective
+    workers : int, optional
+        Worker processes of the batch engine (default: its own choice).
+    progress : callable, optional
+        ``progress(run_samples, best)`` after each batch piece: run-samples just simulated (out
+        of ``budget × training_runs × n_samples``) and the best objective so far (or None).
+
+    Returns
+    -------
+    TuningResult
+
+    Raises
+    ------
+    ValueError
+        For a bad option (unknown controller, budget below the population, ...).
+    """
+    from scipy.optimize import differential_evolution
+    from scipy.stats import qmc
+
+    from .montecarlo import sample_cases
+
+    _check_options(controller, budget, population, training_runs)
+    budget, population, training_runs = int(budget), int(population), int(training_runs)
+    params = PARAMETERS[controller]
+    dim = len(params)
+    if training_seed is None:
+        training_seed = scenario.montecarlo.seed
+    train = sample_cases(scenario, runs=training_runs, seed=training_seed)
+    m = training_runs
+    lo = np.array([p.search_bounds[0] for p in params])
+    hi = np.array([p.search_bounds[1] for p in params])
+
+    # Two independent streams from one seed: the Latin hypercube and DE's own draws.
+    lhs_seq, de_seq = np.random.SeedSequence(seed).spawn(2)
+    unit = qmc.LatinHypercube(d=dim, rng=np.random.default_rng(lhs_seq)).random(population)
+    init = lo + unit * (hi - lo)
+    start = np.clip(parameter_values(scenario, controller), [p.lower for p in params],
+                    [p.upper for p in params])  # fmt: skip
+    init[0] = np.clip([p.to_search(v) for p, v in zip(params, start, strict=True)], lo, hi)
+
+    rows: list[dict] = []
+    state = {"evaluated": 0, "calls": 0, "best": None}
+
+    def objective_fn(z):
+        # z: (dim, S) in search coordinates; one batch of S candidates × m training cases.
+        z = np.asarray(z, dtype=float).reshape(dim, -1)
+        s_all = z.shape[1]
+        s = min(s_all, budget - state["evaluated"])
+        energies = np.full(s_all, np.inf)
+        generation = state["calls"]
+        state["calls"] += 1
+        if s <= 0:
+            return energies
+        values = np.stack([p.from_search(z[j, :s]) for j, p in enumerate(params)], axis=1)
+        if generation == 0:
+            values[0] = start  # exactly the scenario's values, not a log10 round trip
+        cases = {k: np.repeat(v, m, axis=0) for k, v in _cases_of(controller, values).items()}
+        cases.update({k: np.tile(v, (s,) + (1,) * (v.ndim - 1)) for k, v in train.items()})
+
+        def report(n):
+            if progress is not None:
+                progress(n, state["best"])
+
+        _, costs = evaluate_cases(
+            scenario, controller, cases, objective, workers=workers, progress=report
+        )
+        per = {
+            k: costs[k].to_numpy().reshape(s, m)
+            for k in ("cost", "itae", "effort", "excess", "penalty")
+        }
+        diverged = (costs["status"].to_numpy() == "diverged").reshape(s, m).sum(axis=1)
+        j = per["cost"].mean(axis=1)
+        for i in range(s):
+            best = j[i] if state["best"] is None else min(state["best"], j[i])
+            state["best"] = float(best)
+            row = {"evaluation": state["evaluated"] + i, "generation": generation, "member": i}
+            row.update({p.name: float(values[i, k]) for k, p in enumerate(params)})
+            row.update(objective=float(j[i]))
+            row.update(
+                {k: float(per[k][i].mean()) for k in ("itae", "effort", "excess", "penalty")}
+            )
+            row.update(diverged=int(diverged[i]), best_so_far=state["best"])
+            rows.append(row)
+        state["evaluated"] += s
+        report(0)
+        energies[:s] = j
+        return energies
+
+    generations = -(-(budget - population) // population)  # after the initial population
+    result = differential_evolution(
+        objective_fn,
+        list(zip(lo, hi, strict=True)),
+        maxiter=generations,
+        init=init,
+        rng=np.random.default_rng(de_seq),
+        polish=False,
+        vectorized=True,
+        updating="deferred",
+        # No convergence stop: the budget alone ends the search (equal for both controllers).
+        tol=0.0,
+        atol=-np.inf,
+    )
+    if state["evaluated"] != budget:  # a guard on the counting above, not a user error
+        raise RuntimeError(f"tuning evaluated {state['evaluated']} candidates, budget {budget}")
+    history = pd.DataFrame(rows)
+    best_row = int(history["objective"].to_numpy().argmin())
+    best = history.loc[best_row, [p.name for p in params]].to_numpy(dtype=float)
+    if result.fun != history["objective"].iloc[best_row]:
+        # DE's best is the minimum over the same evaluations: a guard on the bookkeeping.
+        raise RuntimeError(f"DE's best {result.fun!r} is not the history's best")
+    tuned = tuned_scenario(scenario, controller, best, name=f"{scenario.name}-{controller}-tuned")
+    settings = {
+        "budget": budget,
+        "population": population,
+        "generations": generations,
+        "seed": int(seed),
+        "training_runs": training_runs,
+        "training_seed": int(training_seed),
+        "effort_weight": objective.effort_weight,
+        "limit_weight": objective.limit_weight,
+    }
+    return TuningResult(tuned, scenario, controller, params, start, best, history, settings, train)
+
+
+def convergence_figure(result):
+    """Objective of every evaluated candidate and the best so far, against evaluations."""
+    import matplotlib.pyplot as plt
+
+    from .plots import LABELS, STYLE
+
+    h = result.history
+    color = STYLE.get(result.controller, {}).get("color", "C0")
+    fig, ax = plt.subplots(figsize=(7.0, 4.2), layout="constrained")
+    ax.semilogy(h["evaluation"], h["objective"], ".", color=color, alpha=0.35, markersize=4,
+                label="candidate")  # fmt: skip
+    ax.semilogy(h["evaluation"], h["best_so_far"], "-", color="k", linewidth=1.5,
+                label="best so far")  # fmt: skip
+    ax.axhline(result.start_objective, color="0.4", linestyle="--", linewidth=1.0,
+               label=f"start (scenario's gains): {result.start_objective:.4g}")  # fmt: skip
+    pop = result.settings["population"]
+    for g in range(1, result.settings["generations"] + 1):
+        ax.axvline(g * pop - 0.5, color="0.85", linewidth=0.5, zorder=0)
+    ax.set_xlabel(f"candidates evaluated (generations of {pop}, thin lines)")
+    ax.set_ylabel("objective J [m·s²] (log scale)")
+    ax.grid(True, which="both", axis="y", alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    s = result.settings
+    ax.set_title(
+        f"Tuning of the {LABELS.get(result.controller, result.controller)} controller: "
+        f"best {result.best_objective:.4g}\n"
+        f"budget {s['budget']}, seed {s['seed']}, {s['training_runs']} training cases "
+        f"(seed {s['training_seed']}) of {result.base.name}",
+        fontsize=10,
+    )
+    return fig
+
+
+def header(result) -> str:
+    """TOML comment lines saying how a tuned scenario was obtained."""
+    s = result.settings
+    obj = Objective(s["effort_weight"], s["limit_weight"])
+    names = ", ".join(
+        f"{p.name} = {v:.6g}" for p, v in zip(result.parameters, result.best, strict=True)
+    )
+    return "\n".join(
+        [
+            f"# Tuned by wmrctl tune --controller {result.controller} --budget {s['budget']} "
+            f"--seed {s['seed']} --population {s['population']} "
+            f"--training-runs {s['training_runs']} --training-seed {s['training_seed']}",
+            f"# from scenario {result.base.name!r}; objective {obj.text()} (wmrctl/tuning.py)",
+            f"# start {result.start_objective:.6g} -> best {result.best_objective:.6g}: {names}",
+            "",
+        ]
+    )
+
+
+def write_tuning(result, folder) -> None:
+    """Write ``tuned.toml``, ``history.csv`` and ``convergence.png`` into ``folder``."""
+    from pathlib import Path
+
+    from . import plots
+
+    folder = Path(folder)
+    text = header(result) + scenario_to_toml(result.scenario)
+    (folder / "tuned.toml").write_text(text, encoding="utf-8")
+    result.history.to_csv(folder / "history.csv", index=False, float_format=_FLOAT_FORMAT)
+    plots.save(convergence_figure(result), folder / "convergence.png")
+
+
+assert set(PARAMETERS) == set(CONTROLLERS)
