@@ -244,7 +244,7 @@ def test_a_write_error_is_one_line_and_leaves_nothing(tmp_path, short_file, caps
 def _start_and_kill_while_writing(tmp_path, sig):
     """Start a run, wait until its staged folder holds a file, then send ``sig``."""
     scenario = tmp_path / "long.toml"
-    scenario.write_text("[simulation]\nduration = 60.0\n")
+    scenario.write_text("[simulation]\nduration = 20.0\n")
     proc = subprocess.Popen(
         [sys.executable, "-m", "wmrctl.cli", "simulate", str(scenario), "--controller",
          "backstepping", "--engine", "direct", "--out", str(tmp_path / "o")],
@@ -263,11 +263,16 @@ def _start_and_kill_while_writing(tmp_path, sig):
     return proc.returncode, err
 
 
-def test_sigterm_while_writing_leaves_no_half_written_csv(tmp_path):
-    """SIGTERM in the middle of writing the outputs: exit 143, one line, no destination folder
-    and no staging folder (the handler unwinds like Ctrl-C)."""
-    code, err = _start_and_kill_while_writing(tmp_path, signal.SIGTERM)
-    assert code == 143 and err.strip() == "wmrctl: terminated"
+@pytest.mark.parametrize(
+    ("sig", "code", "line"),
+    [(signal.SIGTERM, 143, "wmrctl: terminated"), (signal.SIGINT, 130, "wmrctl: interrupted")],
+    ids=["SIGTERM", "SIGINT"],
+)
+def test_sigterm_or_ctrl_c_while_writing_leaves_no_half_written_csv(tmp_path, sig, code, line):
+    """SIGTERM or Ctrl-C in the middle of writing the outputs: exit 143 / 130, one line, no
+    destination folder and no staging folder (SIGTERM is made to unwind like Ctrl-C)."""
+    returncode, err = _start_and_kill_while_writing(tmp_path, sig)
+    assert returncode == code and err.strip() == line
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]
 
 

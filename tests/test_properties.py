@@ -249,10 +249,12 @@ def test_flc_rejects_nan_clearly(name, x, which, array):
     scale=st.tuples(*[st.floats(1e-6, 1e6)] * 4),
 )
 def test_fuzzy_feedback_never_exceeds_its_output_gains(e, int_ex, kv, kw, scale):
-    """Eqs. (10)-(11): |v_fb| <= k_v and |w_fb| <= k_w for any finite error, whatever the scales."""
-    v_fb, w_fb = law.fuzzy_feedback(
-        np.array(e), int_ex, FLCS["I"], FLCS["II"], kv, kw, np.array(scale)
-    )
+    """Eqs. (10)-(11): |v_fb| <= k_v and |w_fb| <= k_w for any finite error, whatever the scales
+    (an error of 1e308 m normalised by 0.5 m overflows to inf, which the FLC clips to its edge)."""
+    with np.errstate(over="ignore"):
+        v_fb, w_fb = law.fuzzy_feedback(
+            np.array(e), int_ex, FLCS["I"], FLCS["II"], kv, kw, np.array(scale)
+        )
     assert math.isfinite(v_fb) and math.isfinite(w_fb)
     assert abs(v_fb) <= kv * (1 + 1e-12) and abs(w_fb) <= kw * (1 + 1e-12)
 

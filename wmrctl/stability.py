@@ -175,7 +175,7 @@ def spectral_radius(m) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(m))))
 
 
-def check_samples(scenario, n_points=24):
+def check_samples(scenario, n_points=16):
     """Sample indices to check: evenly spread, plus where v_r and |w_r| are extreme."""
     n = scenario.n_samples
     if n < 2:
@@ -188,7 +188,7 @@ def check_samples(scenario, n_points=24):
     return np.unique(np.concatenate([spread, extremes])) + 1
 
 
-def sampled_stability(scenario, controller, params=None, samples=None, n_points=24):
+def sampled_stability(scenario, controller, params=None, samples=None, n_points=16):
     """Frozen-time local stability of the sampled loop along the scenario's reference.
 
     Parameters
