@@ -289,10 +289,13 @@ def _engine_inputs(scenario, cases, n_runs) -> _Inputs:
     else:
         runs = [scenario] * n_runs
     per_run = [scenario_params(s) for s in runs]
+    base = scenario_params(scenario)
     params = {}
     for key in per_run[0]:
         value = _stack([p[key] for p in per_run])
-        if isinstance(value, np.ndarray):
+        # A value every run shares is still an override when it is not the base scenario's
+        # (run_loop starts from the base's parameters): e.g. a one-run batch of other gains.
+        if isinstance(value, np.ndarray) or value != base[key]:
             params[key] = value
     dist = {"kind": scenario.disturbance.kind}
     for f in dataclasses.fields(scenario.disturbance):
