@@ -423,6 +423,37 @@ def readme_text(scenario, results, claims, figure_files, animation, linearizatio
 
 
 # --------------------------------------------------------------------------------------------
+# The fair comparison (analyses/fair_comparison.py), included when it has been run
+
+#: The paragraph that ``python analyses/fair_comparison.py`` writes (in the repository's
+#: ``reports/``). Its tuning takes minutes: the report includes the last result, never re-runs it.
+FAIR_COMPARISON = Path(__file__).resolve().parents[1] / "reports" / "fair_comparison.md"
+
+
+def fair_comparison_section(folder, source=FAIR_COMPARISON) -> str:
+    """The fair comparison's markdown, its files copied into ``folder``; "" if it was never run.
+
+    Every ``fair_comparison*`` file beside ``source`` is copied, so that the paragraph's relative
+    links work in the report (and survive a report that replaces ``reports/`` as a whole).
+    """
+    import shutil
+
+    source = Path(source)
+    if not source.is_file():
+        return ""
+    folder = Path(folder)
+    for path in sorted(source.parent.glob("fair_comparison*")):
+        if path.is_file() and path.resolve() != (folder / path.name).resolve():
+            shutil.copyfile(path, folder / path.name)
+    text = source.read_text(encoding="utf-8").rstrip("\n")
+    note = (
+        f"*Included from `{source.name}`, written by `python analyses/fair_comparison.py` on its "
+        "own training scenario (`analyses/tuning.toml`); `wmrctl report` does not re-run it.*"
+    )
+    return f"\n{text}\n\n{note}\n"
+
+
+# --------------------------------------------------------------------------------------------
 # The whole report
 
 
@@ -471,5 +502,6 @@ def write_report(folder, results, *, quick=False, linearization=True, progress=N
     say("kinematic vs MuJoCo plant")
     # Both controllers on the other plant too, side by side (a one-line note without mujoco).
     text += "\n" + physics_report.report_section(folder, results)
+    text += fair_comparison_section(folder)
     (folder / "README.md").write_text(text, encoding="utf-8")
     return claims

@@ -83,6 +83,7 @@ __all__ = [
     "TuningResult",
     "convergence_figure",
     "evaluate_cases",
+    "parameter_cases",
     "parameter_values",
     "tune",
     "tuned_scenario",
@@ -343,8 +344,8 @@ def parameter_values(scenario, controller) -> np.ndarray:
     return np.array(out)
 
 
-def _cases_of(controller, values) -> dict:
-    """Batch cases of candidate parameter sets ``values`` (S, P) -> one value per key per run."""
+def parameter_cases(controller, values) -> dict:
+    """Batch cases of parameter sets ``values`` (S, P), one set per run, in PARAMETERS order."""
     values = np.atleast_2d(np.asarray(values, dtype=float))
     params = PARAMETERS[controller]
     cases: dict = {}
@@ -359,7 +360,7 @@ def _cases_of(controller, values) -> dict:
 
 def tuned_scenario(scenario, controller, values, name=None):
     """``scenario`` with the controller's tuned parameters set to ``values`` (validated)."""
-    cases = _cases_of(check_controller(controller), values)
+    cases = parameter_cases(check_controller(controller), values)
     overrides = {
         k: (float(v[0]) if v.ndim == 1 else [float(x) for x in v[0]]) for k, v in cases.items()
     }
@@ -535,7 +536,7 @@ def tune(
         values = np.stack([p.from_search(z[j, :s]) for j, p in enumerate(params)], axis=1)
         if generation == 0:
             values[0] = start  # exactly the scenario's values, not a log10 round trip
-        cases = {k: np.repeat(v, m, axis=0) for k, v in _cases_of(controller, values).items()}
+        cases = {k: np.repeat(v, m, axis=0) for k, v in parameter_cases(controller, values).items()}
         cases.update({k: np.tile(v, (s,) + (1,) * (v.ndim - 1)) for k, v in train.items()})
 
         def report(n):
@@ -603,34 +604,47 @@ def tune(
     return TuningResult(tuned, scenario, controller, params, start, best, history, settings, train)
 
 
-def convergence_figure(result):
-    """Objective of every evaluated candidate and the best so far, against evaluations."""
+def convergence_figure(results):
+    """Objective of every evaluated candidate and the best so far, against evaluations.
+
+    Parameters
+    ----------
+    results : TuningResult or list of TuningResult
+        One tuning, or several (e.g. both controllers on the same budget) on one axes.
+    """
     import matplotlib.pyplot as plt
 
     from .plots import LABELS, STYLE
 
-    h = result.history
-    color = STYLE.get(result.controller, {}).get("color", "C0")
-    fig, ax = plt.subplots(figsize=(7.0, 4.2), layout="constrained")
-    ax.semilogy(h["evaluation"], h["objective"], ".", color=color, alpha=0.35, markersize=4,
-                label="candidate")  # fmt: skip
-    ax.semilogy(h["evaluation"], h["best_so_far"], "-", color="k", linewidth=1.5,
-                label="best so far")  # fmt: skip
-    ax.axhline(result.start_objective, color="0.4", linestyle="--", linewidth=1.0,
-               label=f"start (scenario's gains): {result.start_objective:.4g}")  # fmt: skip
-    pop = result.settings["population"]
-    for g in range(1, result.settings["generations"] + 1):
-        ax.axvline(g * pop - 0.5, color="0.85", linewidth=0.5, zorder=0)
-    ax.set_xlabel(f"candidates evaluated (generations of {pop}, thin lines)")
-    ax.set_ylabel("objective J [m·s²] (log scale)")
+    results = [results] if isinstance(results, TuningResult) else list(results)
+    fig, ax = plt.subplots(figsize=(7.5, 4.6), layout="constrained")
+    for i, r in enumerate(results):
+        h = r.history
+        name = LABELS.get(r.controller, r.controller)
+        color = STYLE.get(r.controller, {}).get("color", f"C{i}")
+        ax.semilogy(h["evaluation"], h["objective"], ".", color=color, alpha=0.3, markersize=4,
+                    label=f"{name}: candidate")  # fmt: skip
+        ax.semilogy(h["evaluation"], h["best_so_far"], "-", color=color, linewidth=1.8,
+                    label=f"{name}: best so far, {r.best_objective:.4g}")  # fmt: skip
+        ax.axhline(r.start_objective, color=color, linestyle=":", linewidth=1.2,
+                   label=f"{name}: start (scenario's gains), {r.start_objective:.4g}")  # fmt: skip
+    s = results[0].settings
+    pop = s["population"]
+    for g in range(1, s["generations"] + 1):
+        ax.axvline(g * pop - 0.5, color="0.88", linewidth=0.5, zorder=0)
+    ax.set_xlabel(f"candidates evaluated (generations of {pop}: thin vertical lines)")
+    ax.set_ylabel("training objective J [m·s²] (log scale)")
     ax.grid(True, which="both", axis="y", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    s = result.settings
+    ax.legend(loc="upper right", fontsize=7)
+    which = (
+        f"the {LABELS.get(results[0].controller, results[0].controller)} controller"
+        if len(results) == 1
+        else "both controllers (same objective, budget and training set)"
+    )
     ax.set_title(
-        f"Tuning of the {LABELS.get(result.controller, result.controller)} controller: "
-        f"best {result.best_objective:.4g}\n"
-        f"budget {s['budget']}, seed {s['seed']}, {s['training_runs']} training cases "
-        f"(seed {s['training_seed']}) of {result.base.name}",
+        f"Tuning of {which}\nbudget {s['budget']}, seed {s['seed']}, "
+        f"{_plural(s['training_runs'], 'training case')} (seed {s['training_seed']}) of "
+        f"{results[0].base.name}",
         fontsize=10,
     )
     return fig
