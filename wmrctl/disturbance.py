@@ -72,8 +72,11 @@ class Sinusoid:
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         wt = self._omega * t.reshape(t.shape + (1,) * self._omega.ndim)
-        d = self._a_cos * np.sin(wt) + self._a_sin * np.cos(wt)
-        return np.moveaxis(d, t.ndim, -1)
+        d = self._a_cos * np.sin(wt)
+        d += self._a_sin * np.cos(wt)
+        # Channels last again (a transposed view; np.moveaxis costs more per call).
+        order = tuple(range(t.ndim)) + tuple(range(t.ndim + 1, d.ndim)) + (t.ndim,)
+        return d.transpose(order)
 
 
 @dataclass(frozen=True)

@@ -101,7 +101,10 @@ def run_loop(
     q_start = layout.empty(run_shape, 3)
     q_start[...] = q
     q = q_start
-    bound = None if bound is None else np.broadcast_to(np.asarray(bound, float), run_shape)
+    # Compared with |e|² = e_x² + e_y² (the rotation of eq. 4 keeps the distance).
+    bound_sq = (
+        None if bound is None else np.broadcast_to(np.square(np.asarray(bound, float)), run_shape)
+    )
 
     fuzzy = controller == "fuzzy"
     names = list(COMMON_OUTPUTS) + list(CONTROLLER_OUTPUTS[controller])
@@ -161,8 +164,8 @@ def run_loop(
             for name, arr in out.items():
                 if name in signals:
                     arr[k] = signals[name]
-            if bound is not None:
-                far = ~(np.hypot(ref_pose[k, 0] - q[..., 0], ref_pose[k, 1] - q[..., 1]) <= bound)
+            if bound_sq is not None:
+                far = ~(e[..., 0] * e[..., 0] + e[..., 1] * e[..., 1] <= bound_sq)
                 newly = alive & far
                 if newly.any():
                     diverged_at = np.where(newly, t, diverged_at)

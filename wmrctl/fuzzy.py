@@ -184,7 +184,9 @@ class FLC:
     U: np.ndarray = field(init=False, repr=False, compare=False)
     _q: np.ndarray = field(init=False, repr=False, compare=False)
     _loga: np.ndarray = field(init=False, repr=False, compare=False)
-    _UT: np.ndarray = field(init=False, repr=False, compare=False)
+    # Uᵀ with a row of ones below it: one matrix product gives Σ_i U_ij μ_i and Σ_i μ_i.
+    _UT1: np.ndarray = field(init=False, repr=False, compare=False)
+    _has_height: bool = field(init=False, repr=False, compare=False)
     # The same constants as Python lists for the scalar fast path (math.exp is cheaper than numpy
     # for seven numbers).
     _lists: tuple = field(init=False, repr=False, compare=False)
@@ -213,7 +215,8 @@ class FLC:
             ("U", u),
             ("_q", q),
             ("_loga", loga),
-            ("_UT", np.ascontiguousarray(u.T)),
+            ("_UT1", np.vstack([u.T, np.ones((1, len(TERMS)))])),
+            ("_has_height", bool(np.any(loga != 0.0))),
             ("_lists", lists),
         ):
             object.__setattr__(self, name, value)
@@ -268,8 +271,13 @@ class FLC:
         and the 7×7 contraction run through far faster than R rows of seven (wmrctl.layout).
         """
         col = (len(TERMS),) + (1,) * x.ndim
-        d = x - CENTRES.reshape(col)
-        return np.exp(self._q.reshape(col) * (d * d) + self._loga.reshape(col))
+        # In place on one fresh array: a batch step makes no other temporaries of this size.
+        m = x - CENTRES.reshape(col)
+        np.multiply(m, m, out=m)
+        np.multiply(m, self._q.reshape(col), out=m)
+        if self._has_height:
+            np.add(m, self._loga.reshape(col), out=m)
+        return np.exp(m, out=m)
 
     def _evaluate_array(self, x1, x2):
         """Eq. (12), factorised, for float arrays of any broadcastable shapes."""
@@ -282,9 +290,13 @@ class FLC:
         m1 = self._mu_first(x1)
         m2 = self._mu_first(x2)
         # num = Σ_j (Σ_i U_ij μ_i(x1)) μ_j(x2); den = Σ_i μ_i(x1) · Σ_j μ_j(x2).
-        rows = (self._UT @ m1.reshape(len(TERMS), -1)).reshape(m1.shape)
-        num = np.sum(rows * m2, axis=0)
-        return num / (np.sum(m1, axis=0) * np.sum(m2, axis=0))
+        n = len(TERMS)
+        rows = (self._UT1 @ m1.reshape(n, -1)).reshape((n + 1,) + m1.shape[1:])
+        if m1.shape == m2.shape:
+            num = np.einsum("j...,j...->...", rows[:n], m2)
+        else:
+            num = np.sum(rows[:n] * m2, axis=0)
+        return num / (rows[n] * m2.sum(axis=0))
 
     def evaluate(self, x1, x2):
         """Crisp output of eq. (12) for normalised inputs.

@@ -13,6 +13,8 @@ run axes, so the python-control block (one run) and batch simulations (many runs
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from . import layout
@@ -62,6 +64,32 @@ def stage_times(t, dt, substeps=4):
     return t + (0.5 * dt / substeps) * np.arange(2 * substeps + 1)
 
 
+@functools.lru_cache(maxsize=16)
+def _rk4_tables(h, substeps):
+    """Constant tables of :func:`unicycle_step` for substep ``h`` [s] and ``substeps``.
+
+    With the 2·substeps + 1 stage values ``D_j`` of the disturbance and ``W = (1 + Δ)·w``, the
+    4·substeps RK4 stage headings are ``θ + tau·W + M @ D_theta``; ``weights`` are the RK4
+    weights h/6·(1, 2, 2, 1) of those stages and ``simpson`` the weights of the ``D_j`` in a
+    whole sample's increment (h/6 per substep times 1, 4, 1).
+    """
+    n, m = substeps, 2 * substeps + 1
+    tau = np.empty(4 * n)
+    mix = np.zeros((4 * n, m))
+    before = np.zeros(m)  # weights of D_j in the heading at the start of the current substep
+    for i in range(n):
+        tau[4 * i : 4 * i + 4] = i * h + np.array([0.0, 0.5 * h, 0.5 * h, h])
+        mix[4 * i : 4 * i + 4] = before
+        mix[4 * i + 1, 2 * i] += 0.5 * h
+        mix[4 * i + 2, 2 * i + 1] += 0.5 * h
+        mix[4 * i + 3, 2 * i + 1] += h
+        before[2 * i : 2 * i + 3] += np.array([1.0, 4.0, 1.0]) * (h / 6.0)
+    weights = np.tile(np.array([1.0, 2.0, 2.0, 1.0]) * (h / 6.0), n)
+    for arr in (tau, mix, weights, before):
+        arr.flags.writeable = False
+    return tau, mix, weights, before
+
+
 def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     """Integrate eq. (1) over one sample ``[t, t + dt]`` with the command ``u`` held (ZOH).
 
@@ -94,11 +122,13 @@ def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     through theta, and thetȧ = (1 + Δ)·w + d_theta(t) does not depend on the state at all, so
     every RK4 stage heading of every substep is known before any cosine is taken:
     ``θ, θ + h/2·(W + d_θ0), θ + h/2·(W + d_θm), θ + h·(W + d_θm)`` from the substep's start
-    heading, with ``W = (1 + Δ)·w``. All ``4·substeps`` cosines and sines are then two vectorised
-    calls, and the position increments are the RK4-weighted sums ``h/6·(c1 + 2c2 + 2c3 + c4)``
-    (the disturbance enters with the weights ``h/6·(1, 4, 1)`` of its stage values). This is the
-    same arithmetic as stage-by-stage RK4 up to rounding (a test checks it against the textbook
-    form), for a fraction of the NumPy calls: it is the innermost loop of every simulation.
+    heading, with ``W = (1 + Δ)·w``: all of them are one constant linear map of W and the
+    disturbance's stage values (:func:`_rk4_tables`). All ``4·substeps`` cosines and sines are
+    then two vectorised calls, and the position increments are the RK4-weighted sums
+    ``h/6·(c1 + 2c2 + 2c3 + c4)`` (the disturbance enters with the weights ``h/6·(1, 4, 1)`` of
+    its stage values). This is the same arithmetic as stage-by-stage RK4 up to rounding (a test
+    checks it against the textbook form), for a fraction of the NumPy calls: it is the innermost
+    loop of every simulation.
     """
     q = np.asarray(q, dtype=float)
     u = np.asarray(u, dtype=float)
@@ -115,32 +145,25 @@ def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     run_shape = np.broadcast_shapes(q.shape[:-1], v_real.shape, d.shape[1:-1])
     # Align the disturbance's own run axes (possibly none) with the trailing run axes.
     d = d.reshape(d.shape[:1] + (1,) * (len(run_shape) - d.ndim + 2) + d.shape[1:])
-    # Per substep: the stage values at its start, middle and end.
-    d0, dm, d1 = d[0:-1:2], d[1::2], d[2::2]
-    d_sum = d0 + 4.0 * dm + d1  # (substeps, ..., 3); times h/6 is the substep's d contribution
-    # Heading at the start of each substep, then the four stage headings of each substep.
-    rate_m = w_real + dm[..., 2]
-    increment = h * w_real + (h / 6.0) * d_sum[..., 2]  # (substeps, ...)
+    m, d_shape = d.shape[0], d.shape[1:-1]
+    tau, mix, weights, simpson = _rk4_tables(h, substeps)
     theta = q[..., 2]
-    start = np.empty(np.broadcast_shapes(increment.shape, theta.shape))
-    start[0] = theta
-    if substeps > 1:
-        np.cumsum(increment[:-1], axis=0, out=start[1:])
-        start[1:] += theta
-    stages = np.empty((substeps, 4) + start.shape[1:])
-    stages[:, 0] = start
-    stages[:, 1] = start + (0.5 * h) * (w_real + d0[..., 2])
-    stages[:, 2] = start + (0.5 * h) * rate_m
-    stages[:, 3] = start + h * rate_m
-    stages = stages.reshape((4 * substeps,) + start.shape[1:])
-    weights = np.tile(np.array([1.0, 2.0, 2.0, 1.0]) * (h / 6.0), substeps)
-    cos_sum = np.tensordot(weights, np.cos(stages), axes=1)
-    sin_sum = np.tensordot(weights, np.sin(stages), axes=1)
-    d_total = (h / 6.0) * d_sum.sum(axis=0)  # (..., 3)
+    d_theta = d[..., 2].reshape(m, -1)
+    # Every stage heading of every substep: θ + tau·W + mix @ D_theta, shape (4·substeps, ...).
+    stages = (mix @ d_theta).reshape(tau.shape + d_shape)
+    stages = stages + tau.reshape(tau.shape + (1,) * len(run_shape)) * w_real
+    stages += theta
+    flat = stages.reshape(tau.size, -1)
+    cos_sum = (weights @ np.cos(flat)).reshape(stages.shape[1:])
+    sin_sum = (weights @ np.sin(flat)).reshape(stages.shape[1:])
     out = layout.empty(run_shape, 3)
-    out[..., 0] = q[..., 0] + v_real * cos_sum + d_total[..., 0]
-    out[..., 1] = q[..., 1] + v_real * sin_sum + d_total[..., 1]
-    out[..., 2] = theta + increment.sum(axis=0)
+    out[..., 0] = (
+        q[..., 0] + v_real * cos_sum + (simpson @ d[..., 0].reshape(m, -1)).reshape(d_shape)
+    )
+    out[..., 1] = (
+        q[..., 1] + v_real * sin_sum + (simpson @ d[..., 1].reshape(m, -1)).reshape(d_shape)
+    )
+    out[..., 2] = theta + dt * w_real + (simpson @ d_theta).reshape(d_shape)
     return out
 
 
