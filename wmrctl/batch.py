@@ -407,6 +407,13 @@ def run_batches(
         Keyed by controller, in the order given.
     """
     controllers = [check_controller(c) for c in controllers]
+    if scenario.plant.model != "kinematic":
+        raise ScenarioError(
+            f"the batch engine simulates the kinematic plant of eq. (1) only, got "
+            f"{scenario.plant.model!r} (simulate other plants one run at a time)",
+            section="plant",
+            key="model",
+        )
     records = {c: _check_record(c, record) for c in controllers}
     cases, n = normalise_cases(cases, n_runs)
     chunk_size = max(1, int(chunk_size))
