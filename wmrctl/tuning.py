@@ -164,16 +164,19 @@ PARAMETERS: dict[str, tuple[Parameter, ...]] = {
         Parameter("kw", "fuzzy.kw", None, "rad/s", 0.1, 20.0, True,
                   "k_w: output gain of FLC 2 (largest w_fb); 20 rad/s is 5x the tuning w_max"),
         Parameter("gamma_v", "fuzzy.gamma", 0, "", 0.0, 1.5, False,
-                  "gamma_1 of eq. (9): 1 cancels a model error Delta in one sample; the "
-                  "velocity-error recursion stays stable for |gamma Delta| < 1"),
+                  "gamma_1 of eq. (9): with a model error Delta the feed-forward recursion "
+                  "u_k = v_r - gamma Delta u_(k-1) settles at v_r / (1 + gamma Delta), so 1 "
+                  "cancels Delta in steady state; it is stable for |gamma Delta| < 1"),
         Parameter("gamma_w", "fuzzy.gamma", 1, "", 0.0, 1.5, False,
                   "gamma_2 of eq. (9), as gamma_1 for the turn rate"),
         Parameter("scale_ex", "fuzzy.input_scale", 0, "m", 0.02, 2.0, True,
-                  "e_x at the edge of FLC 1's universe"),
+                  "e_x at the edge of FLC 1's universe; >= 2 cm, about what odometry or lab "
+                  "localisation resolves (the simulation has no measurement noise, so a smaller "
+                  "universe would be rewarded for acting on errors no sensor sees)"),
         Parameter("scale_iex", "fuzzy.input_scale", 1, "m*s", 0.05, 10.0, True,
-                  "integral of e_x at the edge of FLC 1's universe"),
+                  "integral of e_x at the edge of FLC 1's universe (>= 2 cm for 2.5 s)"),
         Parameter("scale_ey", "fuzzy.input_scale", 2, "m", 0.02, 2.0, True,
-                  "e_y at the edge of FLC 2's universe"),
+                  "e_y at the edge of FLC 2's universe; >= 2 cm, as scale_ex"),
         Parameter("scale_etheta", "fuzzy.input_scale", 3, "rad", 0.05, math.pi, True,
                   "e_theta at the edge of FLC 2's universe (pi: the whole circle)"),
     ),
