@@ -220,8 +220,13 @@ def _cell(stats, family, controller, gains, column):
     return float(sel[column].iloc[0])
 
 
+def _leading_digit(v):
+    return round(v / 10 ** math.floor(math.log10(v))) if v > 0 else 0
+
+
 def figure(stats, settings):
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     families = list(FAMILIES)
     variants = [(c, g) for c in CONTROLLERS for g in FIGURE_GAINS]
@@ -251,6 +256,12 @@ def figure(stats, settings):
                         )  # fmt: skip
         if log:
             ax.set_yscale("log")
+            # Plain numbers (3, 40, 0.01) rather than matplotlib's 4×10^1 on a log axis.
+            plain = FuncFormatter(lambda v, _: f"{v:g}")
+            ax.yaxis.set_major_formatter(plain)
+            ax.yaxis.set_minor_formatter(
+                FuncFormatter(lambda v, _: f"{v:g}" if _leading_digit(v) in (2, 5) else "")
+            )
         ax.set_ylabel(label, fontsize=9)
         ax.grid(True, axis="y", which="both", alpha=0.3)
     band = settings["band"]
