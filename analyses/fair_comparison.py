@@ -256,6 +256,10 @@ def figure(stats, settings):
                         )  # fmt: skip
         if log:
             ax.set_yscale("log")
+            # Room below the shortest bar, so that its value has a labelled tick under it.
+            low = min(_cell(stats, f, c, g, column) for f in families for c, g in variants)
+            if np.isfinite(low) and low > 0:
+                ax.set_ylim(bottom=0.6 * low)
             # Plain numbers (3, 40, 0.01) rather than matplotlib's 4×10^1 on a log axis.
             plain = FuncFormatter(lambda v, _: f"{v:g}")
             ax.yaxis.set_major_formatter(plain)
