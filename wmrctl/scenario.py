@@ -96,10 +96,11 @@ PLANT_MODELS: tuple[str, ...] = ("kinematic", "mujoco")
 #: in binary floating point, so an exact test would reject the paper's own grid.
 _SAMPLE_TOLERANCE = 1e-9
 
-#: Most controller samples a run may have. A run holds its whole time series in memory, about
-#: 2 kB per sample at its peak (see benchmarks/bench_long_run.py), so 10 million samples (27.8 h
-#: at dt = 0.01 s) is already ~20 GB; a longer grid is refused up front rather than failing with
-#: a MemoryError (or an OverflowError, for duration / dt = inf) after the loop has started.
+#: Most controller samples a run may have. A run holds its whole time series in memory, 0.5-1 kB
+#: of resident memory per sample at its peak (reports/long_run.md; up to 2 kB of transient
+#: allocations), so 10 million samples (27.8 h at dt = 0.01 s) is already 5-20 GB; a longer grid
+#: is refused up front rather than failing with a MemoryError (or an OverflowError, for
+#: duration / dt = inf) after the loop has started.
 MAX_SAMPLES = 10_000_000
 
 #: Largest |coordinate| of a pose [m for x, y; rad for theta]. float64 resolves 1e-10 there; far
