@@ -25,6 +25,11 @@ same for every run of a batch: vary them with one batch each.
 Divergence is per run, with the criteria of :func:`wmrctl.simulate`: a non-finite pose or
 command, or a position error beyond :func:`wmrctl.simulate.divergence_bound`. A diverged run is
 frozen from then on (it cannot poison the others), gets ``status = "diverged"`` and NaN metrics.
+Its ``diverged_at`` is the first sample that meets either criterion (``simulate`` reports the
+non-finite one when python-control raises, which may come later). The numerical-honesty checks
+of :mod:`wmrctl.checks` (``unstable``, ``inaccurate``) are not run per batch run: they cost a
+linearisation and ``solve_ivp`` calls per run, and depend on dt and the gains rather than on the
+sampled cases; run :func:`wmrctl.simulate` on :func:`case_scenario` to check a case.
 
 Speed
 -----
