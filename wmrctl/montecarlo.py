@@ -344,8 +344,9 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
     """Box plots of the metric distributions, both controllers side by side in each panel.
 
     Each box spans p25-p75 with the median line, whiskers at p5 and p95, and a diamond at the
-    mean; runs that diverged (or, for settling times, never settled) are left out and counted
-    in the panel.
+    mean. Runs that diverged are left out and counted under their box. A run that never settles
+    (settling time inf) is drawn at the run's duration and counted: leaving it out would put
+    the box's median below the table's, which ranks it last.
     """
     import matplotlib.pyplot as plt
 
@@ -359,13 +360,18 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
     controllers = list(study.results)
     colors = [STYLE.get(c, {}).get("color", f"C{i}") for i, c in enumerate(controllers)]
     runs = study.runs
+    duration = study.scenario.simulation.duration
     for ax, metric in zip(axes.flat, metrics, strict=False):
-        data, left_out = [], []
+        data, notes = [], []
         for c in controllers:
-            v = runs.loc[(runs["controller"] == c) & (runs["status"] == "ok"), metric].to_numpy()
-            finite = v[np.isfinite(v)]
-            data.append(finite)
-            left_out.append(int((runs["controller"] == c).sum()) - finite.size)
+            mine = runs["controller"] == c
+            v = runs.loc[mine & (runs["status"] == "ok"), metric].to_numpy(dtype=float)
+            never = int(np.isinf(v).sum())
+            data.append(np.where(np.isinf(v), duration, v))
+            diverged = int(mine.sum()) - v.size
+            note = [f"{diverged} diverged"] if diverged else []
+            note += [f"{never} never settle"] if never else []
+            notes.append(note)
         box = ax.boxplot(
             [d if d.size else [np.nan] for d in data],
             whis=(5, 95),
@@ -382,8 +388,8 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
         ax.set_xticks(range(1, len(controllers) + 1))
         ax.set_xticklabels(
             [
-                _short(c) + (f"\n({n} left out)" if n else "")
-                for c, n in zip(controllers, left_out, strict=True)
+                _short(c) + (f"\n({', '.join(n)})" if n else "")
+                for c, n in zip(controllers, notes, strict=True)
             ]
         )
         ax.set_title(metric_title(metric), fontsize=9)
@@ -404,7 +410,7 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
         f"Monte Carlo robustness: {sc.montecarlo.runs} cases (seed {sc.montecarlo.seed}) of "
         f"scenario {sc.name}, both controllers on the same cases\n"
         + _ranges_short(sc, study.cases)
-        + "\n(left out: diverged runs, and settling times of runs that never settle)",
+        + f"\n(diverged runs left out; a run that never settles is drawn at {duration:g} s)",
         fontsize=9,
     )
     return fig
