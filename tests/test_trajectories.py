@@ -255,6 +255,28 @@ def test_memory_grows_linearly_with_the_run_length(engine):
     assert long < 4.5 * short
 
 
+def test_path_figure_of_a_one_hour_run_has_short_direction_arrows():
+    """The path figure's direction arrows span a small part of the path however long the run:
+    on a 1-hour lemniscate (360 001 samples, 120 laps) each arrow is shorter than 5 % of the
+    figure's extent (a fixed share of the samples drew chords across the figure)."""
+    import matplotlib.pyplot as plt
+
+    from wmrctl import plots
+    from wmrctl.simulate import SimulationResult
+
+    scenario = _scenario(**{"simulation.duration": 3600.0})
+    ref = make_reference(scenario.reference, 3600.0)(scenario.times)
+    ts = pd.DataFrame({"time": scenario.times, "x_ref": ref.x, "y_ref": ref.y})
+    ts["x"], ts["y"] = ref.x + 0.01, ref.y - 0.01
+    fig = plots.path_figure([SimulationResult(scenario, "fuzzy", ts)])
+    extent = np.hypot(np.ptp(ref.x), np.ptp(ref.y))
+    arrows = [a for a in fig.axes[0].texts if getattr(a, "arrow_patch", None) is not None]
+    assert len(arrows) >= 6
+    for a in arrows:
+        assert np.hypot(*(np.subtract(a.xy, a.xyann))) < 0.05 * extent
+    plt.close(fig)
+
+
 @pytest.mark.slow
 def test_one_hour_run_at_dt_001_finishes_in_bounded_memory(tmp_path):
     """1 hour of simulated time at dt = 0.01 s (360 000 samples) through the command line
@@ -264,15 +286,17 @@ def test_one_hour_run_at_dt_001_finishes_in_bounded_memory(tmp_path):
     path.write_text("[simulation]\nduration = 3600.0\ndt = 0.01\n")
     out = tmp_path / "out"
     t0 = time.perf_counter()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "wmrctl.cli", "simulate", str(path), "--controller",
-         "backstepping", "--engine", "direct", "--out", str(out)],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-    )  # fmt: skip
-    _, status, usage = os.wait4(proc.pid, 0)
+    with open(tmp_path / "stderr.txt", "wb") as stderr:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "wmrctl.cli", "simulate", str(path), "--controller",
+             "backstepping", "--engine", "direct", "--out", str(out)],
+            stdout=subprocess.DEVNULL, stderr=stderr,
+        )  # fmt: skip
+        # wait4 gives this child's own resource usage (its peak resident set size).
+        _, status, usage = os.wait4(proc.pid, 0)
     proc.returncode = os.waitstatus_to_exitcode(status)
     elapsed = time.perf_counter() - t0
-    assert proc.returncode == 0, proc.stderr.read().decode()
+    assert proc.returncode == 0, (tmp_path / "stderr.txt").read_text()
     peak_mib = usage.ru_maxrss / 1024  # Linux: kB
     ts = pd.read_csv(out / "timeseries.csv", usecols=["time", "x"])
     assert len(ts) == 360_001 and ts["time"].iloc[-1] == pytest.approx(3600.0)

@@ -54,8 +54,14 @@ def path_figure(results, title=None):
 def _arrows(ax, x, y, color, n=6):
     """Small arrows along a path showing its direction of travel."""
     idx = np.linspace(0, x.size - 2, n + 2, dtype=int)[1:-1]
+    # Each arrow spans 2 % of the path's extent: a fixed share of the samples would draw chords
+    # across the figure on a long run (1 h at dt = 0.01 s: 1800 samples, half a lap).
+    step = np.nan_to_num(np.hypot(np.diff(x), np.diff(y)))
+    arc = np.concatenate([[0.0], np.cumsum(step)])
+    extent = np.hypot(np.nanmax(x) - np.nanmin(x), np.nanmax(y) - np.nanmin(y))
     for i in idx:
-        j = min(i + max(1, x.size // 200), x.size - 1)
+        j = int(np.searchsorted(arc, arc[i] + 0.02 * extent))
+        j = min(max(j, i + 1), x.size - 1)
         ax.annotate(
             "", xy=(x[j], y[j]), xytext=(x[i], y[i]),
             arrowprops={"arrowstyle": "->", "color": color, "lw": 1.2},
