@@ -208,19 +208,19 @@ def verify_run(scenario, controller, timeseries, params=None, status="ok", messa
     else:
         err, at = np.nan, np.nan
     checks.update(integration_error=err, integration_time=at)
+    inaccurate = (
+        f"plant integration error {err:.3g} per sample at t = {at:.4g} s exceeds "
+        f"{INTEGRATION_TOLERANCE:g} (RK4 with {scenario.simulation.substeps} substeps against "
+        "solve_ivp): raise [simulation] substeps or lower dt"
+    )
     if unstable:
-        return (
-            "unstable",
+        message = (
             f"{stability.describe()}: dt is too large for the gains, so errors grow (or sit on "
-            "a limit cycle) instead of decaying; the metrics are not those of a working loop",
-            checks,
+            "a limit cycle) instead of decaying; the metrics are not those of a working loop"
         )
+        if err > INTEGRATION_TOLERANCE:
+            message += f"; also {inaccurate}"
+        return "unstable", message, checks
     if err > INTEGRATION_TOLERANCE:
-        return (
-            "inaccurate",
-            f"plant integration error {err:.3g} per sample at t = {at:.4g} s exceeds "
-            f"{INTEGRATION_TOLERANCE:g} (RK4 with {scenario.simulation.substeps} substeps against "
-            "solve_ivp): raise [simulation] substeps or lower dt",
-            checks,
-        )
+        return "inaccurate", inaccurate, checks
     return status, message, checks
