@@ -58,7 +58,8 @@ def cmd_report(sub):
         if say:
             say(f"simulating both controllers ({args.engine} engine)")
         results = cli.run_controllers(scenario, ["fuzzy", "backstepping"], args.engine)
-        with staged_folder(args.out, args.force) as stage:
+        # merge: reports/ also holds the benchmarks, hardening and fair-comparison results.
+        with staged_folder(args.out, args.force, merge=True) as stage:
             claims = write_report(
                 stage, results, quick=args.quick, linearization=args.linearization, progress=say
             )

@@ -132,8 +132,27 @@ def _install(stage: Path, path: Path, force: bool) -> None:
         raise
 
 
+def _merge(stage: Path, path: Path) -> None:
+    """Move every entry of ``stage`` into ``path``, each by one atomic rename; keep the others.
+
+    An entry that exists already is first moved aside, so each file or subfolder is either the
+    old one or the new one, never a mix; entries of ``path`` that the stage does not hold (other
+    tools' results sharing the folder) are left as they are.
+    """
+    trash = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-{os.getpid()}-", dir=path.parent))
+    try:
+        for entry in sorted(stage.iterdir()):
+            target = path / entry.name
+            if target.exists() or target.is_symlink():
+                os.replace(target, trash / entry.name)
+            os.replace(entry, target)
+    finally:
+        shutil.rmtree(trash, ignore_errors=True)
+        shutil.rmtree(stage, ignore_errors=True)
+
+
 @contextlib.contextmanager
-def staged_folder(path, force=False):
+def staged_folder(path, force=False, merge=False):
     """Yield a temporary folder; on success it replaces ``path`` as a whole.
 
     Parameters
@@ -142,6 +161,10 @@ def staged_folder(path, force=False):
         Destination folder.
     force : bool
         Replace a non-empty destination that wmrctl wrote (see :func:`check_destination`).
+    merge : bool
+        Into an existing wmrctl folder (with ``force``), replace only the files and subfolders
+        this run wrote, each atomically, and keep the rest: for ``reports/``, which the report
+        shares with the benchmarks, the hardening report and the fair comparison.
 
     Raises
     ------
@@ -165,7 +188,11 @@ def staged_folder(path, force=False):
         yield stage
         (stage / MARKER).write_text(_MARKER_TEXT, encoding="utf-8")
         os.chmod(stage, _default_mode())
-        _install(stage, path, force)
+        if merge and force and path.is_dir() and any(path.iterdir()):
+            check_destination(path, force)  # again: it may have changed during the run
+            _merge(stage, path)
+        else:
+            _install(stage, path, force)
     except BaseException as exc:
         shutil.rmtree(stage, ignore_errors=True)
         if isinstance(exc, OSError):
