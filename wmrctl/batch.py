@@ -318,8 +318,15 @@ _PROGRESS_QUEUE = None
 
 
 def _init_worker(progress_queue):
+    import signal
+
     global _PROGRESS_QUEUE
     _PROGRESS_QUEUE = progress_queue
+    # Interruption is the parent's business: it stops the pool (SIGTERM to the workers) on
+    # Ctrl-C, which a terminal sends to the workers too, or on its own SIGTERM. A forked worker
+    # would otherwise run the parent's handlers and print a traceback on its way out.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     prefer_heap_memory()
 
 
