@@ -65,10 +65,27 @@ def _finite_or_raise(t, values, what):
     return values
 
 
-def reference_block(reference, dt, name="reference"):
-    """Reference generator: no inputs; outputs ``x_ref, y_ref, theta_ref, v_ref, w_ref``."""
+def reference_block(reference, dt, name="reference", times=None):
+    """Reference generator: no inputs; outputs ``x_ref, y_ref, theta_ref, v_ref, w_ref``.
+
+    Parameters
+    ----------
+    reference : wmrctl.trajectory.Reference
+    dt : float
+        Sample time [s] (0 for a continuous block).
+    times : array_like, optional
+        The simulation's sample grid. The reference is then evaluated on the whole grid at once
+        (as the direct engine does) and looked up at those times, which is several times cheaper
+        than evaluating it sample by sample; any other time is evaluated directly.
+    """
+    grid = None if times is None else np.asarray(times, dtype=float)
+    table = None if grid is None else reference(grid).stacked()
 
     def out(t, x, u, params):
+        if grid is not None and dt:
+            k = int(round(t / dt))
+            if 0 <= k < grid.size and grid[k] == t:
+                return table[k]
         return reference(t).stacked()
 
     return ct.nlsys(

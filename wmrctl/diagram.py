@@ -151,7 +151,7 @@ def loop_blocks(scenario, controller):
         plant, plant_x0 = blocks.plant_block(params, source, dt, sim.substeps), q0
     # Causal order (sources first) lets python-control's fixed-point pass settle quickly.
     sys_list = [
-        blocks.reference_block(reference, dt),
+        blocks.reference_block(reference, dt, times=scenario.times),
         blocks.disturbance_block(source, dt),
         plant,
         blocks.error_block(dt),
