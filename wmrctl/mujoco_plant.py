@@ -48,6 +48,7 @@ reuses one scratch ``MjData``: a plant is not thread-safe (processes are fine).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -83,21 +84,10 @@ def robot_params(scenario) -> MujocoParams:
     (A scenario whose plant is MuJoCo has a ``[mujoco] timestep`` that divides ``dt``: the
     scenario checks it.)
     """
+    # Every [mujoco] key is a MujocoParams field of the same name and unit (the robot has a few
+    # more, numerical ones, that keep their defaults); copying by name keeps one list of keys.
     m = scenario.mujoco
-    return MujocoParams(
-        wheel_radius=m.wheel_radius,
-        track_width=m.track_width,
-        chassis_mass=m.chassis_mass,
-        wheel_mass=m.wheel_mass,
-        servo_gain=m.servo_gain,
-        torque_limit=m.torque_limit,
-        max_wheel_speed=m.max_wheel_speed,
-        floor_friction=m.floor_friction,
-        wheel_contact=m.wheel_contact,
-        timestep=m.timestep,
-        disturbance_force_gain=m.disturbance_force_gain,
-        disturbance_torque_gain=m.disturbance_torque_gain,
-    )
+    return MujocoParams(**{f.name: getattr(m, f.name) for f in dataclasses.fields(m)})
 
 
 @functools.lru_cache(maxsize=8)
