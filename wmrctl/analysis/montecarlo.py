@@ -11,8 +11,11 @@ The ``[montecarlo]`` section of a scenario (:class:`wmrctl.scenario.MonteCarlo`)
   uniform in ``±pose_offset``.
 
 All four are drawn for every case in this order whatever the disturbance kind, so a seed draws
-the same Δ and poses for any kind. :func:`run_study` runs the controllers on the cases with the
-batch engine (:mod:`wmrctl.engines.batch`): by default the paper's pair
+the same Δ and poses for any kind. With a pose sensor (``[sensor] kind = "noise"``) case ``i``
+also gets its own noise stream, ``sensor.seed = [sensor] seed + i`` (drawn from nothing: the
+other values are those of the scenario without a sensor), so that the cases are independent.
+:func:`run_study` runs the controllers on the cases with the batch engine
+(:mod:`wmrctl.engines.batch`): by default the paper's pair
 (:func:`wmrctl.registry.default_controllers`), or any registered controllers, resolved from the
 registry when the study runs. Each case ``i`` is the scenario
 ``wmrctl.engines.batch.case_scenario(scenario, study.cases, i)``, reproducible on its own with
@@ -162,7 +165,8 @@ def sample_cases(scenario, runs=None, seed=None):
     dict of str -> numpy.ndarray
         Batch cases (:mod:`wmrctl.engines.batch`): ``plant.uncertainty`` (R,), and where the
         disturbance kind has them ``disturbance.amplitude`` (R, 3) and ``disturbance.phase``
-        (R, 3); ``simulation.initial_pose`` (R, 3).
+        (R, 3); ``simulation.initial_pose`` (R, 3); with a pose sensor ``sensor.seed`` (R,),
+        ``[sensor] seed + i`` for case i.
     """
     mc = configure(scenario, runs, seed).montecarlo
     rng = np.random.default_rng(mc.seed)
@@ -178,6 +182,8 @@ def sample_cases(scenario, runs=None, seed=None):
     if kind == "sinusoid":
         cases["disturbance.phase"] = phase
     cases["simulation.initial_pose"] = np.asarray(scenario.simulation.initial_pose) + offset
+    if scenario.sensor.kind != "none":
+        cases["sensor.seed"] = scenario.sensor.seed + np.arange(n)
     return cases
 
 

@@ -64,10 +64,18 @@ OPERATING_POINT = "nominal loop (Δ = 0, d = 0) on the reference"
 
 
 def nominal(scenario):
-    """``scenario`` without model uncertainty and disturbance: the loop of the operating point."""
-    if scenario.plant.uncertainty == 0.0 and scenario.disturbance.kind == "none":
+    """``scenario`` without model uncertainty, disturbance and pose measurement noise: the loop
+    of the operating point (the noise, like d(t), is an input of the loop, not part of it)."""
+    if (
+        scenario.plant.uncertainty == 0.0
+        and scenario.disturbance.kind == "none"
+        and scenario.sensor.kind == "none"
+    ):
         return scenario
-    return with_overrides(scenario, {"plant.uncertainty": 0.0, "disturbance": {"kind": "none"}})
+    return with_overrides(
+        scenario,
+        {"plant.uncertainty": 0.0, "disturbance": {"kind": "none"}, "sensor": {"kind": "none"}},
+    )
 
 
 def to_error_frame(theta):

@@ -1,11 +1,11 @@
 """The ``scenario`` subcommand of ``wmrctl``: print a scenario as TOML, every default filled in.
 
-``wmrctl scenario [SCENARIO] [--reference KIND] [--disturbance KIND] [--plant MODEL]`` prints
-the scenario (default: the built-in one) with its reference, disturbance or plant switched to
-another kind: a template with every key of that kind, its default and its unit in a comment,
-ready to edit (a kind's keys differ: a circle has a ``radius``, a lemniscate an ``amplitude``).
-A kind the scenario already has keeps its values. An unknown kind is one line listing the
-kinds, exit code 2.
+``wmrctl scenario [SCENARIO] [--reference KIND] [--disturbance KIND] [--sensor KIND]
+[--plant MODEL]`` prints the scenario (default: the built-in one) with its reference,
+disturbance, pose sensor or plant switched to another kind: a template with every key of that
+kind, its default and its unit in a comment, ready to edit (a kind's keys differ: a circle has a
+``radius``, a lemniscate an ``amplitude``). A kind the scenario already has keeps its values. An
+unknown kind is one line listing the kinds, exit code 2.
 
 Imports neither python-control nor matplotlib (tests/test_layers.py): reading, checking and
 writing a scenario is the NumPy core's business. Controllers loaded with ``--plugin`` get their
@@ -24,6 +24,7 @@ from . import common
 HELP_KINDS = {
     "reference": ("lemniscate", "circle", "line", "waypoints"),
     "disturbance": ("none", "sinusoid", "step", "noise"),
+    "sensor": ("none", "noise"),
     "plant": ("kinematic", "mujoco"),
 }
 
@@ -31,6 +32,7 @@ HELP_KINDS = {
 _OPTIONS = {
     "reference": ("reference.kind", "kind"),
     "disturbance": ("disturbance.kind", "kind"),
+    "sensor": ("sensor.kind", "kind"),
     "plant": ("plant.model", "model"),
 }
 
@@ -38,17 +40,19 @@ _OPTIONS = {
 _EFFECT = {
     "reference": "with that kind's keys and defaults",
     "disturbance": "with that kind's keys and defaults",
+    "sensor": "with that kind's keys and defaults",
     "plant": "(the [mujoco] section is printed either way)",
 }
 
 
 def library_kinds():
     """``{option: names}`` from the scenario package: what ``--reference`` etc. accept."""
-    from ..scenario import DISTURBANCE_KINDS, PLANT_MODELS, REFERENCE_KINDS
+    from ..scenario import DISTURBANCE_KINDS, PLANT_MODELS, REFERENCE_KINDS, SENSOR_KINDS
 
     return {
         "reference": tuple(REFERENCE_KINDS),
         "disturbance": tuple(DISTURBANCE_KINDS),
+        "sensor": tuple(SENSOR_KINDS),
         "plant": tuple(PLANT_MODELS),
     }
 
@@ -73,7 +77,7 @@ def cmd_scenario(sub):
     p = sub.add_parser(
         "scenario",
         help="print a scenario as TOML, every default filled in; a template for any reference, "
-        "disturbance or plant kind",
+        "disturbance, sensor or plant kind",
     )
     p.add_argument("scenario", nargs="?", help="scenario TOML file (default: the built-in one)")
     for option, (dotted, what) in _OPTIONS.items():

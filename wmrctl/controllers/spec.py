@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.sensor import SENSOR_SIGNALS
 from ..registry import PluginError
 from .step import COMMON_SIGNALS
 
@@ -417,4 +418,4 @@ class Controller:
 
 # Signals every loop logs (and the time-series columns derived from them); a controller's own
 # signals may not reuse them.
-_RESERVED = (*COMMON_SIGNALS, "time", "err_x", "err_y")
+_RESERVED = (*COMMON_SIGNALS, *SENSOR_SIGNALS, "time", "err_x", "err_y")

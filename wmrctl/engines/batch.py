@@ -18,7 +18,8 @@ validated like a scenario file (a bad value is a :class:`~wmrctl.scenario.Scenar
 the key and the run).
 
 The keys that may vary per run are :func:`batch_keys`: the initial pose, the uncertainty Δ, the
-disturbance's amplitude, frequency and phase, the actuator limits and every registered
+disturbance's amplitude, frequency and phase, the pose sensor's noise RMS and seed (each run
+its own noise stream: :mod:`wmrctl.core.sensor`), the actuator limits and every registered
 controller's gains (``section.key``). Structural keys (dt, duration, the reference, a
 controller's ``per_run=False`` settings such as σ of the FLCs or the eq. (9) mode) are the
 same for every run of a batch: vary them with one batch each.
@@ -68,6 +69,7 @@ from ..controllers.step import loop_signals
 from ..core.disturbance import make_disturbance
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..core.metrics import tracking_metrics
+from ..core.sensor import make_sensor
 from ..core.trajectory import make_reference
 from ..registry import check_controller, get_controller
 from ..registry import controllers as registered
@@ -95,6 +97,9 @@ COMMON_BATCH_KEYS = (
     "disturbance.amplitude",
     "disturbance.frequency",
     "disturbance.phase",
+    "sensor.position_rms",
+    "sensor.heading_rms",
+    "sensor.seed",
     "robot.v_max",
     "robot.w_max",
 )
@@ -242,9 +247,20 @@ def normalise_cases(cases=None, n_runs=None):
     return out, n
 
 
-def _value(arr):
-    """A case value as with_overrides takes it: a float or a list of floats."""
-    return float(arr) if np.ndim(arr) == 0 else [float(v) for v in np.ravel(arr)]
+#: Batch keys whose values are integers: cases travel as float arrays, exact up to 2^53.
+_INTEGER_KEYS = frozenset({"sensor.seed"})
+
+
+def _value(arr, integer=False):
+    """A case value as with_overrides takes it: a float or a list of floats.
+
+    For an integer key a whole number becomes an int (any other value stays a float, so that
+    the scenario's validation names the key: "expected an integer, got float 2.5").
+    """
+    if np.ndim(arr) == 0:
+        value = float(arr)
+        return int(value) if integer and value.is_integer() else value
+    return [float(v) for v in np.ravel(arr)]
 
 
 def case_scenario(scenario, cases, i):
@@ -259,7 +275,7 @@ def case_scenario(scenario, cases, i):
         If a value is invalid (the message names the key and the run).
     """
     cases, _ = normalise_cases(cases)
-    overrides = {key: _value(arr[i]) for key, arr in cases.items()}
+    overrides = {key: _value(arr[i], key in _INTEGER_KEYS) for key, arr in cases.items()}
     return with_overrides(scenario, overrides, source=f"<cases> run {i}")
 
 
@@ -292,6 +308,7 @@ class _Inputs:
     initial_pose: np.ndarray
     disturbance: dict
     bound: np.ndarray
+    sensor: dict
 
     @property
     def n(self) -> int:
@@ -307,6 +324,7 @@ class _Inputs:
             self.initial_pose[lo:hi],
             {k: cut(v) for k, v in self.disturbance.items()},
             self.bound[lo:hi],
+            {k: cut(v) for k, v in self.sensor.items()},
         )
 
 
@@ -340,16 +358,22 @@ def _engine_inputs(scenario, runs, controller) -> _Inputs:
     for f in dataclasses.fields(scenario.disturbance):
         if f.name != "kind":
             dist[f.name] = _stack([getattr(s.disturbance, f.name) for s in runs])
+    # The pose noise of each run: its RMS and seed (one value when every run shares it).
+    sensor = {"kind": scenario.sensor.kind}
+    for f in dataclasses.fields(scenario.sensor):
+        if f.name != "kind":
+            sensor[f.name] = _stack([getattr(s.sensor, f.name) for s in runs])
     poses = np.array([s.simulation.initial_pose for s in runs], dtype=float)
     ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
     ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
     bound = np.array([divergence_bound(s, ref_xy) for s in runs])
-    return _Inputs(0, params, poses, dist, bound)
+    return _Inputs(0, params, poses, dist, bound, sensor)
 
 
 def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None):
     """Run one chunk of a batch; return its metrics, divergence times and recorded signals."""
     source = make_disturbance(SimpleNamespace(**inputs.disturbance))
+    noise = make_sensor(SimpleNamespace(**inputs.sensor), scenario.simulation.dt)
     done = [0]
 
     def report(k):
@@ -366,6 +390,7 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None):
         progress=report,
         record=tuple(_METRIC_SIGNALS) + tuple(record),
         bound=inputs.bound,
+        sensor=noise,
     )
     sig, t = loop.signals, loop.time
     ref = make_reference(scenario.reference, scenario.simulation.duration)(t)

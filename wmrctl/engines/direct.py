@@ -8,6 +8,11 @@ carry a leading run axis, so N runs (different uncertainty, gains, initial pose,
 advance together in one NumPy step: a test checks that it reproduces the python-control
 simulation. A run whose state becomes non-finite is marked diverged and frozen, and does not
 spoil the others.
+
+With a ``[sensor]`` (:mod:`wmrctl.core.sensor`) the control step is given the measured pose
+q + n_k while the plant moves on q; the logged pose ``x, y, theta`` and posture error
+``e_x, e_y, e_theta`` (and so the metrics and the divergence test) are the true ones. Without
+one (``kind = "none"``) the loop is exactly the loop without a sensor.
 """
 
 from __future__ import annotations
@@ -21,6 +26,8 @@ from ..controllers.step import control_step, loop_signals
 from ..core import layout
 from ..core.disturbance import make_disturbance
 from ..core.plant import stage_times, unicycle_step
+from ..core.posture import posture_error
+from ..core.sensor import make_sensor
 from ..core.trajectory import make_reference
 from ..registry import get_controller
 
@@ -65,6 +72,7 @@ def run_loop(
     *,
     record=None,
     bound=None,
+    sensor=None,
 ):
     """Simulate the sampled loop of ``controller`` on ``scenario`` with a plain NumPy loop.
 
@@ -91,6 +99,9 @@ def run_loop(
         Position-error bound [m]: a run whose ``hypot(x_ref − x, y_ref − y)`` exceeds it at a
         sample is marked diverged from that sample on and frozen, like a non-finite one. Default
         none (only non-finite states diverge).
+    sensor : wmrctl.core.sensor.PoseNoise, optional
+        The pose measurement noise (per-run seeds and RMS allowed); default the scenario's
+        ``[sensor]`` (none for ``kind = "none"``).
 
     Returns
     -------
@@ -106,12 +117,15 @@ def run_loop(
     q = np.asarray(sim.initial_pose if initial_pose is None else initial_pose, dtype=float)
     source = make_disturbance(scenario.disturbance) if disturbance is None else disturbance
     times = scenario.times
+    noise = make_sensor(scenario.sensor, dt) if sensor is None else sensor
     # The reference has no state: evaluate it on the whole grid at once.
     reference = make_reference(scenario.reference, sim.duration)
     ref = reference(times)
     ref_rows = np.stack([ref.x, ref.y, ref.theta, ref.v, ref.w], axis=-1)
     setup = spec.make_setup(scenario, reference)
     run_shape = np.broadcast_shapes(q.shape[:-1], *(v.shape for v in p.values()))
+    if noise is not None:
+        run_shape = np.broadcast_shapes(run_shape, noise.run_shape)
     # Channel-major state: each of x, y, theta is a contiguous row of R runs (wmrctl.core.layout).
     q_start = layout.empty(run_shape, 3)
     q_start[...] = q
@@ -135,7 +149,8 @@ def run_loop(
             out[name][:] = column[(...,) + (None,) * len(run_shape)]
 
     config = scenario.controller_config(spec)
-    z0 = np.asarray(spec.initial_state(q, config), dtype=float)
+    # The controller only ever sees measured poses, its first one included.
+    z0 = np.asarray(spec.initial_state(q if noise is None else q + noise.at(0), config), float)
     z = layout.empty(run_shape, len(spec.states))
     z[...] = z0
     v_max, w_max = p["limiter_v_max"], p["limiter_w_max"]
@@ -150,8 +165,15 @@ def run_loop(
     # would only bury the others' results.
     with np.errstate(over="ignore", invalid="ignore"):
         for k, t in enumerate(times):
-            step = control_step(spec, t, ref_rows[k], q, z, g, setup, v_max, w_max)
-            e, v, w = step.e, step.v, step.w
+            if noise is None:
+                step = control_step(spec, t, ref_rows[k], q, z, g, setup, v_max, w_max)
+                e = step.e
+            else:
+                # The law sees the measured pose; the log and the metrics the true error.
+                q_meas = q + noise.at(k)
+                step = control_step(spec, t, ref_rows[k], q_meas, z, g, setup, v_max, w_max)
+                e = posture_error(ref_rows[k][0:3], q)
+            v, w = step.v, step.w
             last = k == times.size - 1
             # Stage times of [t_k, t_k+1]; the final sample only needs d(t_N) for the log.
             d = np.asarray(source(t + d_offsets[: 1 if last else None]), dtype=float)

@@ -10,6 +10,10 @@ and the replay of a diverged run on that plant; a test checks that it reproduces
 
 MuJoCo steps one robot, so there is no run axis: one scenario at a time, scalar parameters only
 (the step API refuses arrays). No python-control here.
+
+With a ``[sensor]`` the noise goes on MuJoCo's pose before the step API, which is given the
+measured pose as a robot's would be; the logged ``x, y, theta`` and ``e_x, e_y, e_theta`` are
+then the true pose and posture error, as on every engine (:mod:`wmrctl.engines.direct`).
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ import numpy as np
 from ..controllers.step import loop_signals
 from ..core.disturbance import make_disturbance
 from ..core.exceptions import DivergedError
+from ..core.posture import posture_error
+from ..core.sensor import make_sensor
 from ..systems.mujoco_plant import MujocoPlant
 from .direct import LoopResult
 from .stepper import SteppedController
@@ -65,18 +71,25 @@ def run_loop(scenario, controller, params=None) -> MujocoLoopResult:
     plant = MujocoPlant(scenario)
     uncertainty = ctrl.params["plant_uncertainty"]
     source = make_disturbance(scenario.disturbance)
+    noise = make_sensor(scenario.sensor, scenario.simulation.dt)
     times = scenario.times
     out = {n: np.full(times.size, np.nan) for n in loop_signals(ctrl.spec)}
     x = plant.initial_state(scenario.simulation.initial_pose)
     diverged = None
     for k, t in enumerate(times):
+        q = plant.output(x)
         try:
-            v, w = ctrl.step(t, plant.output(x))
+            v, w = ctrl.step(t, q if noise is None else q + noise.at(k))
         except DivergedError as exc:  # a non-finite command
             diverged = exc
             break
         for name, value in ctrl.signals.items():
             out[name][k] = value
+        if noise is not None:
+            # The step API logged what it was given; the loop logs the truth.
+            r = (out["x_ref"][k], out["y_ref"][k], out["theta_ref"][k])
+            out["x"][k], out["y"][k], out["theta"][k] = q
+            out["e_x"][k], out["e_y"][k], out["e_theta"][k] = posture_error(r, q)
         # The step API does not see the disturbance; log the source's value as the block does.
         out["d_x"][k], out["d_y"][k], out["d_theta"][k] = source(t)
         if k == times.size - 1:

@@ -1,8 +1,9 @@
 """Scenario files: TOML in, validated immutable dataclasses out, and back.
 
 A scenario fixes everything a run depends on: the time grid, the reference trajectory, the plant
-(model and uncertainty Δ), the disturbance d(t), the gains of every registered controller, the
-actuator limits and the metric settings. This package is the only part of wmrctl that reads TOML.
+(model and uncertainty Δ), the disturbance d(t), the pose measurement noise, the gains of every
+registered controller, the actuator limits and the metric settings. This package is the only
+part of wmrctl that reads TOML.
 
 Layout of a file (every section and every key is optional; omitted ones take their defaults)::
 
@@ -12,6 +13,7 @@ Layout of a file (every section and every key is optional; omitted ones take the
     [plant]        model, uncertainty
     [disturbance]  kind = "none" | "sinusoid" | "step" | "noise", then that kind's keys
     [<controller>] one section per registered controller: [fuzzy], [backstepping], ...
+    [sensor]       kind = "none" | "noise" (position_rms, heading_rms, seed): the measured pose
     [robot]        v_max, w_max
     [metrics]      band, steady_fraction
     [mujoco]       wheel_radius, track_width, masses, servo, floor_friction, ... (MuJoCo plant)
@@ -37,8 +39,10 @@ from .sections import (
     MAX_COORDINATE,
     MAX_MONTECARLO_RUNS,
     MAX_SAMPLES,
+    MAX_SENSOR_SEED,
     PLANT_MODELS,
     REFERENCE_KINDS,
+    SENSOR_KINDS,
     CircleConfig,
     Disturbance,
     LemniscateConfig,
@@ -48,9 +52,12 @@ from .sections import (
     MujocoConfig,
     NoDisturbanceConfig,
     NoiseConfig,
+    NoSensorConfig,
     Plant,
+    PoseNoiseConfig,
     Reference,
     Robot,
+    Sensor,
     Simulation,
     SinusoidConfig,
     StepConfig,
@@ -62,8 +69,10 @@ __all__ = [
     "MAX_COORDINATE",
     "MAX_MONTECARLO_RUNS",
     "MAX_SAMPLES",
+    "MAX_SENSOR_SEED",
     "PLANT_MODELS",
     "REFERENCE_KINDS",
+    "SENSOR_KINDS",
     "SECTIONS",
     "STATIC_SECTIONS",
     "CircleConfig",
@@ -76,14 +85,17 @@ __all__ = [
     "MujocoConfig",
     "NoDisturbanceConfig",
     "NoiseConfig",
+    "NoSensorConfig",
     "Pair",
     "Plant",
+    "PoseNoiseConfig",
     "Quad",
     "Reference",
     "Robot",
     "Scenario",
     "ScenarioError",
     "Section",
+    "Sensor",
     "Simulation",
     "SinusoidConfig",
     "StepConfig",

@@ -14,15 +14,18 @@ from .sections import (
     _SAMPLE_TOLERANCE,
     DISTURBANCE_KINDS,
     REFERENCE_KINDS,
+    SENSOR_KINDS,
     Disturbance,
     LemniscateConfig,
     Metrics,
     MonteCarlo,
     MujocoConfig,
     NoDisturbanceConfig,
+    NoSensorConfig,
     Plant,
     Reference,
     Robot,
+    Sensor,
     Simulation,
 )
 
@@ -49,6 +52,7 @@ class Scenario:
     disturbance: Disturbance = section(
         NoDisturbanceConfig, kinds=DISTURBANCE_KINDS, default_kind="none"
     )
+    sensor: Sensor = section(NoSensorConfig, kinds=SENSOR_KINDS, default_kind="none")
     robot: Robot = section(Robot)
     metrics: Metrics = section(Metrics)
     mujoco: MujocoConfig = section(MujocoConfig)

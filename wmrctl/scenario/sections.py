@@ -1,12 +1,13 @@
-"""The scenario's own sections: time grid, reference, plant, disturbance, limits, metrics, ...
+"""The scenario's own sections: time grid, reference, plant, disturbance, sensor, limits, ...
 
 The controllers' sections (their gains) are defined by the controllers themselves
 (:mod:`wmrctl.controllers`) and laid out in the scenario by the registry.
 
 Extending
 ---------
-* A new reference or disturbance kind: write a dataclass whose first field is ``kind`` (a
-  ``Literal``), and add it to :data:`REFERENCE_KINDS` or :data:`DISTURBANCE_KINDS`.
+* A new reference, disturbance or sensor kind: write a dataclass whose first field is ``kind``
+  (a ``Literal``), and add it to :data:`REFERENCE_KINDS`, :data:`DISTURBANCE_KINDS` or
+  :data:`SENSOR_KINDS`.
 * A new plant model: append its name to :data:`PLANT_MODELS`.
 """
 
@@ -217,6 +218,58 @@ Disturbance = NoDisturbanceConfig | SinusoidConfig | StepConfig | NoiseConfig
 DISTURBANCE_KINDS: dict[str, type] = _kind_table(
     NoDisturbanceConfig, SinusoidConfig, StepConfig, NoiseConfig
 )
+
+
+# Pose sensor: what the controller reads. The plant always moves on its true pose.
+
+#: Largest seed of the pose noise: seeds travel as float64 in a batch's cases, exact up to 2^53.
+MAX_SENSOR_SEED = 2**53
+
+
+@dataclass(frozen=True)
+class NoSensorConfig(Section):
+    """Perfect pose measurement: the controller reads the true pose."""
+
+    kind: Literal["none"] = key("none", "", "pose sensor kind")
+
+
+@dataclass(frozen=True)
+class PoseNoiseConfig(Section):
+    """White Gaussian noise on the pose the controller reads, a function of (seed, sample) only.
+
+    The controller is given q + n_k; the plant, the logged pose and errors and the metrics are
+    the true ones. n_k is independent per channel and sample (wmrctl.core.sensor).
+    """
+
+    kind: Literal["noise"] = key("noise", "", "pose sensor kind")
+    position_rms: float = key(
+        0.01,
+        "m",
+        "RMS (standard deviation) of the noise on each of x and y",
+        _ge(0),
+        _Check(f"<= {MAX_COORDINATE:g}", lambda v: v <= MAX_COORDINATE),
+    )
+    heading_rms: float = key(
+        0.01,
+        "rad",
+        "RMS (standard deviation) of the noise on theta",
+        _ge(0),
+        # Beyond pi the wrapped heading is all but uniform on the circle: no sensor at all.
+        _Check("<= pi", lambda v: v <= math.pi),
+    )
+    seed: int = key(
+        0,
+        "",
+        "noise seed: the same seed gives the same noise at every sample",
+        _ge(0),
+        _Check("<= 2**53", lambda v: v <= MAX_SENSOR_SEED),
+    )
+
+
+Sensor = NoSensorConfig | PoseNoiseConfig
+
+#: Pose sensor kinds: ``kind`` string -> class.
+SENSOR_KINDS: dict[str, type] = _kind_table(NoSensorConfig, PoseNoiseConfig)
 
 
 @dataclass(frozen=True)

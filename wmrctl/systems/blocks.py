@@ -26,6 +26,7 @@ from ..core.exceptions import DivergedError
 from ..core.plant import unicycle_rhs, unicycle_step
 from ..core.posture import SIGNALS as ERROR_SIGNALS
 from ..core.posture import posture_error
+from ..core.sensor import SENSOR_SIGNALS
 from ..core.trajectory import SIGNALS as REFERENCE_SIGNALS
 
 #: Inputs of a generated controller block, in order.
@@ -143,8 +144,12 @@ def continuous_plant_block(params, name="plant"):
     )
 
 
-def error_block(dt, name="error"):
-    """Posture error of eq. (4): inputs reference and robot pose; outputs ``e_x, e_y, e_theta``."""
+def error_block(dt, name="error", pose=("x", "y", "theta"), outputs=ERROR_SIGNALS):
+    """Posture error of eq. (4): inputs reference and robot pose; outputs ``e_x, e_y, e_theta``.
+
+    ``pose`` and ``outputs`` rename the pose inputs and the error outputs (the loop with a
+    sensor computes the true error from ``x_true, y_true, theta_true`` as well).
+    """
 
     def out(t, x, u, params):
         return posture_error(u[0:3], u[3:6])
@@ -152,8 +157,35 @@ def error_block(dt, name="error"):
     return ct.nlsys(
         None,
         LastValue(out),
-        inputs=["x_ref", "y_ref", "theta_ref", "x", "y", "theta"],
-        outputs=list(ERROR_SIGNALS),
+        inputs=["x_ref", "y_ref", "theta_ref", *pose],
+        outputs=list(outputs),
+        dt=dt,
+        name=name,
+    )
+
+
+def sensor_block(noise, dt, name="sensor"):
+    """Pose sensor: inputs the true pose ``x_true, y_true, theta_true``; outputs the measured
+    pose ``x, y, theta`` = true pose + n_k, which the error and controller blocks read.
+
+    Parameters
+    ----------
+    noise : wmrctl.core.sensor.PoseNoise
+        One run's noise, ``n(t)`` of the sample index ``round(t / dt)``: a function of time,
+        so python-control's repeated evaluations of a sample agree, and ``control.linearize``
+        sees it as a time-varying offset (zero Jacobian: the noise does not depend on the state).
+    dt : float
+        Sample time [s].
+    """
+
+    def out(t, x, u, params):
+        return u + noise(t)
+
+    return ct.nlsys(
+        None,
+        LastValue(out),
+        inputs=list(SENSOR_SIGNALS[:3]),
+        outputs=["x", "y", "theta"],
         dt=dt,
         name=name,
     )

@@ -11,6 +11,17 @@ Proposed controller::
 Any other controller replaces feedforward + fuzzy + sum by its own blocks (one block generated from
 its law, unless it declares its own split) with the same ``v_cmd, w_cmd``.
 Blocks are connected by signal name only, as in a Drake diagram: no block reaches into another.
+
+With a pose sensor (``[sensor] kind = "noise"``) one block more sits between the plant and the
+rest, and the loop's logged pose and error stay the true ones::
+
+    plant ─x_true,y_true,theta_true─┬─► sensor (+ n_k) ─x,y,theta─► error, controller (as above)
+                                    └─► tracking_error ─e_x_true,e_y_true,e_theta_true
+
+The plant's outputs are renamed ``x_true, y_true, theta_true``; the sensor block outputs the
+measured pose under the names the blocks of Fig. 3 read (``x, y, theta``), so no controller block
+changes; the loop's outputs ``x, y, theta, e_x, e_y, e_theta`` are taken from the true signals.
+Without a sensor the diagram is exactly the one above.
 """
 
 from __future__ import annotations
@@ -22,6 +33,7 @@ from ..controllers import params as P
 from ..controllers.params import scenario_params
 from ..controllers.step import loop_signals
 from ..core.disturbance import make_disturbance
+from ..core.sensor import SENSOR_SIGNALS, make_sensor
 from ..core.trajectory import make_reference
 from ..registry import PluginError, check_controller, get_controller
 from . import blocks
@@ -81,8 +93,16 @@ def loop_blocks(scenario, controller, params=None):
         blocks.reference_block(reference, dt, times=scenario.times),
         blocks.disturbance_block(source, dt),
         plant,
-        blocks.error_block(dt),
     ]
+    noise = make_sensor(scenario.sensor, dt)
+    if noise is not None:
+        true_pose, true_error = SENSOR_SIGNALS[:3], SENSOR_SIGNALS[3:]
+        plant.set_outputs(list(true_pose))  # a block of this loop's own: renamed, not shared
+        sys_list.append(blocks.sensor_block(noise, dt))
+        sys_list.append(blocks.error_block(dt, "tracking_error", true_pose, true_error))
+        # The controller only ever sees measured poses, its first one included.
+        q0 = q0 + noise.at(0)
+    sys_list.append(blocks.error_block(dt))
     initial = {"plant": plant_x0}
     setup = spec.make_setup(scenario, reference)
     ctrl_blocks = controller_blocks(spec, base, setup, dt)
@@ -114,17 +134,22 @@ def closed_loop(scenario, controller="fuzzy"):
     control.InterconnectedSystem
         A discrete-time system (sample time ``scenario.simulation.dt``) with no inputs whose
         outputs are the named signals of :data:`wmrctl.controllers.step.COMMON_SIGNALS` plus
-        the controller's own (``v_ff, w_ff, v_fb, w_fb`` for the fuzzy controller). Its initial
-        state is :func:`initial_state`. ``print(loop)`` or
-        ``control.connection_table(loop, show_names=True)`` shows the wiring.
+        the controller's own (``v_ff, w_ff, v_fb, w_fb`` for the fuzzy controller); with a
+        ``[sensor]``, ``x, y, theta`` and ``e_x, e_y, e_theta`` are the true pose and error
+        while the controller reads the measured ones. Its initial state is
+        :func:`initial_state`. ``print(loop)`` or ``control.connection_table(loop,
+        show_names=True)`` shows the wiring.
     """
     spec = get_controller(controller)
     sys_list, _ = loop_blocks(scenario, spec)
     outputs = loop_signals(spec)
+    # With a sensor, the logged pose and posture error are the true ones (module docstring).
+    true = dict(zip(("x", "y", "theta", "e_x", "e_y", "e_theta"), SENSOR_SIGNALS, strict=True))
+    sensed = any(b.name == "sensor" for b in sys_list)
     loop = ct.interconnect(
         sys_list,
         inplist=[],
-        outlist=outputs,
+        outlist=[true.get(n, n) for n in outputs] if sensed else outputs,
         outputs=outputs,
         dt=scenario.simulation.dt,
         name=system_name(f"{scenario.name}-{spec.name}"),
