@@ -21,12 +21,19 @@ of one batch; the others (``simulation.dt``, ``simulation.duration``, the refere
 :func:`wmrctl.engines.batch.case_scenario` of its batch, reproducible with
 :func:`wmrctl.simulate`.
 
-Outputs (:func:`write_sweep`): ``runs.csv`` (one row per controller × grid point × seed:
-``controller``, the grid values, ``seed``, ``status`` and every metric), ``map.csv`` (per
-controller and grid point: ``runs``, ``diverged``, ``diverged_fraction``, and over the runs that
-did not diverge the median and p95 of the steady-state RMS position error
-``hypot(rmse_ss_err_x, rmse_ss_err_y)``; empty where every run diverged), ``map_<controller>.png``
-and ``scenario.toml``. The files depend on the inputs only, not on the executor.
+Metrics (:data:`METRICS`, chosen with ``metrics=``): every column of the batch engine's
+``metrics.csv`` (:data:`wmrctl.core.metrics.COLUMNS`), the steady-state RMS position error
+``rmse_ss_pos`` = ``hypot(rmse_ss_err_x, rmse_ss_err_y)`` [m] (the RMS of ‖p_r − p‖ over the
+final ``[metrics] steady_fraction`` of the run, as :mod:`wmrctl.analysis.tuning` names it), and
+``diverged``, the fraction of a cell's runs that diverged. Default: :data:`DEFAULT_METRICS`.
+
+Outputs (:func:`write_sweep`): ``points.csv`` (one row per controller × grid point × seed:
+``controller``, the grid values, ``seed``, ``status``, every metric of ``metrics.csv`` and
+``rmse_ss_pos``), ``summary.csv`` (per controller and grid point: ``runs``, ``diverged``,
+``diverged_fraction`` and, for every chosen metric, its ``_mean``, ``_p95`` and ``_worst``
+(largest) over the runs that did not diverge, empty where every run diverged),
+``map_<metric>.png`` (one figure per chosen metric: :func:`map_figure`) and ``scenario.toml``.
+The files depend on the inputs only, not on the executor.
 """
 
 from __future__ import annotations
@@ -40,28 +47,52 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..engines.batch import batch_keys, components, run_batches
 from ..scenario import ScenarioError, with_overrides
 from .montecarlo import percentile, sample_cases, study_controllers
 
 __all__ = [
+    "COUNT_COLUMNS",
+    "DEFAULT_METRICS",
+    "DERIVED_METRICS",
+    "METRICS",
+    "STATISTICS",
     "Grid",
-    "MAP_COLUMNS",
     "Sweep",
     "check_grids",
+    "check_metrics",
     "format_sweep",
     "key_unit",
     "map_figure",
-    "map_table",
+    "map_panels",
+    "metric_unit",
     "parse_grid",
     "run_sweep",
     "shared_norm",
+    "summary_table",
     "total_run_samples",
     "write_sweep",
 ]
 
-#: Columns of ``map.csv`` after ``controller`` and the grid values.
-MAP_COLUMNS = ("runs", "diverged", "diverged_fraction", "ss_error_median", "ss_error_p95")
+#: Metrics computed here from the batch engine's columns: name -> (description, unit).
+DERIVED_METRICS = {
+    "rmse_ss_pos": ("steady-state RMS position error ‖p_r − p‖", "m"),
+    "diverged": ("diverged fraction of the runs", "-"),
+}
+
+#: Every metric a sweep can map: the batch engine's ``metrics.csv`` columns and the derived ones.
+METRICS = (*METRIC_COLUMNS, *DERIVED_METRICS)
+
+#: The metrics of ``wmrctl sweep`` without ``--metric``.
+DEFAULT_METRICS = ("rmse_ss_pos", "diverged")
+
+#: Columns of ``summary.csv`` after ``controller`` and the grid values, before the statistics.
+COUNT_COLUMNS = ("runs", "diverged", "diverged_fraction")
+
+#: Statistics of each chosen metric in ``summary.csv`` (``<metric>_<statistic>``), over the runs
+#: of a cell that did not diverge. Every metric is an error, a time or an effort: larger is worse.
+STATISTICS = ("mean", "p95", "worst")
 
 _FLOAT_FORMAT = "%.10g"
 _SOURCE = "--grid"
@@ -82,12 +113,15 @@ class Grid:
         The key as given, with the element's component name (``disturbance.amplitude[x]``); the
         column name in the CSV files.
     values : tuple of float
+    log : bool
+        Given as ``log:start:stop:count`` (the maps draw its axis logarithmic).
     """
 
     key: str
     element: int | None
     label: str
     values: tuple
+    log: bool = False
 
 
 def _number(text, key):
@@ -157,6 +191,7 @@ def parse_grid(text: str) -> Grid:
             known = ", ".join(names) if names else "an index 0, 1, ..."
             raise ScenarioError(f"unknown element {item!r} (use {known})", source=_SOURCE, key=key)
     parts = spec.split(":")
+    log = False
     if parts[0] == "log":
         if len(parts) != 4:
             raise ScenarioError(
@@ -166,6 +201,7 @@ def parse_grid(text: str) -> Grid:
         if a <= 0 or b <= 0:
             raise ScenarioError("log: start and stop must be > 0", source=_SOURCE, key=key)
         values = np.geomspace(a, b, _count(parts[3], key))
+        log = True
     elif len(parts) == 3:
         a, b = _number(parts[0], key), _number(parts[1], key)
         values = np.linspace(a, b, _count(parts[2], key))
@@ -180,7 +216,7 @@ def parse_grid(text: str) -> Grid:
     values = tuple(float(v) for v in values)
     if len(set(values)) != len(values):
         raise ScenarioError(f"repeated value in {spec!r}", source=_SOURCE, key=key)
-    return Grid(base, element, label, values)
+    return Grid(base, element, label, values, log)
 
 
 def _current(scenario, key):
@@ -267,10 +303,12 @@ class Sweep:
         The keys sampled from ``[montecarlo]`` per seed (empty when ``seeds`` <= 1).
     batches : int
         Number of batches (one per combination of the structural grid values).
-    runs : pandas.DataFrame
-        ``runs.csv``.
-    map : pandas.DataFrame
-        ``map.csv``.
+    metrics : tuple of str
+        The chosen metrics (names of :data:`METRICS`).
+    points : pandas.DataFrame
+        ``points.csv``.
+    summary : pandas.DataFrame
+        ``summary.csv``.
     wall_time : float
         Seconds of simulation (in no file).
     """
@@ -281,22 +319,86 @@ class Sweep:
     seeds: int
     sampled: tuple
     batches: int
-    runs: pd.DataFrame
-    map: pd.DataFrame
+    metrics: tuple
+    points: pd.DataFrame
+    summary: pd.DataFrame
     wall_time: float
 
     @property
     def n_diverged(self) -> dict:
         """Diverged runs per controller."""
-        r = self.runs
+        r = self.points
         return {
             c: int(((r.controller == c) & (r.status == "diverged")).sum()) for c in self.controllers
         }
 
 
+def check_metrics(metrics=None) -> tuple:
+    """The chosen metrics, checked: names of :data:`METRICS`, each once.
+
+    Parameters
+    ----------
+    metrics : sequence of str, or str, optional
+        Names, or one comma list; default :data:`DEFAULT_METRICS`.
+
+    Raises
+    ------
+    ScenarioError
+        One line (``--metric: ...``) naming the unknown metric and listing the valid ones.
+    """
+    if metrics is None:
+        return DEFAULT_METRICS
+    if isinstance(metrics, str):
+        metrics = [metrics]
+    names = [m.strip() for text in metrics for m in str(text).split(",") if m.strip()]
+    if not names:
+        raise ScenarioError("no metric given", source="--metric")
+    for m in names:
+        if m not in METRICS:
+            raise ScenarioError(
+                f"unknown metric {m!r}; valid: {', '.join(METRICS)}", source="--metric"
+            )
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"a metric listed twice in {', '.join(names)}", source="--metric")
+    return tuple(names)
+
+
+def metric_unit(metric: str) -> str:
+    """The unit of a metric of :data:`METRICS` ("-" for a fraction)."""
+    if metric in DERIVED_METRICS:
+        return DERIVED_METRICS[metric][1]
+    if metric == "effort_v":
+        return "m²/s"
+    if metric == "effort_w":
+        return "rad²/s"
+    kind, _, signal = metric.partition("_")
+    if kind == "rmse" and signal.startswith("ss_"):
+        kind, signal = "rmse_ss", signal[3:]
+    q = "rad" if signal == "e_theta" else "m"
+    return {"iae": f"{q}·s", "ise": f"{q}²·s", "itae": f"{q}·s²", "rmse": q, "maxabs": q,
+            "rmse_ss": q, "settle": "s"}[kind]  # fmt: skip
+
+
+_KINDS = {
+    "iae": "IAE", "ise": "ISE", "itae": "ITAE", "rmse": "RMS", "maxabs": "max |·|",
+    "rmse_ss": "steady-state RMS", "settle": "settling time",
+}  # fmt: skip
+
+
+def _metric_title(metric):
+    if metric in DERIVED_METRICS:
+        return DERIVED_METRICS[metric][0]
+    if metric.startswith("effort_"):
+        return f"control effort ∫{metric[-1]}² dt"
+    for kind in ("rmse_ss", "maxabs", "settle", "itae", "iae", "ise", "rmse"):
+        if metric.startswith(kind + "_"):
+            return f"{_KINDS[kind]} of {metric[len(kind) + 1 :]}"
+    return metric
+
+
 def run_sweep(
-    scenario, grids, *, controllers=None, seeds=0, workers=None, progress=None, executor=None,
-    tune_memory=False,
+    scenario, grids, *, controllers=None, seeds=0, metrics=None, workers=None, progress=None,
+    executor=None, tune_memory=False,
 ):  # fmt: skip
     """Run every controller on every grid point (× seeds).
 
@@ -309,6 +411,9 @@ def run_sweep(
         Registered names or a comma list / ``"all"``; default the paper's pair.
     seeds : int
         Runs per grid point on cases sampled from ``[montecarlo]``; 0 or 1: none sampled.
+    metrics : sequence of str, optional
+        The metrics of ``summary.csv`` and of the maps (:func:`check_metrics`); default
+        :data:`DEFAULT_METRICS`. ``points.csv`` holds every metric whatever is chosen.
     workers, progress, executor, tune_memory
         As for :func:`wmrctl.engines.batch.run_batches` (``progress`` counts run-samples).
 
@@ -319,12 +424,13 @@ def run_sweep(
     Raises
     ------
     ScenarioError
-        For a bad grid or grid value.
+        For a bad grid, grid value or metric.
     wmrctl.registry.UnknownControllerError
         For an unknown controller.
     """
     grids = tuple(parse_grid(g) if isinstance(g, str) else g for g in grids)
     controllers = study_controllers(controllers)
+    metrics = check_metrics(metrics)
     seeds = int(seeds)
     if seeds < 0:
         raise ScenarioError(f"seeds: must be >= 0, got {seeds}", source="--seeds")
@@ -385,17 +491,19 @@ def run_sweep(
     table = table.sort_values(["_c", "point", "seed"], kind="stable").reset_index(drop=True)
     for i, g in enumerate(grids):
         table[g.label] = [points[p][i] for p in table["point"]]
-    metrics = [c for c in table.columns if c not in ("point", "seed", "controller", "status", "_c")]
-    metrics = [m for m in metrics if m not in {g.label for g in grids}]
     labels = [g.label for g in grids]
-    runs = table[["controller", *labels, "seed", "status", *metrics]]
+    table["rmse_ss_pos"] = np.hypot(
+        table["rmse_ss_err_x"].to_numpy(float), table["rmse_ss_err_y"].to_numpy(float)
+    )
+    columns = [*METRIC_COLUMNS, "rmse_ss_pos"]
+    point_table = table[["controller", *labels, "seed", "status", *columns]]
     names = []
     for k in sampled:
         elements = [g.label[len(k) :] for g in grids if g.key == k]
         names.append(f"{k} (but {', '.join(elements)})" if elements else k)
     return Sweep(
-        scenario, grids, controllers, n_seeds, tuple(names), len(groups), runs,
-        map_table(runs, labels), wall,
+        scenario, grids, controllers, n_seeds, tuple(names), len(groups), metrics, point_table,
+        summary_table(point_table, labels, metrics), wall,
     )  # fmt: skip
 
 
@@ -403,17 +511,29 @@ def _with(overrides, scenario):
     return with_overrides(scenario, overrides, source=_SOURCE) if overrides else scenario
 
 
-def map_table(runs: pd.DataFrame, labels) -> pd.DataFrame:
-    """Per controller and grid point: :data:`MAP_COLUMNS` (see the module docstring)."""
+def summary_table(points: pd.DataFrame, labels, metrics=DEFAULT_METRICS) -> pd.DataFrame:
+    """Per controller and grid point: :data:`COUNT_COLUMNS`, then for every chosen metric but
+    ``diverged`` its :data:`STATISTICS` over the runs that did not diverge (NaN where all did).
+
+    A diverged run has no metrics to average (they are NaN in ``points.csv``): it is counted,
+    never folded into the statistics.
+    """
+    stats = [m for m in metrics if m != "diverged"]
+    columns = ["controller", *labels, *COUNT_COLUMNS,
+               *(f"{m}_{s}" for m in stats for s in STATISTICS)]  # fmt: skip
     rows = []
-    for key, group in runs.groupby(["controller", *labels], sort=False):
-        ok = group[group["status"] == "ok"]
-        err = np.hypot(ok["rmse_ss_err_x"].to_numpy(float), ok["rmse_ss_err_y"].to_numpy(float))
-        n, d = len(group), int((group["status"] == "diverged").sum())
-        rows.append((*key, n, d, d / n,
-                     percentile(err, 50.0) if err.size else np.nan,
-                     percentile(err, 95.0) if err.size else np.nan))  # fmt: skip
-    return pd.DataFrame(rows, columns=["controller", *labels, *MAP_COLUMNS])
+    for key, group in points.groupby(["controller", *labels], sort=False):
+        ok = group[group["status"] != "diverged"]
+        n, d = len(group), len(group) - len(ok)
+        row = [*key, n, d, d / n]
+        for m in stats:
+            v = ok[m].to_numpy(float)
+            if v.size == 0:
+                row += [np.nan] * len(STATISTICS)
+            else:
+                row += [float(np.mean(v)), percentile(v, 95.0), float(np.max(v))]
+        rows.append(row)
+    return pd.DataFrame(rows, columns=columns)
 
 
 def _axis_label(scenario, grid):
@@ -421,97 +541,214 @@ def _axis_label(scenario, grid):
     return f"{grid.label} [{unit}]" if unit else f"{grid.label} [-]"
 
 
-def map_figure(sweep, controller, norm=None):
-    """Heat map of the median steady-state position error of one controller.
-
-    The first grid is the x axis, the second the y axis (cells labelled with the grid values),
-    the third grid, if any, one panel per value. Cells where some runs diverged carry the
-    diverged fraction; cells where every run diverged are grey and hatched. ``norm`` is the
-    colour scale (shared by all controllers: see :func:`write_sweep`).
-    """
-    from matplotlib.colors import Normalize
-    from matplotlib.patches import Rectangle
-
-    from ..reporting import plots
-
-    gx, gy = sweep.grids[0], sweep.grids[1]
-    gz = sweep.grids[2] if len(sweep.grids) > 2 else None
-    panels = gz.values if gz is not None else (None,)
-    nx, ny = len(gx.values), len(gy.values)
-    width = min(2.0 + 0.45 * nx, 7.0)
-    fig, axes = plots.subplots(
-        1, len(panels), figsize=(width * len(panels) + 1.2, 1.8 + 0.35 * ny + 0.6), squeeze=False
-    )
-    table = sweep.map[sweep.map["controller"] == controller]
-    if norm is None:
-        norm = Normalize()
-    mesh = None
-    for ax, zv in zip(axes[0], panels, strict=True):
-        sub = table if gz is None else table[table[gz.label] == zv]
-        med = np.full((ny, nx), np.nan)
-        frac = np.zeros((ny, nx))
-        ix = {v: k for k, v in enumerate(gx.values)}
-        iy = {v: k for k, v in enumerate(gy.values)}
-        for x, y, m, f in zip(sub[gx.label], sub[gy.label], sub["ss_error_median"],
-                              sub["diverged_fraction"], strict=True):  # fmt: skip
-            med[iy[y], ix[x]] = m
-            frac[iy[y], ix[x]] = f
-        mesh = ax.pcolormesh(np.arange(nx + 1) - 0.5, np.arange(ny + 1) - 0.5,
-                             np.ma.masked_invalid(med), norm=norm, cmap="viridis")  # fmt: skip
-        for j in range(ny):
-            for i in range(nx):
-                if frac[j, i] >= 1.0:
-                    ax.add_patch(Rectangle((i - 0.5, j - 0.5), 1, 1, facecolor="0.8",
-                                           hatch="xx", edgecolor="0.4", linewidth=0))  # fmt: skip
-                elif frac[j, i] > 0:
-                    ax.text(i, j, f"{frac[j, i]:.0%}", ha="center", va="center", fontsize=6,
-                            color="red")  # fmt: skip
-        ax.set_xticks(range(nx), [f"{v:.3g}" for v in gx.values], fontsize=7,
-                      rotation=45 if nx > 6 else 0)  # fmt: skip
-        ax.set_yticks(range(ny), [f"{v:.3g}" for v in gy.values], fontsize=7)
-        ax.set_xlim(-0.5, nx - 0.5)
-        ax.set_ylim(-0.5, ny - 0.5)
-        ax.set_xlabel(_axis_label(sweep.scenario, gx), fontsize=8)
-        ax.set_ylabel(_axis_label(sweep.scenario, gy), fontsize=8)
-        if gz is not None:
-            unit = key_unit(sweep.scenario, gz)
-            ax.set_title(f"{gz.label} = {zv:.4g}" + (f" {unit}" if unit else ""), fontsize=8)
-    bar = fig.colorbar(mesh, ax=list(axes[0]), shrink=0.9)
-    bar.set_label("median steady-state RMS position error [m]", fontsize=8)
-    bar.ax.tick_params(labelsize=7)
-    import textwrap
-
-    seeds = "one run per cell"
-    if sweep.sampled:
-        seeds = "\n".join(textwrap.wrap(
-            f"median of {sweep.seeds} seeds per cell, sampled from [montecarlo]: "
-            + ", ".join(sweep.sampled), width=int(14 * fig.get_figwidth()),
-        ))  # fmt: skip
-    fig.suptitle(
-        f"{controller}: steady-state RMS position error, scenario {sweep.scenario.name}\n"
-        f"{seeds}\ngrey hatched: every run diverged; red %: diverged fraction",
-        fontsize=8,
-    )
-    return fig
+def _log_axis(grid):
+    """Draw a grid's axis logarithmic: a ``log:`` grid, or a list of positive values spanning
+    a decade or more whose ratios are more even than their differences (``0.01,0.03,0.1,0.3``)."""
+    if grid.log:
+        return True
+    v = np.sort(np.asarray(grid.values, dtype=float))
+    if v.size < 3 or v[0] <= 0 or v[-1] / v[0] < 10:
+        return False
+    d, r = np.diff(v), np.diff(np.log(v))
+    return bool(np.std(r) / np.mean(r) < np.std(d) / np.mean(d))
 
 
-def shared_norm(sweep):
-    """One colour scale for every controller's map: linear, or logarithmic when the finite
-    medians (all > 0) span more than a factor of 50."""
+def _edges(grid, log=False):
+    """Cell edges of a grid's sorted values: midpoints (geometric ones on a log axis)."""
+    v = np.sort(np.asarray(grid.values, dtype=float))
+    if log:
+        if v.size == 1:
+            return np.array([v[0] / 1.5, v[0] * 1.5])
+        mid = np.sqrt(v[1:] * v[:-1])
+        return np.concatenate([[v[0] ** 2 / mid[0]], mid, [v[-1] ** 2 / mid[-1]]])
+    if v.size == 1:
+        half = 0.5 * abs(v[0]) if v[0] != 0 else 0.5
+        return np.array([v[0] - half, v[0] + half])
+    mid = 0.5 * (v[1:] + v[:-1])
+    return np.concatenate([[2 * v[0] - mid[0]], mid, [2 * v[-1] - mid[-1]]])
+
+
+def _cells(sub, gx, gy, column):
+    """A (ny, nx) array of ``column`` of ``sub`` on the sorted values of the two grids."""
+    xs, ys = np.sort(gx.values), np.sort(gy.values)
+    ix = {float(v): k for k, v in enumerate(xs)}
+    iy = {float(v): k for k, v in enumerate(ys)}
+    out = np.full((len(ys), len(xs)), np.nan)
+    for x, y, value in zip(sub[gx.label], sub[gy.label], sub[column], strict=True):
+        out[iy[float(y)], ix[float(x)]] = value
+    return out
+
+
+def _value_column(metric):
+    return "diverged_fraction" if metric == "diverged" else f"{metric}_mean"
+
+
+def shared_norm(sweep, metric="rmse_ss_pos"):
+    """The one colour scale of a metric's map, shared by every panel: 0 to 1 for ``diverged``;
+    else linear over the finite cell means, or logarithmic when they (all > 0) span more than
+    a factor of 50."""
     from matplotlib.colors import LogNorm, Normalize
 
-    v = sweep.map["ss_error_median"].to_numpy(float)
+    if metric == "diverged":
+        return Normalize(0.0, 1.0)
+    v = sweep.summary[_value_column(metric)].to_numpy(float)
     v = v[np.isfinite(v)]
     if v.size == 0:
         return Normalize(0.0, 1.0)
     lo, hi = float(v.min()), float(v.max())
     if lo > 0 and hi / lo > 50:
         return LogNorm(lo, hi)
-    return Normalize(lo, hi if hi > lo else lo + 1e-12)
+    return Normalize(lo, hi if hi > lo else lo + max(abs(lo), 1.0) * 1e-9)
+
+
+def _statistic_text(sweep):
+    if sweep.sampled:
+        return (f"mean over {sweep.seeds} seeds per cell (the runs that did not diverge), "
+                f"sampled from [montecarlo]: " + ", ".join(sweep.sampled))  # fmt: skip
+    return "one run per cell (no seeds sampled)"
+
+
+def map_panels(sweep, metric="rmse_ss_pos", norm=None):
+    """The heat map of one metric: see :func:`map_figure`.
+
+    Returns
+    -------
+    fig : matplotlib.figure.Figure
+    axes : numpy.ndarray of Axes, shape (rows, controllers)
+        Row r is the r-th value (sorted) of the third grid (one row for two grids), column c
+        the c-th controller of ``sweep.controllers``; the axes are in grid units (for callers
+        that draw on top, such as ``analyses/stability_map.py``).
+    """
+    import textwrap
+
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    from ..registry import get_controller
+    from ..reporting import plots
+
+    check_metrics([metric])
+    gx, gy = sweep.grids[0], sweep.grids[1]
+    gz = sweep.grids[2] if len(sweep.grids) > 2 else None
+    rows = tuple(np.sort(gz.values)) if gz is not None else (None,)
+    ncol = len(sweep.controllers)
+    nx, ny = len(gx.values), len(gy.values)
+    # Panels shrink with more controllers so that six fit on a page-wide figure (~16 in).
+    pw = float(min(np.clip(1.2 + 0.3 * nx, 2.6, 4.2), 14.0 / ncol))
+    ph = float(np.clip(1.0 + 0.25 * ny, 2.0, 3.4))
+    fig, axes = plots.subplots(
+        len(rows), ncol, figsize=(pw * ncol + 1.4, ph * len(rows) + 1.6), squeeze=False,
+        sharex=True, sharey=True,
+    )  # fmt: skip
+    norm = shared_norm(sweep, metric) if norm is None else norm
+    cmap = plots.get_cmap("Reds" if metric == "diverged" else "viridis").with_extremes(bad="0.85")
+    column = _value_column(metric)
+    xlog, ylog = _log_axis(gx), _log_axis(gy)
+    X, Y = np.meshgrid(_edges(gx, xlog), _edges(gy, ylog))
+    mesh = None
+    hatched = partly = blank = False
+    for r, zv in enumerate(rows):
+        for c, name in enumerate(sweep.controllers):
+            ax = axes[r, c]
+            sub = sweep.summary[sweep.summary["controller"] == name]
+            if gz is not None:
+                sub = sub[sub[gz.label] == zv]
+            value = _cells(sub, gx, gy, column)
+            frac = _cells(sub, gx, gy, "diverged_fraction")
+            shown = np.where(np.isfinite(value), value, np.nan)
+            blank |= bool((~np.isfinite(value) & (frac < 1.0)).any())
+            mesh = ax.pcolormesh(X, Y, np.ma.masked_invalid(shown), norm=norm, cmap=cmap)
+            # Hatching: one collection per kind (a patch per cell would not scale to 100 x 100).
+            every = frac >= 1.0
+            some = (frac > 0) & ~every
+            if every.any():
+                hatched = True
+                ax.pcolor(X, Y, np.ma.masked_where(~every, np.ones_like(frac)),
+                          cmap=ListedColormap(["0.6"]), hatch="xx", edgecolor="0.25",
+                          linewidth=0.0)  # fmt: skip
+            if some.any() and metric != "diverged":
+                partly = True
+                ax.pcolor(X, Y, np.ma.masked_where(~some, np.ones_like(frac)),
+                          facecolor="none", hatch="///", edgecolor="white", linewidth=0.0,
+                          cmap=ListedColormap(["none"]))  # fmt: skip
+            if xlog:
+                ax.set_xscale("log")
+            if ylog:
+                ax.set_yscale("log")
+            ax.set_xlim(X[0, 0], X[0, -1])
+            ax.set_ylim(Y[0, 0], Y[-1, 0])
+            if nx <= 8:
+                ax.set_xticks(np.sort(gx.values), [f"{v:.3g}" for v in np.sort(gx.values)])
+                ax.xaxis.set_minor_locator(_null_locator())
+            if ny <= 8:
+                ax.set_yticks(np.sort(gy.values), [f"{v:.3g}" for v in np.sort(gy.values)])
+                ax.yaxis.set_minor_locator(_null_locator())
+            ax.tick_params(labelsize=7)
+            if nx > 5:
+                ax.tick_params(axis="x", labelrotation=45)
+            if r == len(rows) - 1:
+                ax.set_xlabel(_axis_label(sweep.scenario, gx), fontsize=8)
+            if c == 0:
+                ax.set_ylabel(_axis_label(sweep.scenario, gy), fontsize=8)
+            title = get_controller(name).label
+            if gz is not None:
+                unit = key_unit(sweep.scenario, gz)
+                title += f"\n{gz.label} = {zv:.4g}" + (f" {unit}" if unit else "")
+            ax.set_title(title, fontsize=8)
+    unit = metric_unit(metric)
+    bar = fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.9, pad=0.02)
+    what = _metric_title(metric)
+    stat = "fraction" if metric == "diverged" else "mean"
+    bar.set_label(f"{what}, {stat} [{unit}]" if unit != "-" else f"{what} [-]", fontsize=8)
+    bar.ax.tick_params(labelsize=7)
+    handles = []
+    if hatched:
+        handles.append(Patch(facecolor="0.6", hatch="xx", edgecolor="0.25",
+                             label="every run diverged"))  # fmt: skip
+    if partly:
+        handles.append(Patch(facecolor="tab:green", hatch="///", edgecolor="white",
+                             label="some runs diverged (mean over the others)"))  # fmt: skip
+    if blank:
+        handles.append(Patch(facecolor="0.85", label="no finite value (e.g. never settles)"))
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=7,
+                   frameon=False)  # fmt: skip
+    stat_text = ("fraction of the runs per cell that diverged" if metric == "diverged"
+                 else _statistic_text(sweep))  # fmt: skip
+    width = max(40, int(15 * fig.get_figwidth()))
+    fig.suptitle(
+        "\n".join(textwrap.wrap(
+            f"{what} [{unit}] ({metric}), scenario {sweep.scenario.name}", width=width
+        ) + textwrap.wrap(stat_text, width=width)),
+        fontsize=9,
+    )  # fmt: skip
+    return fig, axes
+
+
+def _null_locator():
+    from matplotlib.ticker import NullLocator
+
+    return NullLocator()
+
+
+def map_figure(sweep, metric="rmse_ss_pos", norm=None):
+    """The heat map of one metric, one figure for every controller.
+
+    One panel per controller (columns) and, for a third grid, one row of panels per value of
+    it; the first grid on x, the second on y, in their units (log axes for ``log:`` grids and
+    for lists of positive values spread evenly in log, e.g. ``0.01,0.03,0.1,0.3``),
+    cells centred on the grid values. The colour is the cell's mean over the seeds that did
+    not diverge (``<metric>_mean`` of ``summary.csv``), or the diverged fraction for
+    ``diverged``, on one colour scale for every panel (:func:`shared_norm`, one colour bar).
+    Cells where every run diverged are grey and cross-hatched, cells where some did are
+    hatched with white lines over their colour.
+    """
+    return map_panels(sweep, metric, norm)[0]
 
 
 def write_sweep(sweep, folder) -> None:
-    """Write ``runs.csv``, ``map.csv``, ``map_<controller>.png`` and ``scenario.toml``.
+    """Write ``points.csv``, ``summary.csv``, ``map_<metric>.png`` for every chosen metric and
+    ``scenario.toml``.
 
     Use an empty folder, e.g. the one of :func:`wmrctl.output.staged_folder`.
     """
@@ -521,11 +758,10 @@ def write_sweep(sweep, folder) -> None:
     from ..scenario import scenario_to_toml
 
     folder = Path(folder)
-    sweep.runs.to_csv(folder / "runs.csv", index=False, float_format=_FLOAT_FORMAT)
-    sweep.map.to_csv(folder / "map.csv", index=False, float_format=_FLOAT_FORMAT)
-    norm = shared_norm(sweep)
-    for c in sweep.controllers:
-        plots.save(map_figure(sweep, c, norm), folder / f"map_{c}.png")
+    sweep.points.to_csv(folder / "points.csv", index=False, float_format=_FLOAT_FORMAT)
+    sweep.summary.to_csv(folder / "summary.csv", index=False, float_format=_FLOAT_FORMAT)
+    for m in sweep.metrics:
+        plots.save(map_figure(sweep, m), folder / f"map_{m}.png")
     (folder / "scenario.toml").write_text(scenario_to_toml(sweep.scenario), encoding="utf-8")
 
 

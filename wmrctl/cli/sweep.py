@@ -1,13 +1,14 @@
 """The ``sweep`` subcommand of ``wmrctl``.
 
 ``wmrctl sweep [SCENARIO] --grid KEY=start:stop:count --grid KEY=a,b,c [--grid ...]
---controllers a,b --seeds N --out DIR``: robustness maps (:mod:`wmrctl.analysis.sweep`), every
-controller (default: the paper's pair) on every point of two or three grids, N runs per point on
-cases sampled from ``[montecarlo]`` (none for N = 0 or 1). Writes ``runs.csv``, ``map.csv``,
-``map_<controller>.png`` and ``scenario.toml`` into a staged folder (all of it appears, or
-nothing). A tqdm progress bar runs on stderr when stderr is a terminal. Exit codes are
+--controllers a,b --seeds N [--metric NAME ...] --out DIR``: robustness maps
+(:mod:`wmrctl.analysis.sweep`), every controller (default: the paper's pair) on every point of
+two or three grids, N runs per point on cases sampled from ``[montecarlo]`` (none for N = 0 or
+1). Writes ``points.csv``, ``summary.csv``, ``map_<metric>.png`` per chosen metric (default
+``rmse_ss_pos`` and ``diverged``) and ``scenario.toml`` into a staged folder (all of it appears,
+or nothing). A tqdm progress bar runs on stderr when stderr is a terminal. Exit codes are
 :mod:`wmrctl.cli.common`'s: 2 for bad input (one line), 3 when some runs diverged (they are
-counted in ``map.csv`` and the files are still written).
+counted in ``summary.csv`` and the files are still written).
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ def cmd_sweep(sub):
         "--seeds", metavar="N", default="0",
         help="runs per grid point on cases sampled from [montecarlo] (default 0: none sampled)",
     )  # fmt: skip
+    p.add_argument(
+        "--metric", action="append", default=None, metavar="NAME",
+        help="a metric to summarise and map (repeatable): a metrics.csv column, rmse_ss_pos "
+        "(steady-state RMS position error [m]) or diverged (fraction); default rmse_ss_pos and "
+        "diverged",
+    )  # fmt: skip
     common.add_controllers(p)
     common.add_out(p)
     common.add_force(p)
@@ -47,6 +54,7 @@ def cmd_sweep(sub):
 
         scenario = common.load(args.scenario)
         grids = [sw.parse_grid(g) for g in args.grid]
+        metrics = sw.check_metrics(args.metric)
         sw.check_grids(scenario, grids, names)
         total = sw.total_run_samples(scenario, grids, names, seeds)
         with tqdm(
@@ -54,17 +62,17 @@ def cmd_sweep(sub):
             disable=not sys.stderr.isatty(), desc="sweep",
         ) as bar:  # fmt: skip
             result = sw.run_sweep(
-                scenario, grids, controllers=names, seeds=seeds, workers=workers,
+                scenario, grids, controllers=names, seeds=seeds, metrics=metrics, workers=workers,
                 progress=bar.update, tune_memory=True,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             sw.write_sweep(result, stage)
         print(sw.format_sweep(result))
         print(f"simulated in {result.wall_time:.1f} s; wrote {args.out}/")
-        total_runs = len(result.runs) // len(names)
+        total_runs = len(result.points) // len(names)
         bad = {c: n for c, n in result.n_diverged.items() if n}
         for c, n in bad.items():
-            common.warn(f"wmrctl: {c}: {n} of {total_runs} runs diverged (see map.csv)")
+            common.warn(f"wmrctl: {c}: {n} of {total_runs} runs diverged (see summary.csv)")
         return common.EXIT_DIVERGED if bad else common.EXIT_OK
 
     return run
