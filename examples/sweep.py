@@ -2,10 +2,10 @@
 
 Sweeps the uncertainty Delta and the amplitude of the x-disturbance on a grid, every chosen
 controller at every grid point, each point repeated on a few cases sampled from the scenario's
-``[montecarlo]`` ranges (initial pose, phases and the other amplitudes), and saves the heat map
-of the median steady-state RMS position error of each controller as ``sweep_<controller>.png``
-(one colour scale for all). ``wmrctl sweep`` does the same from the command line and writes
-``runs.csv`` and ``map.csv`` too.
+``[montecarlo]`` ranges (initial pose, phases and the other amplitudes), and saves one heat map
+per metric: the mean steady-state RMS position error (``sweep_rmse_ss_pos.png``) and the diverged
+fraction (``sweep_diverged.png``), one panel per controller on one colour scale. ``wmrctl sweep``
+does the same from the command line and writes ``points.csv`` and ``summary.csv`` too.
 
 Run: ``python examples/sweep.py [--out DIR] [--duration S] [--seeds N]``.
 """
@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 
 import wmrctl
-from wmrctl.analysis.sweep import format_sweep, map_figure, run_sweep, shared_norm
+from wmrctl.analysis.sweep import format_sweep, map_figure, run_sweep
 from wmrctl.reporting import plots
 
 params = {
@@ -25,6 +25,7 @@ params = {
     "seeds": 5,  # sampled cases per grid point (0 or 1: none)
     "duration": 30.0,  # s, one lap of the lemniscate
     "controllers": ("fuzzy", "backstepping"),
+    "metrics": ("rmse_ss_pos", "diverged"),  # any metrics.csv column, rmse_ss_pos or diverged
 }
 
 
@@ -37,12 +38,12 @@ def main(out: Path, duration: float | None = None, seeds: int | None = None) -> 
         params["grids"],
         controllers=params["controllers"],
         seeds=params["seeds"] if seeds is None else seeds,
+        metrics=params["metrics"],
     )
     print(format_sweep(sweep))
     out.mkdir(parents=True, exist_ok=True)
-    norm = shared_norm(sweep)
-    for controller in sweep.controllers:
-        plots.save(map_figure(sweep, controller, norm), out / f"sweep_{controller}.png")
+    for metric in sweep.metrics:
+        plots.save(map_figure(sweep, metric), out / f"sweep_{metric}.png")
     print(f"figures written to {out}")
 
 

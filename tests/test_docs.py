@@ -189,7 +189,7 @@ EXAMPLES = {
     "monte_carlo.py": (["--runs", "6", "--duration", "2"], ["monte_carlo.png"]),
     "sweep.py": (
         ["--duration", "2", "--seeds", "2"],
-        ["sweep_fuzzy.png", "sweep_backstepping.png"],
+        ["sweep_rmse_ss_pos.png", "sweep_diverged.png"],
     ),
 }
 
