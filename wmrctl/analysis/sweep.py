@@ -698,8 +698,8 @@ def map_panels(sweep, metric="rmse_ss_pos", norm=None):
     unit = metric_unit(metric)
     bar = fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.9, pad=0.02)
     what = _metric_title(metric)
-    stat = "fraction" if metric == "diverged" else "mean"
-    bar.set_label(f"{what}, {stat} [{unit}]" if unit != "-" else f"{what} [-]", fontsize=8)
+    # The full name is in the title; the bar says which column of summary.csv it shows.
+    bar.set_label(f"{_value_column(metric)} [{unit}]", fontsize=8)
     bar.ax.tick_params(labelsize=7)
     handles = []
     if hatched:
