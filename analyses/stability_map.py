@@ -236,6 +236,8 @@ def _verdict(row, dts):
         return "no dt* predicted" if np.isfinite(first) else "none either"
     if not np.isfinite(first):
         return "tracks up to the largest dt" if pred <= max(dts) else "agree (beyond the grid)"
+    if first <= min(dts):
+        return "no tracking at the smallest dt"
     lo = last if np.isfinite(last) else 0.0
     if lo <= pred * (1 + 1e-9) and pred <= first * (1 + 1e-9):
         return "agree"
@@ -281,7 +283,8 @@ def report(result, scenario_name, runtime):
         "unstable loop. Verdict *agree*: dt* lies between the largest dt at which every seed "
         "tracked and the smallest at which one did not (the dt grid's step is a factor of about "
         f"{_ratio(result.dts):.2f}); *earlier*: unstable at a dt below dt*; *later*: every seed "
-        "tracks at a dt above dt*.",
+        "tracks at a dt above dt*; *no tracking at the smallest dt*: a seed is off track "
+        "even there, which is weak feedback, not a sampling instability.",
         "",
         "| controller | g | predicted dt* [s] | largest dt tracked [s] | smallest dt unstable "
         "[s] | smallest dt diverged [s] | smallest dt all diverged [s] | verdict |",
@@ -324,15 +327,28 @@ def _paragraph(t, result):
     div = t[np.isfinite(t["dt_first_diverged"])]
     bounded = t[np.isfinite(t["dt_first_unstable"])
                 & ~(t["dt_first_diverged"] <= t["dt_first_unstable"])]  # fmt: skip
+    clauses = [
+        (counts.get("agree", 0), "agree within one dt grid step"),
+        (counts.get("earlier", 0), "become unstable in simulation at a dt below the predicted dt*"),
+        (counts.get("later", 0), "keep tracking at a dt above it"),
+        (counts.get("tracks up to the largest dt", 0),
+         f"track up to the largest simulated dt ({max(result.dts):.3g} s) past dt*"),
+        (counts.get("no tracking at the smallest dt", 0),
+         f"do not track even at the smallest dt ({min(result.dts):.3g} s): too weak a feedback "
+         "to pull the initial error in, not an instability"),
+        (int(counts.get("no dt* predicted", 0) + counts.get("none either", 0)),
+         "have no predicted dt* up to "
+         f"{PREDICTION_GRID[-1]:g} s (the linearised loop is stable at every dt searched, so "
+         "what the simulation shows there is the work of the nonlinearity and the hold alone)"),
+    ]  # fmt: skip
+    said = [f"{n} {words}" for n, words in clauses if n]
     head = (
-        f"Of the {len(t)} (controller, g) pairs, {counts.get('agree', 0)} agree within one dt "
-        f"grid step, {counts.get('earlier', 0)} become unstable in simulation at a dt below the "
-        f"predicted dt*, {counts.get('later', 0)} keep tracking above it, and "
-        f"{counts.get('tracks up to the largest dt', 0)} track up to the largest simulated dt "
-        f"({max(result.dts):.3g} s) although dt* is inside the grid. Only {len(div)} of the "
-        f"pairs diverge (blow up) at some simulated dt; in {len(bounded)} the first instability "
-        "is a bounded loss of tracking, which a divergence test alone would miss."
-    )
+        f"Of the {len(t)} (controller, g) pairs, " + "; ".join(said[:-1])
+        + ("; and " if len(said) > 1 else "") + said[-1] + ". "
+        f"{len(div)} of the pairs diverge (blow up) at some simulated dt; in {len(bounded)} the "
+        "first instability is a bounded loss of tracking, which a divergence test alone would "
+        "miss."
+    )  # fmt: skip
     bullets = []
     for c in result.controllers:
         d = t[t["controller"] == c]
@@ -352,6 +368,9 @@ def _paragraph(t, result):
         e = d[d["verdict"] == "tracks up to the largest dt"]
         if len(e):
             bits.append(f"tracks at every simulated dt at g = {_gs(e.gain_factor)}")
+        e = d[d["verdict"] == "no tracking at the smallest dt"]
+        if len(e):
+            bits.append(f"does not track even at the smallest dt at g = {_gs(e.gain_factor)}")
         e = d[d["verdict"].isin(["no dt* predicted", "none either", "agree (beyond the grid)"])]
         if len(e):
             unstable = e[np.isfinite(e["dt_first_unstable"])]
