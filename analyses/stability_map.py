@@ -328,23 +328,22 @@ def _paragraph(t, result):
     bounded = t[np.isfinite(t["dt_first_unstable"])
                 & ~(t["dt_first_diverged"] <= t["dt_first_unstable"])]  # fmt: skip
     clauses = [
-        (counts.get("agree", 0), "agree within one dt grid step"),
-        (counts.get("earlier", 0), "become unstable in simulation at a dt below the predicted dt*"),
-        (counts.get("later", 0), "keep tracking at a dt above it"),
+        (counts.get("agree", 0), "they agree within one dt grid step"),
+        (counts.get("earlier", 0), "the simulation is unstable at a dt below the predicted dt*"),
+        (counts.get("later", 0), "it keeps tracking at a dt above dt*"),
         (counts.get("tracks up to the largest dt", 0),
-         f"track up to the largest simulated dt ({max(result.dts):.3g} s) past dt*"),
+         f"it tracks up to the largest simulated dt ({max(result.dts):.3g} s), past dt*"),
         (counts.get("no tracking at the smallest dt", 0),
-         f"do not track even at the smallest dt ({min(result.dts):.3g} s): too weak a feedback "
-         "to pull the initial error in, not an instability"),
+         f"it does not track even at the smallest dt ({min(result.dts):.3g} s): too weak a "
+         "feedback to pull the initial error in, not an instability"),
         (int(counts.get("no dt* predicted", 0) + counts.get("none either", 0)),
-         "have no predicted dt* up to "
-         f"{PREDICTION_GRID[-1]:g} s (the linearised loop is stable at every dt searched, so "
-         "what the simulation shows there is the work of the nonlinearity and the hold alone)"),
+         f"no dt* is predicted up to {PREDICTION_GRID[-1]:g} s (the linearised loop is stable at "
+         "every dt searched, so what the simulation shows there is the work of the "
+         "nonlinearity and the hold alone)"),
     ]  # fmt: skip
-    said = [f"{n} {words}" for n, words in clauses if n]
+    said = [f"in {n} {words}" for n, words in clauses if n]
     head = (
-        f"Of the {len(t)} (controller, g) pairs, " + "; ".join(said[:-1])
-        + ("; and " if len(said) > 1 else "") + said[-1] + ". "
+        f"Of the {len(t)} (controller, g) pairs: " + "; ".join(said) + ". "
         f"{len(div)} of the pairs diverge (blow up) at some simulated dt; in {len(bounded)} the "
         "first instability is a bounded loss of tracking, which a divergence test alone would "
         "miss."
@@ -375,7 +374,8 @@ def _paragraph(t, result):
         if len(e):
             unstable = e[np.isfinite(e["dt_first_unstable"])]
             bits.append(
-                f"has no predicted dt* inside the simulated range at g = {_gs(e.gain_factor)}"
+                f"has no predicted dt* (up to {PREDICTION_GRID[-1]:g} s) at g = "
+                f"{_gs(e.gain_factor)}"
                 + (
                     f", yet is unstable in simulation at g = {_gs(unstable.gain_factor)}"
                     if len(unstable)

@@ -94,7 +94,7 @@ def test_report_is_written_from_the_numbers(smap, result, tmp_path):
     for r in result.table.itertuples():
         assert f"| {r.gain_factor:.3g} | {r.dt_star_predicted:.3g} |" in text
     assert "## Where they agree and where not" in text
-    assert "Of the 2 (controller, g) pairs" in text
+    assert "Of the 2 (controller, g) pairs: in " in text
     fig = smap.figure(result)
     assert len(fig.axes) == 2
     from wmrctl.reporting import plots
