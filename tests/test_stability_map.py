@@ -25,7 +25,14 @@ def _script():
 
 @pytest.fixture(scope="module")
 def smap():
-    return _script()
+    """The script as a module; the twins it registers are unregistered afterwards, so that no
+    later test sees twelve controllers."""
+    from wmrctl import registry
+
+    before = set(registry.controller_names())
+    yield _script()
+    for name in set(registry.controller_names()) - before:
+        registry.unregister_controller(name)
 
 
 @pytest.fixture(scope="module")

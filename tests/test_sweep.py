@@ -199,10 +199,13 @@ def test_maps_of_three_grids_and_six_controllers(tiny, tmp_path):
     """One figure per metric: a panel per controller and a row per value of the third grid,
     one colour bar, axes in the grids' units (log for a log grid); diverged cells exist."""
     from wmrctl.analysis.sweep import map_panels, write_sweep
+    from wmrctl.registry import controllers
 
+    # wmrctl's own six (plug-ins loaded by other tests are registered too).
+    own = [c.name for c in controllers() if c.config.__module__.startswith("wmrctl.")]
     sweep = run_sweep(
         tiny, ["simulation.dt=0.01,0.1", "backstepping.kx=log:1:500:3", "plant.uncertainty=0,0.2"],
-        controllers="all", metrics=["rmse_ss_pos", "diverged"],
+        controllers=own, metrics=["rmse_ss_pos", "diverged"],
     )  # fmt: skip
     fig, axes = map_panels(sweep, "rmse_ss_pos")
     assert axes.shape == (2, len(sweep.controllers)) == (2, 6)
@@ -288,3 +291,18 @@ def test_cli_needs_two_grids(tiny_file, tmp_path, capsys):
         ["sweep", str(tiny_file), *GRIDS[:2], "--out", str(tmp_path / "x")], capsys
     )
     assert code == 2 and "two or three grids" in err
+
+
+def test_cli_files_byte_identical_on_a_dask_cluster(tiny_file, tmp_path, capsys):
+    """The same sweep (a structural dt grid, so several batches, and seeds) writes the same
+    bytes in-process and on a Dask LocalCluster of two process workers started by wmrctl."""
+    pytest.importorskip("distributed")
+    args = ["sweep", str(tiny_file), *GRIDS, "--seeds", "2"]
+    code, _, err = run_cli([*args, "--out", str(tmp_path / "a"), "--workers", "1"], capsys)
+    assert code == 0, err
+    code, _, err = run_cli(
+        [*args, "--out", str(tmp_path / "d"), "--scheduler", "dask", "--workers", "2"], capsys
+    )
+    assert code == 0, err
+    for f in FILES:
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "d" / f).read_bytes(), f
