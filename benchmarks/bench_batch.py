@@ -45,6 +45,7 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 import handloop  # noqa: E402
+from _sections import sections  # noqa: E402
 
 from wmrctl import closed_loop, initial_state, load_scenario, with_overrides  # noqa: E402
 from wmrctl.analysis.montecarlo import run_study, sample_cases  # noqa: E402
@@ -423,7 +424,9 @@ def write_report(results, path_md, path_csv):
         "the step (e.g. numba) would go much faster, and it would be a second copy of the "
         "physics to keep equal to the blocks' one.",
     ]
-    path_md.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    # Sections other scripts own (bench_execution.py's "execution") are kept as they are.
+    kept = list(sections(path_md).values())
+    path_md.write_text("\n".join(lines) + "\n" + "".join("\n" + k for k in kept), encoding="utf-8")
 
 
 def _shares(parts):
