@@ -399,3 +399,52 @@ def test_a_real_scheduler_on_loopback_gives_the_local_bytes(tmp_path):
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait(10)
+
+
+def test_dask_workers_run_chunks_with_the_allocator_tuned(cluster, small):
+    """Every Dask worker process that ran a chunk has glibc's allocator tuned for the engine's
+    short-lived arrays (prefer_heap_memory, as in the local pool's workers), so a chunk costs
+    the same there as in a local worker: the tuning is the task's first step on any worker."""
+    with DaskExecutor(cluster.scheduler_address) as ex:
+        ran = set(ex.run([Task(os.getpid, (), label=f"pid {i}") for i in range(6)]))
+        with distributed.Client(cluster.scheduler_address, timeout="30s") as client:
+            state = client.run(
+                lambda: (
+                    os.getpid(),
+                    __import__("wmrctl.engines.batch", fromlist=["_"])._HEAP_TUNED,
+                )
+            )
+    tuned = dict(state.values())
+    assert ran and ran <= set(tuned)
+    assert all(tuned[pid] for pid in ran), tuned
+
+
+def test_threaded_dask_workers_get_one_warning(cluster):
+    """A scheduler whose worker runs two threads gets one ThreadedWorkersWarning per executor
+    naming the address and the thread count (the chunks hold the GIL: the threads would run
+    them one at a time); one-thread workers (the module's cluster) get none. The results are
+    the same either way."""
+    import warnings
+
+    from wmrctl.engines.execution import ThreadedWorkersWarning
+
+    tasks = [Task(operator.add, (i, 1), label=str(i)) for i in range(3)]
+    c = distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=True, dashboard_address=":0",
+        silence_logs=logging.ERROR,
+    )  # fmt: skip
+    address = c.scheduler_address
+    try:
+        with DaskExecutor(address) as ex:
+            with pytest.warns(ThreadedWorkersWarning) as seen:
+                assert ex.run(tasks) == [1, 2, 3]
+                assert ex.run(tasks) == [1, 2, 3]
+    finally:
+        c.close()
+    assert len(seen) == 1
+    text = str(seen[0].message)
+    assert address in text and "1 of 1 Dask workers run 2 threads" in text, text
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ThreadedWorkersWarning)
+        with DaskExecutor(cluster.scheduler_address) as ex:
+            assert ex.run(tasks) == [1, 2, 3]

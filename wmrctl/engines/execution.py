@@ -22,6 +22,13 @@ once, not once per run). Workers load the plug-ins of the registered controllers
 controller runs in a fresh worker process just as in this one. On a remote cluster the plug-in
 files must exist at the same paths on the workers.
 
+A Dask worker should run one thread (``dask worker --nworkers CORES --nthreads 1``, as the
+``LocalCluster`` here does): the engine's chunks hold the GIL most of the time (NumPy's calls on
+arrays of a chunk's ~1,000 runs are short), so the threads of one worker process run its chunks
+one at a time, each slower; measured, two chunks in two threads of one process took twice as
+long as one alone. :class:`DaskExecutor` warns (:class:`ThreadedWorkersWarning`) when a
+scheduler's workers have more threads.
+
 A task that raises is reported as one :class:`ChunkError` line naming the task (its controller
 and run numbers), not as a remote traceback. Bad input (a :class:`~wmrctl.scenario.ScenarioError`
 and the like) is re-raised as it is. On an interruption (Ctrl-C, SIGTERM raised as an exception
@@ -40,6 +47,7 @@ import os
 import pickle
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 
 __all__ = [
@@ -49,6 +57,7 @@ __all__ = [
     "LocalExecutor",
     "SchedulerError",
     "Task",
+    "ThreadedWorkersWarning",
     "current_executor",
     "make_executor",
     "plugin_sources",
@@ -67,6 +76,10 @@ class ChunkError(RuntimeError):
 
 class SchedulerError(ValueError):
     """A scheduler that cannot be used: unknown spelling, Dask not installed, unreachable."""
+
+
+class ThreadedWorkersWarning(UserWarning):
+    """The scheduler's workers run several threads each: its chunks share each process's GIL."""
 
 
 @dataclass(frozen=True)
@@ -326,6 +339,7 @@ class DaskExecutor(Executor):
         self.workers = None if workers is None else max(1, int(workers))
         self.client = None
         self.cluster = None
+        self._threads_checked = False
 
     def _connect(self):
         if self.client is not None:
@@ -358,6 +372,9 @@ class DaskExecutor(Executor):
     def run(self, tasks, progress=None, min_cost=0.0):
         tasks = list(tasks)
         client = self._connect()
+        if not self._threads_checked:
+            self._threads_checked = True
+            _check_threads(client.nthreads(), self.address)
         plugins = plugin_sources()
         futures = [None] * len(tasks)
         for rank, j in enumerate(_ordered(tasks)):
@@ -403,6 +420,21 @@ class DaskExecutor(Executor):
             if self.cluster is not None:
                 self.cluster.close()
         self.client = self.cluster = None
+
+
+def _check_threads(nthreads, address):
+    """Warn when workers run several threads (``nthreads``: worker address -> threads)."""
+    threaded = sorted(n for n in nthreads.values() if n > 1)
+    if threaded:
+        lo, hi = threaded[0], threaded[-1]
+        warnings.warn(
+            f"--scheduler {address or 'dask'}: {len(threaded)} of {len(nthreads)} Dask workers "
+            f"run {lo if lo == hi else f'{lo}-{hi}'} threads each; wmrctl's chunks hold the "
+            "GIL, so each worker process runs them one at a time (start the workers with "
+            "--nworkers <cores> --nthreads 1)",
+            ThreadedWorkersWarning,
+            stacklevel=3,
+        )
 
 
 def _import_distributed():
