@@ -26,8 +26,8 @@ sweep
     ``wmrctl sweep`` of a ``--sweep-grid`` × ``--sweep-grid`` grid (``plant.uncertainty`` ×
     ``disturbance.amplitude[x]``) × 2 controllers, runs of 60 s, end to end through the command
     line on a fresh LocalCluster of 2 workers (``--scheduler tcp://...``): wall time, the peak
-    resident memory of each worker process (``getrusage`` in the worker, ``Client.run``) and of
-    the command's process.
+    resident memory (``VmHWM``) of each worker process (read in the worker, ``Client.run``) and
+    of the command's process.
 
 Everything in the report comes from this run. Writes ``reports/benchmark_execution.md`` and
 the ``execution`` section of ``reports/benchmarks.md``.
@@ -49,6 +49,8 @@ import sys
 import tempfile
 import threading
 import time
+import tracemalloc
+import warnings
 from pathlib import Path
 
 import distributed
@@ -63,7 +65,12 @@ from wmrctl import load_scenario  # noqa: E402
 from wmrctl.analysis.montecarlo import configure, sample_cases  # noqa: E402
 from wmrctl.engines import batch  # noqa: E402
 from wmrctl.engines.batch import DEFAULT_CHUNK_SIZE, run_batches  # noqa: E402
-from wmrctl.engines.execution import DaskExecutor, LocalExecutor, Task  # noqa: E402
+from wmrctl.engines.execution import (  # noqa: E402
+    DaskExecutor,
+    LocalExecutor,
+    Task,
+    ThreadedWorkersWarning,
+)
 from wmrctl.registry import default_controllers  # noqa: E402
 
 TASK_OVERHEAD_S = 1e-3  # Dask's documented scheduler cost per task
@@ -134,11 +141,20 @@ def chunk_inputs(base, n):
     t2 = time.perf_counter()
     payload = {c: pickle.dumps((sc, c, inputs[c], ())) for c in inputs}
     t3 = time.perf_counter()
+    del runs
+    # The memory the caller holds per run while it gathers the engine inputs (the validated
+    # scenarios of every run), measured apart: tracing slows the code down.
+    tracemalloc.start()
+    held = batch._case_scenarios(sc, cases, n)
+    per_run_kb = tracemalloc.get_traced_memory()[0] / n / 1e3
+    tracemalloc.stop()
+    del held
     prep = {
         "validate_ms": 1e3 * (t1 - t0) / n,
         "inputs_ms": 1e3 * (t2 - t1) / n / len(inputs),
         "pickle_ms": 1e3 * (t3 - t2) / len(inputs),
         "payload_kb": statistics.mean(len(p) for p in payload.values()) / 1e3,
+        "held_kb": per_run_kb,
     }
     return sc, inputs, prep
 
@@ -187,7 +203,9 @@ def bench_chunk(base, args):
     for label, nw, nt in (("1 worker × 2 threads", 1, 2), ("2 workers × 1 thread", 2, 1)):
         c, _ = cluster(nw, nt)
         try:
-            with DaskExecutor(c.scheduler_address) as dex:
+            with DaskExecutor(c.scheduler_address) as dex, warnings.catch_warnings():
+                # Two threads on purpose here: the warning is what this measures.
+                warnings.simplefilter("ignore", ThreadedWorkersWarning)
                 dex.run([task[names[-1]]] * (nw * nt))  # warm
                 start = time.perf_counter()
                 res = dex.run(both)
@@ -280,21 +298,22 @@ def bench_scaling(base, args):
 # sweep, end to end through the command line
 
 _CLI = """
-import resource, sys
+import sys
 from wmrctl.cli.main import main
 try:
     code = main(sys.argv[2:])
 finally:
-    with open(sys.argv[1], "w") as f:
-        f.write(str(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss))
+    with open("/proc/self/status") as status, open(sys.argv[1], "w") as f:
+        f.write(next(line for line in status if line.startswith("VmHWM:")).split()[1])
 sys.exit(code)
 """
 
 
 def _peak_rss_kib():
-    import resource as r
-
-    return r.getrusage(r.RUSAGE_SELF).ru_maxrss
+    """The process's peak resident memory in KiB (VmHWM: getrusage's ru_maxrss would carry the
+    parent's peak over fork + exec on Linux, and the workers are started by a big process)."""
+    with open("/proc/self/status") as status:
+        return int(next(line for line in status if line.startswith("VmHWM:")).split()[1])
 
 
 def bench_sweep(args):
@@ -374,7 +393,9 @@ def report(res, args, k):
             "",
             f"The caller's serial work per run, on every backend: case validation "
             f"{p['validate_ms']:.3f} ms, engine inputs {p['inputs_ms']:.3f} ms per controller; "
-            f"a chunk's arguments pickle to {p['payload_kb']:.0f} kB in {p['pickle_ms']:.1f} ms.",
+            f"a chunk's arguments pickle to {p['payload_kb']:.0f} kB in {p['pickle_ms']:.1f} ms. "
+            f"The validated scenarios the caller holds meanwhile: {p['held_kb']:.1f} kB per run "
+            f"({p['held_kb'] * 1e6 / 1e9:.1f} GB for 10⁶ runs).",
             "",
             "Two chunks of the first controller at once (wall time of the pair; each chunk's own):",
             "",
