@@ -406,6 +406,7 @@ def report(res, args, k):
                 for lab, (tot, each) in r["concurrent"].items()
             ],
             "",
+            *_chunk_findings(r),
         ]
     if "overhead" in res:
         r = res["overhead"]
@@ -507,6 +508,29 @@ def report(res, args, k):
             f"{max(a for a, _ in r['workers']) / 1024:.0f} MB | measured |"
         )
     return lines, summary
+
+
+def _chunk_findings(r):
+    """What the chunk table says, in numbers taken from it."""
+    cell = {(pl, c): (w, cpu, flt, tuned) for pl, c, w, cpu, flt, _, tuned, _ in r["table"]}
+    names = sorted({c for _, c in cell})
+    dask, pool = "Dask worker (1 thread)", "local pool worker"
+    ratios = ", ".join(f"{c} {cell[(dask, c)][1] / cell[(pool, c)][1]:.2f}" for c in names)
+    faults = ", ".join(f"{c} {cell[(dask, c)][2]:,.0f} vs {cell[(pool, c)][2]:,.0f}" for c in names)
+    tuned = all(v[3] for v in cell.values())
+    (t_threads, _), (t_procs, _) = r["concurrent"].values()
+    return [
+        "Findings: a chunk's CPU time per run-step in a Dask worker against a local pool worker: "
+        f"{ratios} (Dask / pool); the allocator tuning (`prefer_heap_memory`, the first step of "
+        f"every task) is {'applied in every worker' if tuned else 'NOT applied everywhere'}, "
+        f"minor page faults per chunk, Dask vs pool: {faults}. Two chunks in two "
+        f"threads of one worker took {t_threads / t_procs:.2f}× as long as in two one-thread "
+        "workers: the chunks hold the GIL, hence one thread per worker process (the "
+        "LocalCluster's setting; DaskExecutor warns about threaded workers of a scheduler). "
+        "The µs per run-step here are per process; `reports/benchmarks.md`'s study on both "
+        "cores divides the wall time by the run-steps of two processes (half of this).",
+        "",
+    ]
 
 
 def _hms(s):

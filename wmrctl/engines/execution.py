@@ -22,6 +22,11 @@ once, not once per run). Workers load the plug-ins of the registered controllers
 controller runs in a fresh worker process just as in this one. On a remote cluster the plug-in
 files must exist at the same paths on the workers.
 
+Every worker process, of the pool or of Dask, tunes glibc's allocator for the engine's
+short-lived arrays at its first task (:func:`wmrctl.engines.batch.prefer_heap_memory`: the
+first step of :func:`_execute`), so a chunk costs the same in either; the caller's process is
+tuned only when it asks (the command line does).
+
 A Dask worker should run one thread (``dask worker --nworkers CORES --nthreads 1``, as the
 ``LocalCluster`` here does): the engine's chunks hold the GIL most of the time (NumPy's calls on
 arrays of a chunk's ~1,000 runs are short), so the threads of one worker process run its chunks
