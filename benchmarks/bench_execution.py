@@ -397,7 +397,7 @@ def report(res, args, k):
             f"{p['validate_ms']:.3f} ms, engine inputs {p['inputs_ms']:.3f} ms per controller; "
             f"a chunk's arguments pickle to {p['payload_kb']:.0f} kB in {p['pickle_ms']:.1f} ms. "
             f"The validated scenarios the caller holds meanwhile: {p['held_kb']:.1f} kB per run "
-            f"({p['held_kb'] * 1e6 / 1e9:.1f} GB for 10⁶ runs).",
+            f"({p['held_kb'] * 1e3 * 1e6 / 1e9:.1f} GB for 10⁶ runs).",
             "",
             "Two chunks of the first controller at once (wall time of the pair; each chunk's own):",
             "",
