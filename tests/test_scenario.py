@@ -441,3 +441,56 @@ def test_with_overrides_kind_and_sections(paper):
     )
     assert s.reference == WaypointsConfig(points=((0.0, 0.0), (1.0, 0.0), (1.0, 1.0)))
     assert parse_scenario(scenario_to_toml(s)) == s
+
+
+def _full_rebuild(scenario, overrides):
+    """with_overrides' definition: the scenario as a dict, the keys set, every section rebuilt."""
+    from wmrctl.scenario.io import scenario_to_dict
+
+    data = scenario_to_dict(scenario)
+    for dotted, value in sorted(overrides.items(), key=lambda kv: not kv[0].endswith(".kind")):
+        name, k = dotted.split(".")
+        if k == "kind" and data[name].get("kind") != value:
+            data[name] = {}
+        if value is None:
+            data[name].pop(k, None)
+        else:
+            data[name][k] = value
+    return sc.scenario_from_dict(data, "<overrides>")
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"plant.uncertainty": -0.25, "disturbance.amplitude": [0.01, 0.0, 0.2]},
+        {"simulation.initial_pose": [0.1, -0.2, 0.3], "fuzzy.kv": 2.5, "backstepping.kx": 0.5},
+        {"disturbance.kind": "step", "disturbance.start_time": 3.0},
+        {"disturbance.kind": "sinusoid", "disturbance.phase": None},
+        {"sensor.kind": "noise", "sensor.seed": 7, "robot.v_max": 0.4},
+        {"simulation.dt": 0.02, "mujoco.floor_friction": 0.3},
+    ],
+)
+def test_section_key_overrides_equal_a_full_rebuild(paper, overrides):
+    """Overrides of <section>.<key> rebuild only the sections they touch (a batch validates
+    every run's scenario so); the result is exactly the scenario that rebuilding every section
+    from the dict gives."""
+    assert with_overrides(paper, overrides) == _full_rebuild(paper, overrides)
+
+
+@pytest.mark.parametrize(
+    "overrides, words",
+    [
+        ({"plant.uncertainty": -1.5}, "[plant] uncertainty"),
+        ({"disturbance.nope": 1.0}, "[disturbance] nope"),
+        ({"simulation.dt": 0.007}, "[simulation]"),
+    ],
+)
+def test_section_key_overrides_refuse_as_a_full_rebuild_does(paper, overrides, words):
+    """A bad value through the partial rebuild is the same one-line error, naming the key and
+    the source, as through a full rebuild."""
+    with pytest.raises(ScenarioError) as fast:
+        with_overrides(paper, overrides)
+    with pytest.raises(ScenarioError) as full:
+        _full_rebuild(paper, overrides)
+    assert str(fast.value) == str(full.value)
+    assert words in str(fast.value) and "\n" not in str(fast.value)

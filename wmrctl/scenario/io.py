@@ -249,6 +249,38 @@ def scenario_to_toml(scenario: Scenario) -> str:
 # Overrides
 
 
+def _section_key(dotted) -> bool:
+    """Whether ``dotted`` is a ``<section>.<key>`` override of a known section."""
+    parts = str(dotted).split(".")
+    return len(parts) == 2 and parts[0] in SECTIONS
+
+
+def _with_keys(scenario: Scenario, ordered, source: str) -> Scenario:
+    """:func:`with_overrides` of ``<section>.<key>`` overrides only: the same result, but only
+    the sections they touch are rebuilt and validated (the others are immutable and already
+    valid). A batch validates every run's scenario this way, so its cost is per run."""
+    tables: dict[str, dict[str, Any]] = {}
+    for dotted, value in ordered:
+        name, k = str(dotted).split(".")
+        table = tables.get(name)
+        if table is None:
+            table = tables[name] = _section_to_dict(getattr(scenario, name))
+        if k == "kind" and table.get("kind") != value:
+            table = tables[name] = {}
+        if value is None:
+            table.pop(k, None)
+        else:
+            table[k] = value
+    try:
+        built = {name: _build_section(name, SECTIONS[name], t) for name, t in tables.items()}
+        own = {name: built.get(name, getattr(scenario, name)) for name in STATIC_SECTIONS}
+        gains = {**scenario.gains, **{k: v for k, v in built.items() if k not in STATIC_SECTIONS}}
+        # Scenario() repeats the checks across sections (e.g. [mujoco] timestep against dt).
+        return Scenario(name=scenario.name, gains=gains, **own)
+    except ScenarioError as err:
+        raise err.located(source) from None
+
+
 def with_overrides(
     scenario: Scenario, overrides: Mapping[str, Any], source: str = "<overrides>"
 ) -> Scenario:
@@ -275,9 +307,11 @@ def with_overrides(
     ScenarioError
         If a key is unknown or a value is invalid.
     """
-    data = scenario_to_dict(scenario)
     # Apply kind changes first so that the other keys of that section land on the new kind.
     ordered = sorted(overrides.items(), key=lambda kv: not str(kv[0]).endswith(".kind"))
+    if all(_section_key(dotted) for dotted, _ in ordered):
+        return _with_keys(scenario, ordered, source)
+    data = scenario_to_dict(scenario)
     for dotted, value in ordered:
         parts = str(dotted).split(".")
         if len(parts) == 1:
