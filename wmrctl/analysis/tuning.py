@@ -90,6 +90,7 @@ __all__ = [
     "parameter_cases",
     "parameter_values",
     "parameters",
+    "run_costs",
     "tune",
     "tuned_scenario",
     "write_tuning",
@@ -224,7 +225,7 @@ class Objective:
         )
 
 
-#: Per-run columns of :func:`evaluate_cases` (besides ``status``).
+#: Per-run columns of :func:`evaluate_cases` (besides ``status``) and of :func:`run_costs`.
 COST_COLUMNS = (
     "cost", "itae", "effort", "excess", "penalty",
     "iae_pos", "maxabs_pos", "rmse_ss_pos", "saturated",
@@ -288,11 +289,59 @@ def evaluate_cases(
         scenario, controller, cases, record=_RECORD, workers=workers, chunk_size=chunk_size,
         progress=progress, tune_memory=tune_memory,
     )  # fmt: skip
+    bounds = None
+    diverged = np.isfinite(batch.diverged_at)
+    if diverged.any():
+        # Each diverged run's own bound (its initial pose may differ from the scenario's).
+        ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
+        ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
+        bounds = np.array(
+            [
+                divergence_bound(case_scenario(scenario, cases, i), ref_xy) if diverged[i] else 0.0
+                for i in range(n)
+            ]
+        )
+    table = run_costs(
+        scenario, batch.time, batch.signals, batch.diverged_at, objective, bounds=bounds
+    )
+    table.insert(0, "status", batch.status)
+    return batch, table
+
+
+def run_costs(scenario, time, signals, diverged_at, objective=Objective(), *, bounds=None):
+    """Every run's tuning cost and its parts, from its recorded signals: THE cost arithmetic.
+
+    :func:`evaluate_cases` applies it to a batch; ``wmrctl bench`` applies it to the MuJoCo
+    plant's runs (one at a time), so that both are scored by the same formulas.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+        Gives the reference, the ``[robot]`` limits and ``[metrics] steady_fraction``.
+    time : numpy.ndarray, shape (K,)
+        Sample times [s].
+    signals : mapping of str -> numpy.ndarray, shape (K, R)
+        At least ``x, y`` [m], ``v_cmd, v`` [m/s], ``w_cmd, w`` [rad/s] (NaN after a
+        divergence).
+    diverged_at : numpy.ndarray, shape (R,)
+        Divergence time [s] of each run, NaN where it did not diverge.
+    objective : Objective
+    bounds : numpy.ndarray, shape (R,), optional
+        Divergence bound [m] of each diverged run (:func:`wmrctl.engines.direct.divergence_bound`
+        of the run's scenario); default: the bound of ``scenario`` for every run.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per run (index ``run``), :data:`COST_COLUMNS` (see :func:`evaluate_cases`).
+    """
     ref, v_scale, w_scale, v_lim, w_lim = _scales(scenario)
-    t = batch.time
-    sig = batch.signals
+    t = np.asarray(time, dtype=float)
+    sig = signals
     tt = t[:, None]
     T = float(t[-1] - t[0])
+    diverged_at = np.atleast_1d(np.asarray(diverged_at, dtype=float))
+    n = diverged_at.size
     with np.errstate(invalid="ignore"):
         err = np.hypot(ref.x[:, None] - sig["x"], ref.y[:, None] - sig["y"])
         itae = trapezoid(tt * err, t)
@@ -309,18 +358,12 @@ def evaluate_cases(
         steady = t >= t[-1] - scenario.metrics.steady_fraction * T
         rmse_ss = np.sqrt(np.mean(err[steady] ** 2, axis=0))
         maxabs = np.max(err, axis=0)
-    diverged = np.isfinite(batch.diverged_at)
+    diverged = np.isfinite(diverged_at)
     ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
-    if diverged.any():
-        bounds = np.array(
-            [
-                divergence_bound(case_scenario(scenario, cases, i), ref_xy) if diverged[i] else 0.0
-                for i in range(n)
-            ]
-        )
-    else:
-        bounds = np.zeros(n)
-    lost = np.where(diverged, 2.0 - (batch.diverged_at - t[0]) / max(T, 1e-12), 0.0)
+    if bounds is None:
+        bounds = np.full(n, divergence_bound(scenario, ref_xy) if diverged.any() else 0.0)
+    bounds = np.asarray(bounds, dtype=float)
+    lost = np.where(diverged, 2.0 - (diverged_at - t[0]) / max(T, 1e-12), 0.0)
     penalty = np.where(diverged, bounds * T**2 / 2.0 * lost, 0.0)
     parts = {"itae": itae, "effort": effort, "excess": excess}
     # A diverged run (or, defensively, any non-finite part) costs the penalty alone.
@@ -335,9 +378,8 @@ def evaluate_cases(
         + objective.limit_weight * parts["excess"]
         + penalty
     )
-    table = pd.DataFrame(
+    return pd.DataFrame(
         {
-            "status": batch.status,
             "cost": cost,
             **parts,
             "penalty": penalty,
@@ -348,7 +390,6 @@ def evaluate_cases(
         },
         index=pd.RangeIndex(n, name="run"),
     )
-    return batch, table
 
 
 def parameter_values(scenario, controller) -> np.ndarray:

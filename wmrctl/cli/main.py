@@ -7,8 +7,8 @@ exit, as a tool that SIGPIPE kills, after the output folder is complete.
 
 Each command lives in its own module (:mod:`~wmrctl.cli.compare`, :mod:`~wmrctl.cli.scenario`,
 :mod:`~wmrctl.cli.report`, :mod:`~wmrctl.cli.montecarlo`, :mod:`~wmrctl.cli.tune`,
-:mod:`~wmrctl.cli.sweep`) as a factory ``cmd_x(subparsers) -> run``: it adds its parser and
-returns the function that runs it.
+:mod:`~wmrctl.cli.sweep`, :mod:`~wmrctl.cli.bench`) as a factory ``cmd_x(subparsers) -> run``:
+it adds its parser and returns the function that runs it.
 A module lists its factories in ``COMMANDS``; a new command is one module and one line in
 :data:`COMMAND_MODULES`. Command modules import :mod:`~wmrctl.cli.common`, never this module.
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import common, compare, montecarlo, report, scenario, sweep, tune
+from . import bench, common, compare, montecarlo, report, scenario, sweep, tune
 
 # Re-exported: the exit codes, the error and the runner were public names of this module.
 from .common import (  # noqa: F401
@@ -33,7 +33,7 @@ from .common import (  # noqa: F401
 )
 
 #: The command modules, in the order of ``wmrctl --help``.
-COMMAND_MODULES = (compare, scenario, report, montecarlo, tune, sweep)
+COMMAND_MODULES = (compare, scenario, report, montecarlo, tune, sweep, bench)
 
 #: The command factories (see the module docstring).
 COMMANDS = [factory for module in COMMAND_MODULES for factory in module.COMMANDS]

@@ -1,0 +1,369 @@
+"""The bench procedure: tune every controller on the training family, score it on the others.
+
+For every controller (:func:`run_bench`):
+
+1. **Tuning** (:func:`wmrctl.analysis.tuning.tune`) on the suite's training family: the same
+   objective, budget (candidate evaluations), population, optimiser seed and training set for
+   everyone, whatever the number of tuned parameters (recorded beside the result). With
+   ``tune=False``, or for a controller that declares no tunables, the scenario's gains as given
+   (the controllers' documented defaults unless the suite sets them).
+2. **Scoring** on every held-out family with those gains (:func:`wmrctl.analysis.tuning.
+   tuned_scenario` applied to the family's scenario): the family's Monte Carlo cases
+   (:func:`wmrctl.analysis.montecarlo.sample_cases`, the same cases for every controller), each
+   run's tuning objective and its parts (:func:`wmrctl.analysis.tuning.run_costs`, the cost
+   arithmetic of the tuning itself). A diverged run costs its divergence penalty and stays in
+   every mean.
+
+Every piece of work is a task of the execution layer (:mod:`wmrctl.engines.execution`, the
+``--scheduler`` / ``--workers`` of the command): one task per controller's tuning, then one per
+(controller, family) batch, and on the MuJoCo plant (which has no run axis) one per case.
+Inside a task everything runs in the task's own process, so the numbers do not depend on where
+a task ran: the same inputs give the same files on every backend.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..analysis.montecarlo import sample_cases
+from ..analysis.tuning import (
+    DEFAULT_POPULATION,
+    Objective,
+    evaluate_cases,
+    parameter_values,
+    parameters,
+    run_costs,
+    tune,
+    tuned_scenario,
+)
+from ..engines.batch import case_scenario, cases_frame
+from ..engines.execution import LocalExecutor, Task, current_executor, use_executor
+from ..registry import check_controller, get_controller
+
+__all__ = [
+    "DEFAULT_BOOTSTRAP",
+    "DEFAULT_BUDGET",
+    "BenchResult",
+    "Tuned",
+    "mujoco_available",
+    "run_bench",
+]
+
+#: Candidate evaluations per controller (``--budget``).
+DEFAULT_BUDGET = 400
+#: Bootstrap resamples (``--bootstrap``).
+DEFAULT_BOOTSTRAP = 1000
+#: Below this many run-samples the local backend runs the bench in-process (as the batch engine).
+_PARALLEL_MIN_RUN_SAMPLES = 2_000_000
+_RECORD = ("x", "y", "v_cmd", "w_cmd", "v", "w")
+
+
+def mujoco_available() -> bool:
+    """True when the optional ``mujoco`` package imports."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class Tuned:
+    """A controller's gains for the held-out families.
+
+    Attributes
+    ----------
+    controller : str
+    parameters : tuple of wmrctl.analysis.tuning.Parameter
+        Its tunables (empty for a controller that declares none).
+    values : numpy.ndarray
+        The tuned values (or, untuned, the training scenario's), in the parameters' units.
+    tuned : bool
+        False with ``--no-tune`` or without tunables: the families' gains are used as given.
+    scenario : wmrctl.scenario.Scenario
+        The training scenario with these gains.
+    start_objective, best_objective : float
+        Training objective of the scenario's gains and of the tuned ones (NaN untuned).
+    header : str
+        TOML comment lines saying how the scenario was obtained.
+    """
+
+    controller: str
+    parameters: tuple
+    values: np.ndarray
+    tuned: bool
+    scenario: object
+    start_objective: float = math.nan
+    best_objective: float = math.nan
+    header: str = ""
+
+
+def _tune_task(scenario, controller, budget, seed, population, objective):
+    """One controller's tuning, in this process (a task of the execution layer)."""
+    from ..analysis.tuning import header
+
+    mc = scenario.montecarlo
+    with use_executor(LocalExecutor(1)):
+        result = tune(
+            scenario, controller, budget, seed, population=population, training_runs=mc.runs,
+            training_seed=mc.seed, objective=objective,
+        )  # fmt: skip
+    return Tuned(
+        controller, result.parameters, result.best, True, result.scenario,
+        result.start_objective, result.best_objective, header(result),
+    )  # fmt: skip
+
+
+def _untuned(scenario, controller, why) -> Tuned:
+    params = parameters(controller)
+    values = parameter_values(scenario, controller) if params else np.zeros(0)
+    return Tuned(controller, params, values, False, scenario, header=f"# {why}\n")
+
+
+def _score_batch(scenario, controller, cases, objective):
+    """Every case of one family for one controller, in this process: the cost table."""
+    with use_executor(LocalExecutor(1)):
+        batch, costs = evaluate_cases(scenario, controller, cases, objective)
+    costs.insert(1, "diverged_at", batch.diverged_at)
+    return costs
+
+
+def _score_mujoco_case(scenario, controller, cases, i, objective):
+    """Case ``i`` of a family on the MuJoCo plant (one run: MuJoCo has no run axis).
+
+    Divergence has the batch engine's criteria: a non-finite pose or command (the loop stops),
+    or a position error beyond :func:`wmrctl.engines.direct.divergence_bound`; the samples
+    from then on are blanked, as the batch engine freezes a diverged run.
+    """
+    from ..core.trajectory import make_reference
+    from ..engines.direct import divergence_bound
+    from ..engines.mujoco import run_loop
+
+    sc = case_scenario(scenario, cases, i)
+    loop = run_loop(sc, controller)
+    t = loop.time
+    ref = make_reference(sc.reference, sc.simulation.duration)(t)
+    bound = divergence_bound(sc, {"x_ref": ref.x, "y_ref": ref.y})
+    sig = {n: np.asarray(loop.signals[n], dtype=float).copy() for n in _RECORD}
+    with np.errstate(invalid="ignore"):
+        err = np.hypot(ref.x - sig["x"], ref.y - sig["y"])
+    beyond = np.flatnonzero(err > bound)
+    diverged_at = float(loop.diverged_at)
+    if beyond.size and not (diverged_at <= t[beyond[0]]):
+        diverged_at = float(t[beyond[0]])
+    if math.isfinite(diverged_at):
+        for v in sig.values():
+            v[t >= diverged_at] = np.nan
+    costs = run_costs(
+        sc, t, {n: v[:, None] for n, v in sig.items()}, np.array([diverged_at]), objective,
+        bounds=np.array([bound]),
+    )  # fmt: skip
+    costs.insert(0, "status", "diverged" if math.isfinite(diverged_at) else "ok")
+    costs.insert(1, "diverged_at", diverged_at)
+    return costs
+
+
+@dataclass
+class BenchResult:
+    """A finished bench.
+
+    Attributes
+    ----------
+    suite : wmrctl.bench.suite.Suite
+    controllers : tuple of str
+    tuned : dict of str -> Tuned
+    runs : pandas.DataFrame
+        One row per scored run: family, controller, run, the case values, status, diverged_at
+        and the cost columns.
+    families : tuple of str
+        The held-out families scored.
+    skipped : dict of str -> str
+        Families not run, and why.
+    settings : dict
+        budget, population, seed, tune, bootstrap, effort_weight, limit_weight.
+    wall_time : float
+        Seconds (printed, never written to a file).
+    """
+
+    suite: object
+    controllers: tuple
+    tuned: dict
+    runs: pd.DataFrame
+    families: tuple
+    skipped: dict
+    settings: dict
+    wall_time: float = 0.0
+    scores: object = field(default=None)
+
+
+def _case_columns(cases, n):
+    frame = cases_frame(cases, n)
+    return {c: frame[c].to_numpy() for c in frame.columns}
+
+
+def run_bench(
+    suite,
+    controllers,
+    budget=DEFAULT_BUDGET,
+    seed=0,
+    *,
+    tune_gains=True,
+    population=DEFAULT_POPULATION,
+    bootstrap=DEFAULT_BOOTSTRAP,
+    objective=None,
+    progress=None,
+):
+    """Tune and score ``controllers`` on ``suite`` (see the module docstring).
+
+    Parameters
+    ----------
+    suite : wmrctl.bench.suite.Suite
+    controllers : sequence of str
+        Registered controllers.
+    budget : int
+        Candidate evaluations per controller (>= ``population``).
+    seed : int
+        Seed of the optimiser (the same for every controller) and of the bootstrap.
+    tune_gains : bool
+        False: score the families' gains as given.
+    population : int
+        Candidates per generation.
+    bootstrap : int
+        Bootstrap resamples (:mod:`wmrctl.bench.bootstrap`).
+    objective : Objective, optional
+        Default ``Objective()`` (the tuning's weights).
+    progress : callable, optional
+        ``progress(run_samples)`` when a task finishes; the total is :func:`total_run_samples`.
+
+    Returns
+    -------
+    BenchResult
+        With ``scores`` (:class:`wmrctl.bench.scoring.Scores`).
+    """
+    from .scoring import score
+
+    start = time.perf_counter()
+    objective = Objective() if objective is None else objective
+    controllers = tuple(check_controller(c) for c in controllers)
+    executor = current_executor()
+    train = suite.training.scenario
+    skipped = {}
+    families = []
+    for f in suite.families:
+        if f.needs_mujoco and not mujoco_available():
+            skipped[f.name] = "needs the optional mujoco extra (pip install 'wmrctl[mujoco]')"
+        else:
+            families.append(f)
+
+    # 1. Tuning: one task per controller that has tunables.
+    tuned = {}
+    tasks = []
+    for c in controllers:
+        if not tune_gains:
+            tuned[c] = _untuned(train, c, "not tuned (--no-tune): the scenario's gains as given")
+        elif not parameters(c):
+            tuned[c] = _untuned(train, c, "not tuned: the controller declares no tunables")
+        else:
+            cost = budget * train.montecarlo.runs * train.n_samples
+            tasks.append(
+                Task(
+                    _tune_task,
+                    (train, c, budget, seed, population, objective),
+                    runs=cost,
+                    label=f"tuning {c}",
+                    cost=cost,
+                )  # fmt: skip
+            )
+    results = executor.run(tasks, progress=progress, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
+    for task, result in zip(tasks, results, strict=True):
+        tuned[task.args[1]] = result
+
+    # 2. Scoring: the same cases of each family for every controller.
+    plan = []  # (family, controller, cases, [task indices])
+    tasks = []
+    for f in families:
+        cases = sample_cases(f.scenario)
+        for c in controllers:
+            t = tuned[c]
+            sc = f.scenario
+            if t.tuned:
+                sc = tuned_scenario(sc, c, t.values)
+            cost = f.runs * sc.n_samples
+            if f.needs_mujoco:
+                idx = []
+                for i in range(f.runs):
+                    idx.append(len(tasks))
+                    tasks.append(
+                        Task(
+                            _score_mujoco_case,
+                            (sc, c, cases, i, objective),
+                            runs=sc.n_samples,
+                            label=f"{f.name} {c} run {i}",
+                            cost=50.0 * sc.n_samples,
+                        )  # fmt: skip
+                    )
+            else:
+                idx = [len(tasks)]
+                tasks.append(
+                    Task(
+                        _score_batch,
+                        (sc, c, cases, objective),
+                        runs=cost,
+                        label=f"{f.name} {c} runs 0-{f.runs - 1}",
+                        cost=cost,
+                    )  # fmt: skip
+                )
+            plan.append((f, c, cases, idx))
+    results = executor.run(tasks, progress=progress, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
+    frames = []
+    for f, c, cases, idx in plan:
+        costs = pd.concat([results[j] for j in idx], ignore_index=True)
+        head = pd.DataFrame(
+            {
+                "family": f.name,
+                "controller": c,
+                "run": np.arange(f.runs),
+                **_case_columns(cases, f.runs),
+            }
+        )
+        frames.append(pd.concat([head, costs.reset_index(drop=True)], axis=1))
+    runs = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    settings = {
+        "budget": int(budget),
+        "population": int(population),
+        "seed": int(seed),
+        "tune": bool(tune_gains),
+        "bootstrap": int(bootstrap),
+        "effort_weight": float(objective.effort_weight),
+        "limit_weight": float(objective.limit_weight),
+    }
+    result = BenchResult(
+        suite, controllers, tuned, runs, tuple(f.name for f in families), skipped, settings
+    )
+    result.scores = score(result)
+    result.wall_time = time.perf_counter() - start
+    return result
+
+
+def total_run_samples(suite, controllers, budget, tune_gains=True):
+    """Run-samples the progress of :func:`run_bench` counts to (for a progress bar)."""
+    train = suite.training.scenario
+    n = 0
+    for c in controllers:
+        if tune_gains and parameters(c):
+            n += budget * train.montecarlo.runs * train.n_samples
+    for f in suite.families:
+        if f.needs_mujoco and not mujoco_available():
+            continue
+        n += len(controllers) * f.runs * f.scenario.n_samples
+    return n
+
+
+def controller_versions(controllers) -> dict:
+    """``{name: Controller.version}``."""
+    return {c: str(get_controller(c).version) for c in controllers}
