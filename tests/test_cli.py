@@ -325,7 +325,7 @@ def test_python_dash_m_wmrctl_runs_the_command_line(tmp_path):
     _, runners = build_parser()
     assert set(runners) == {
         "simulate", "compare", "scenario", "report", "animate", "linearize", "montecarlo", "tune",
-        "sweep",
+        "sweep", "bench",
     }  # fmt: skip
     for name in runners:
         assert name in proc.stdout

@@ -63,6 +63,7 @@ COMMANDS = (
     "montecarlo",
     "tune",
     "sweep",
+    "bench",
 )
 HELP_RUNS = [["--help"], *[[c, "--help"] for c in COMMANDS], ["scenario"]]
 

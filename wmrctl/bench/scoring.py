@@ -48,7 +48,9 @@ class Scores:
     def indistinguishable(self):
         """Pairs (a, b), a ranked above b, whose pairwise interval contains 1."""
         rank = {c: i for i, c in enumerate(self.overall["controller"])}
-        rows = self.pairs[~self.pairs["distinguishable"]]
+        if self.pairs.empty:  # one controller: no pair
+            return []
+        rows = self.pairs[~self.pairs["distinguishable"].astype(bool)]
         return [
             (a, b, lo, hi)
             for a, b, lo, hi in rows[["a", "b", "ratio_lo", "ratio_hi"]].itertuples(index=False)

@@ -1,0 +1,54 @@
+"""Test plug-ins of the bench's known-answer cases (tests/test_bench.py), loaded as ``--plugin``.
+
+* ``bs_copy``: Kanayama's backstepping law (wmrctl's own function) under another name, section
+  and prefix, with the same defaults and tunables: tuned and scored by the same procedure it
+  must come out exactly as ``backstepping`` does.
+* ``bs_half``: the same law with every default gain halved (k_x = 0.5 1/s, k_y = 5 1/m²,
+  k_θ = 1.5 1/m): untuned (``--no-tune``) it converges more slowly from a large initial
+  offset, so it must lose to ``backstepping`` there.
+"""
+
+from dataclasses import dataclass
+
+from wmrctl.controllers import Controller, Tunable
+from wmrctl.controllers.backstepping import backstepping
+from wmrctl.scenario import Section, key
+
+
+@dataclass(frozen=True)
+class BsCopyConfig(Section):
+    """Kanayama's law, a copy: v = v_r cos e_th + kx e_x, w = w_r + v_r (ky e_y + kt sin e_th)."""
+
+    kx: float = key(1.0, "1/s", "gain on e_x")
+    ky: float = key(10.0, "1/m^2", "gain on e_y, times v_r")
+    ktheta: float = key(3.0, "1/m", "gain on sin e_theta, times v_r")
+
+
+@dataclass(frozen=True)
+class BsHalfConfig(Section):
+    """Kanayama's law with half the default gains."""
+
+    kx: float = key(0.5, "1/s", "gain on e_x")
+    ky: float = key(5.0, "1/m^2", "gain on e_y, times v_r")
+    ktheta: float = key(1.5, "1/m", "gain on sin e_theta, times v_r")
+
+
+def law(t, e, r, q, z, g, s):
+    v, w = backstepping(e, r[3], r[4], g["kx"], g["ky"], g["ktheta"])
+    return v, w, {}
+
+
+TUNABLES = (
+    Tunable("kx", "kx", 0.05, 20.0, True, "k_x: along-track gain"),
+    Tunable("ky", "ky", 0.1, 200.0, True, "k_y: cross-track gain, times v_r"),
+    Tunable("ktheta", "ktheta", 0.05, 50.0, True, "k_theta: heading gain, times v_r"),
+)
+
+COPY = Controller(
+    name="bs_copy", label="backstepping (copy)", config=BsCopyConfig, law=law, prefix="bscopy",
+    tunables=TUNABLES,
+)  # fmt: skip
+HALF = Controller(
+    name="bs_half", label="backstepping, half gains", config=BsHalfConfig, law=law,
+    prefix="bshalf", tunables=TUNABLES,
+)  # fmt: skip
