@@ -168,3 +168,15 @@ def test_cli_sets_no_matplotlib_backend():
                     and isinstance(owner, ast.Name)
                     and owner.id in ("matplotlib", "mpl")
                 ), f"{path.name}: matplotlib.use"
+
+
+def test_bench_sits_below_the_command_line_and_loads_suites_light():
+    """wmrctl.bench (the benchmark library) imports nothing of wmrctl.cli (the command line sits
+    above it), and importing it and validating the shipped suite imports neither
+    python-control nor matplotlib (a suite is checked before anything heavy is needed)."""
+    for path in sorted((PACKAGE / "bench").glob("*.py")):
+        for module, names in _imports(path):
+            targets = {f"wmrctl.{n}" for n in names} if module == "wmrctl" else {module}
+            assert not any(t.startswith("wmrctl.cli") for t in targets), f"bench/{path.name}"
+    found = _imported_after("import wmrctl.bench\nwmrctl.bench.load_suite()")
+    assert "control" not in found and "matplotlib" not in found, found
