@@ -346,7 +346,7 @@ def ranking_figure(result):
     ax.set_ylabel("held-out family")
     ax.set_title("family score / best of the family [–]", fontsize=10)
     cb = fig.colorbar(im, ax=ax, shrink=0.8)
-    cb.set_label("ratio to the family's best [–], log scale")
+    cb.set_label("ratio [–] (log scale)")
     # Plain numbers on the colour bar (matplotlib writes 2×10⁰ on a log axis).
     cb.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     cb.ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if top < 5 else ""))
@@ -358,8 +358,9 @@ def ranking_figure(result):
                      fmt="o", color=color, capsize=3)  # fmt: skip
     ax2.axvline(1.0, color="0.5", linestyle=":", linewidth=1)
     ax2.set_yticks(y, order)
+    ax2.set_ylabel("controller (ranked)")
     ax2.invert_yaxis()
-    ax2.set_xlabel(f"overall score [–]: geometric mean of the ratios\n(bar: {100 * LEVEL:g} % "
+    ax2.set_xlabel(f"overall score [–]\n(geometric mean of the ratios;\nbar: {100 * LEVEL:g} % "
                    "bootstrap interval)")  # fmt: skip
     ax2.set_title("overall (1 = best on every family)", fontsize=10)
     ax2.grid(True, axis="x", alpha=0.3)

@@ -51,11 +51,12 @@ class Scores:
         if self.pairs.empty:  # one controller: no pair
             return []
         rows = self.pairs[~self.pairs["distinguishable"].astype(bool)]
-        return [
+        found = [
             (a, b, lo, hi)
             for a, b, lo, hi in rows[["a", "b", "ratio_lo", "ratio_hi"]].itertuples(index=False)
             if rank[a] < rank[b]
         ]
+        return sorted(found, key=lambda p: (rank[p[0]], rank[p[1]]))
 
 
 def _family_stats(group) -> dict:
