@@ -24,6 +24,7 @@ from wmrctl.bench import (
     shipped_suites,
 )
 from wmrctl.bench.bootstrap import draw_indices, ratios_to_best
+from wmrctl.bench.procedure import family_cases
 from wmrctl.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -359,7 +360,8 @@ def test_the_shipped_suite_loads_and_covers_the_issue():
     validates, every family, without running: a training family and >= 8 held-out families of
     >= 32 cases with their own seeds, covering every reference kind, a path that stops, a cusp,
     the sinusoid / step / noise disturbances, Delta up to +-0.3, dt = 0.05 s, a lab robot's
-    limits and a MuJoCo family with a low floor friction."""
+    limits, pose measurement noise (each case its own noise stream) and a MuJoCo family with a
+    low floor friction."""
     assert "wmr-track-v1" in shipped_suites()
     suite = load_suite("wmr-track-v1")
     assert suite.version and suite.training.runs >= 1
@@ -374,6 +376,10 @@ def test_the_shipped_suite_loads_and_covers_the_issue():
     assert min(s.montecarlo.uncertainty[0] for s in scen) <= -0.3
     assert any(s.simulation.dt == 0.05 for s in scen)
     assert any(s.robot.v_max == 0.5 and s.robot.w_max == 2.0 for s in scen)
+    noisy = [f for f in fams if f.scenario.sensor.kind == "noise"]
+    assert noisy and noisy[0].scenario.sensor.position_rms == 0.01
+    seeds = family_cases(noisy[0])["sensor.seed"]
+    assert len(set(seeds)) == noisy[0].runs  # every case its own noise stream
     mj = [f for f in fams if f.needs_mujoco]
     assert mj and mj[0].scenario.mujoco.floor_friction < 1.0
     cusp = suite.family("cusp").scenario.reference.points

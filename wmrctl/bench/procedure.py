@@ -50,6 +50,7 @@ __all__ = [
     "DEFAULT_BUDGET",
     "BenchResult",
     "Tuned",
+    "family_cases",
     "mujoco_available",
     "run_bench",
 ]
@@ -201,6 +202,20 @@ class BenchResult:
     scores: object = field(default=None)
 
 
+def family_cases(family) -> dict:
+    """The Monte Carlo cases of a family (the same for every controller).
+
+    :func:`wmrctl.analysis.montecarlo.sample_cases` of its scenario; with a noisy pose sensor,
+    case i also reads its own noise stream, ``[sensor] seed + i`` (one seed for every case
+    would give every case the same noise sequence).
+    """
+    cases = sample_cases(family.scenario)
+    sensor = getattr(family.scenario, "sensor", None)
+    if sensor is not None and sensor.kind != "none":
+        cases["sensor.seed"] = sensor.seed + np.arange(family.runs, dtype=float)
+    return cases
+
+
 def _case_columns(cases, n):
     frame = cases_frame(cases, n)
     return {c: frame[c].to_numpy() for c in frame.columns}
@@ -287,7 +302,7 @@ def run_bench(
     plan = []  # (family, controller, cases, [task indices])
     tasks = []
     for f in families:
-        cases = sample_cases(f.scenario)
+        cases = family_cases(f)
         for c in controllers:
             t = tuned[c]
             sc = f.scenario
