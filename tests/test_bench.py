@@ -99,10 +99,12 @@ def copies():
     """The test plug-ins bs_copy and bs_half, registered for the module."""
     from wmrctl.registry import controller_names, load_plugin, unregister_controller
 
+    before = set(controller_names())
     load_plugin(COPIES)
     yield COPIES
+    # Only what this module registered: another test module may have loaded a plug-in first.
     for name in ("bs_copy", "bs_half"):
-        if name in controller_names():
+        if name in controller_names() and name not in before:
             unregister_controller(name)
 
 
@@ -228,7 +230,7 @@ def cluster():
     c.close()
 
 
-def test_same_seed_same_bytes_in_process_pool_and_dask(tmp_path, cluster):
+def test_same_seed_same_bytes_in_process_pool_and_dask(tmp_path, cluster, copies):
     """Every file of a bench (a plug-in through --plugin, and the MuJoCo family's per-case
     tasks when MuJoCo is installed) is the same bytes in-process (--workers 1), on a local
     pool (--workers 2) and on a Dask LocalCluster: no timing, path or backend in any file."""
@@ -304,13 +306,15 @@ def test_a_user_plugin_runs_end_to_end_on_the_command_line(tmp_path, capsys):
     ranked beside a built-in, its tuned scenario written."""
     from wmrctl.registry import controller_names, unregister_controller
 
+    before = set(controller_names())
     out = tmp_path / "out"
     argv = ["--plugin", str(EXAMPLE), "bench", "--suite", str(_suite(tmp_path)),
             "--controllers", "samson,backstepping", *CLI_FAST, "--out", str(out)]  # fmt: skip
     try:
         assert main(argv) == 0
     finally:
-        if "samson" in controller_names():
+        # Only if this test registered it (test_conformance loads the example at collection).
+        if "samson" in controller_names() and "samson" not in before:
             unregister_controller("samson")
     printed = capsys.readouterr().out
     assert "samson" in printed and "wall time" in printed
