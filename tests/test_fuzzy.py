@@ -347,3 +347,19 @@ def test_to_skfuzzy_rejects_bad_arguments(kwargs):
     """Resolutions whose grid misses the centres, clashing labels and bad weights raise."""
     with pytest.raises(ValueError):
         to_skfuzzy(FLC(TABLE_I), **kwargs)
+
+
+def test_the_narrowest_allowed_sigma_is_finite_everywhere_and_narrower_is_refused():
+    """At σ = MIN_SIGMA an input midway between two centres still has a membership above
+    underflow, so eq. (12) is finite on the whole clipped universe (scalar and array paths);
+    a narrower σ, where every membership of such an input underflows to 0 (0/0), is refused."""
+    from wmrctl.core.fuzzy import MIN_SIGMA
+
+    f = FLC(TABLE_I, sigma=MIN_SIGMA)
+    x = np.linspace(-1.2, 1.2, 241)
+    grid = f.evaluate(x[:, None], x[None, :])
+    assert np.all(np.isfinite(grid))
+    mid = 1.0 / 6.0  # midway between the centres 0 and 1/3
+    assert math.isfinite(f.evaluate(mid, -mid))
+    with pytest.raises(ValueError, match="sigma"):
+        FLC(TABLE_I, sigma=MIN_SIGMA / 2)

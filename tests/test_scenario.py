@@ -296,7 +296,7 @@ BAD = [
     ("[fuzzy]\ninput_scale = [1, 1, 0, 1]", "[fuzzy] input_scale: every element must be > 0"),
     ("[fuzzy]\ninput_scale = [1, 1, 1]", "[fuzzy] input_scale: expected an array of 4"),
     ("[fuzzy]\ngamma = [0.5]", "[fuzzy] gamma: expected an array of 2"),
-    ("[fuzzy]\nsigma = 0", "[fuzzy] sigma: must be > 0"),
+    ("[fuzzy]\nsigma = 0.005", "[fuzzy] sigma: must be >= 0.01"),
     ("[fuzzy]\nintegral_limit = -1", "[fuzzy] integral_limit: must be > 0"),
     ("[fuzzy]\nkv = false", "[fuzzy] kv: expected a number, got boolean"),
     ("[robot]\nv_max = 0", "[robot] v_max: must be > 0"),

@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import layout
-from ..core.fuzzy import FLC, TABLE_I, TABLE_II
+from ..core.fuzzy import FLC, MIN_SIGMA, TABLE_I, TABLE_II
 from ..core.posture import wrap_angle
-from ..scenario.schema import Pair, Quad, Section, _gt, key
+from ..scenario.schema import Pair, Quad, Section, _ge, _gt, key
 from .spec import Controller, Linearization, Tunable
 
 # The FLC tables are kept as printed; this sign makes the loop stabilising (module docstring).
@@ -193,8 +193,9 @@ class FuzzyConfig(Section):
         components=("ex", "iex", "ey", "etheta"),
     )
     sigma: float = key(
-        0.15, "", "width of the input Gaussians, normalised units", _gt(0), per_run=False
-    )
+        0.15, "", "width of the input Gaussians, normalised units (narrower than 0.01 is 0/0)",
+        _ge(MIN_SIGMA), per_run=False,
+    )  # fmt: skip
     integral_limit: float = key(
         1.0, "", "anti-windup bound on int e_x, in units of its scale", _gt(0)
     )

@@ -80,6 +80,13 @@ TERMS = ("NL", "N", "NS", "Z", "PS", "P", "PL")
 CENTRES = np.linspace(-1.0, 1.0, len(TERMS))
 CENTRES.flags.writeable = False
 
+#: Smallest Gaussian width σ [normalised units]. The centres are 1/3 apart, so an input is at
+#: most 1/6 from the nearest one; its membership exp(-(1/6)² / (2σ²)) underflows to 0 for
+#: σ < 0.0045, and with every membership 0 eq. (12) is 0/0. At σ = 0.01 the rule base is already
+#: a lookup of the nearest centre (the next membership is e^-139 of it); narrower is no other
+#: controller, only a division by zero.
+MIN_SIGMA = 0.01
+
 _INDEX = {name: k for k, name in enumerate(TERMS)}
 
 # Input types that FLC.evaluate treats as scalars without a numpy conversion.
@@ -123,14 +130,15 @@ TABLE_II = _table(
 _SKFUZZY_WARNING = r"Passing more than 2 positional arguments to np\.maximum"
 
 
-def _per_term(value, name, lo, hi, hi_open):
+def _per_term(value, name, lo, hi, hi_open, closed_low=False):
     """Validate a scalar or 7-vector parameter; return it as float or tuple of floats."""
     arr = np.asarray(value, dtype=float)
     if arr.shape not in ((), (len(TERMS),)):
         raise ValueError(f"{name} must be a scalar or a {len(TERMS)}-vector, got shape {arr.shape}")
-    bad = ~((arr > lo) & ((arr < hi) if hi_open else (arr <= hi)))
+    above = (arr >= lo) if closed_low else (arr > lo)
+    bad = ~(above & ((arr < hi) if hi_open else (arr <= hi)))
     if np.any(bad):
-        bound = f"{lo} < {name} {'<' if hi_open else '<='} {hi}"
+        bound = f"{lo} {'<=' if closed_low else '<'} {name} {'<' if hi_open else '<='} {hi}"
         raise ValueError(f"{name} must satisfy {bound}, got {value!r}")
     return float(arr) if arr.ndim == 0 else tuple(float(v) for v in arr)
 
@@ -197,7 +205,7 @@ class FLC:
         unknown = {t for row in table for t in row} - set(TERMS)
         if unknown:
             raise ValueError(f"unknown term(s) {sorted(unknown)} in table; terms are {TERMS}")
-        sigma = _per_term(self.sigma, "sigma", 0.0, math.inf, True)
+        sigma = _per_term(self.sigma, "sigma", MIN_SIGMA, math.inf, True, closed_low=True)
         height = _per_term(self.height, "height", 0.0, 1.0, False)
 
         u = np.array([[CENTRES[_INDEX[t]] for t in row] for row in table])
