@@ -1,7 +1,7 @@
 """The reproduction report, the animation and the linearize command: every file, every link,
-the claim rules by role, every registered controller beside the paper's pair, the fair
-comparison only for its own scenario, provisional quick verdicts, figures without pyplot state,
-and bad input."""
+the claim rules by role, every registered controller beside the paper's pair, provisional quick
+verdicts, figures without pyplot state, and bad input (the claims under equal tuning from a
+bench result: tests/test_report_bench.py)."""
 
 import dataclasses
 import re
@@ -284,7 +284,7 @@ def test_runs_without_a_role_or_of_two_scenarios_are_refused_in_one_line():
 
 
 # ----------------------------------------------------------------------------------------------
-# Quick verdicts are provisional; a fair comparison only for its own scenario
+# Quick verdicts are provisional
 
 
 def test_only_quick_verdicts_are_marked_provisional():
@@ -300,58 +300,6 @@ def test_only_quick_verdicts_are_marked_provisional():
     assert [c.outcome for c in final] == [c.outcome for c in quick]
     assert not any("provisional" in str(c) for c in final)
     assert "rovisional" not in report.readme_text(sc, runs, final, [], "a.gif")
-
-
-def _fair_file(folder, scenario, controllers):
-    folder.mkdir()
-    body = "## Fair comparison: equal tuning\n\nSee [the table](fair_comparison.csv).\n"
-    (folder / "fair_comparison.md").write_text(
-        report.fair_comparison_marker(scenario, controllers) + "\n" + body, encoding="utf-8"
-    )
-    (folder / "fair_comparison.csv").write_text("family,J\na,1\n")
-    return folder / "fair_comparison.md"
-
-
-def test_a_fair_comparison_is_included_only_for_its_own_scenario(tmp_path):
-    """A file produced for the report's scenario is included under a heading saying so, with
-    its linked files copied; one produced for another scenario, or stating none, is refused in
-    one line, before the report writes anything."""
-    sc = report.quick_scenario(load_scenario(), duration=1.0)
-    pair = list(paper_roles().values())
-    ours = _fair_file(tmp_path / "ours", sc, pair)
-    folder = tmp_path / "report"
-    folder.mkdir()
-    text = report.fair_comparison_section(folder, ours, sc)
-    assert "## Fair comparison (supplied by the caller, produced for this scenario)" in text
-    assert "### Fair comparison: equal tuning" in text and "(fair_comparison.csv)" in text
-    assert sorted(p.name for p in folder.iterdir()) == ["fair_comparison.csv"]
-
-    theirs = _fair_file(tmp_path / "theirs", load_scenario(), pair)  # the full 60 s scenario
-    refused = tmp_path / "refused"
-    refused.mkdir()
-    runs = _runs(sc, pair)
-    with pytest.raises(report.FairComparisonError, match="not for this report's scenario") as e:
-        report.write_report(refused, runs, linearization=False, fair_comparison=theirs)
-    assert "\n" not in str(e.value) and isinstance(e.value, ValueError)
-    assert list(refused.iterdir()) == []
-    unstated = tmp_path / "unstated.md"
-    unstated.write_text("## Fair comparison\n\nThe proposed one wins.\n")
-    with pytest.raises(report.FairComparisonError, match="does not state the scenario"):
-        report.fair_comparison_section(refused, unstated, sc)
-    with pytest.raises(report.FairComparisonError, match="cannot read"):
-        report.fair_comparison_section(refused, tmp_path / "missing.md", sc)
-
-
-def test_fair_comparison_fingerprint_ignores_other_plugins_but_not_the_gains(extra):
-    """The fingerprint covers the scenario's own sections and the compared controllers'
-    sections: loading an unrelated plug-in leaves it unchanged, changing a compared gain or the
-    duration changes it."""
-    sc = _short()
-    pair = list(paper_roles().values())
-    fp = report.scenario_fingerprint(sc, pair)
-    assert report.scenario_fingerprint(with_overrides(sc, {f"{extra.section}.k1": 7.0}), pair) == fp
-    assert report.scenario_fingerprint(with_overrides(sc, {"backstepping.kx": 2.0}), pair) != fp
-    assert report.scenario_fingerprint(with_overrides(sc, {"simulation.duration": 3.0}), pair) != fp
 
 
 # ----------------------------------------------------------------------------------------------

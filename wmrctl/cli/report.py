@@ -8,7 +8,8 @@ a run that is not a result (diverged, unstable, inaccurate) still writes its fil
   about its two roles) simulated, then :func:`wmrctl.reporting.paper.write_report` into a
   staged folder (all of it appears, or nothing). ``--quick`` cuts the runs to
   :data:`wmrctl.reporting.paper.QUICK_DURATION_S` seconds and coarsens the studies (for tests;
-  every file is still written, and the verdicts are provisional).
+  every file is still written, and the verdicts are provisional). ``--bench DIR`` adds the
+  claims under equal tuning from a ``wmrctl bench`` result.
 * ``wmrctl animate [SCENARIO] --out FILE.gif``: the controllers (default: the paper's pair)
   simulated, then :func:`wmrctl.reporting.animation.animate`.
 * ``wmrctl linearize [SCENARIO] --out DIR``: the four studies of :mod:`wmrctl.analysis.studies`
@@ -50,19 +51,23 @@ def cmd_report(sub):
         help="leave out the four linearisation studies",
     )  # fmt: skip
     p.add_argument(
-        "--fair-comparison", metavar="FILE.md",
-        help="include this fair comparison (analyses/fair_comparison.py's output for the same "
-        "scenario); default: none",
+        "--bench", metavar="DIR",
+        help="judge the claims under equal tuning on this `wmrctl bench` result too "
+        "(default: none)",
     )  # fmt: skip
 
     def run(args):
         names = report_controllers(args)
         extra = {}
-        if args.fair_comparison is not None:
-            path = Path(args.fair_comparison)
-            if not path.is_file():
-                raise common.CommandError(f"--fair-comparison {path}: no such file")
-            extra["fair_comparison"] = path
+        if args.bench is not None:
+            from ..reporting.bench_claims import BenchReportError, bench_claims
+
+            # Refused before the simulations, not after them.
+            try:
+                bench_claims(Path(args.bench))
+            except BenchReportError as exc:
+                raise common.CommandError(str(exc)) from None
+            extra["bench"] = Path(args.bench)
         from ..output import staged_folder
         from ..reporting.paper import quick_scenario, write_report
 
@@ -74,7 +79,7 @@ def cmd_report(sub):
             say(f"simulating {len(names)} controllers ({args.engine} engine)")
         results = common.run_controllers(scenario, names, args.engine)
         runs = {r.controller: r for r in results}
-        # merge: reports/ also holds the benchmarks, hardening and fair-comparison results.
+        # merge: reports/ also holds the benchmarks, hardening, bench and stability-map results.
         with staged_folder(args.out, args.force, merge=True) as stage:
             claims = write_report(
                 stage, runs, quick=args.quick, linearization=args.linearization, progress=say,

@@ -41,21 +41,17 @@ each verdict says so (:attr:`Claim.verdict`, what the command line prints), and 
 README.
 
 None of this says which controller is better in general: all use the scenario's gains, not
-gains tuned by a common procedure. A fair comparison (equal tuning, held-out cases) is included
-only when the caller passes one produced for this very scenario (:func:`fair_comparison_section`).
+gains tuned by a common procedure. The claims under equal tuning (every controller tuned by the
+same procedure and budget, scored on held-out families) come from a ``wmrctl bench`` result,
+included only when the caller passes one (:mod:`wmrctl.reporting.bench_claims`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
 import os
-import re
-import shutil
 import sys
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,7 +61,7 @@ import numpy as np
 from ..controllers import paper as paper_controller
 from ..engines.simulate import metrics_table
 from ..registry import get_controller, paper_roles
-from ..scenario import SECTIONS, STATIC_SECTIONS, scenario_to_toml, with_overrides
+from ..scenario import SECTIONS, scenario_to_toml, with_overrides
 from . import figures, plots
 
 #: Below this steady-state error [m] the error counts as zero.
@@ -762,130 +758,10 @@ def readme_text(
 
 
 # --------------------------------------------------------------------------------------------
-# A fair comparison, included only when the caller supplies one made for this scenario
-
-
-class FairComparisonError(ReportError):
-    """A supplied fair comparison that is not of the report's scenario (or cannot be read)."""
-
-
-#: First line of a fair-comparison markdown file: the scenario it was produced for.
-_MARKER = re.compile(
-    r'^<!-- wmrctl fair-comparison scenario="(?P<name>[^"]*)" '
-    r"controllers=(?P<controllers>[a-z0-9_,]+) sha256=(?P<digest>[0-9a-f]{64}) -->$"
-)
-
-
-def scenario_fingerprint(scenario, controllers) -> str:
-    """SHA-256 of what defines a comparison's problem: every scenario section but the name,
-    and the sections of ``controllers`` (not those of other plug-ins that happen to be loaded).
-    """
-    data = tomllib.loads(scenario_to_toml(scenario))
-    keep = set(STATIC_SECTIONS) | {get_controller(c).section for c in controllers}
-    problem = {k: v for k, v in data.items() if k in keep}
-    text = json.dumps(problem, sort_keys=True, separators=(",", ":"), allow_nan=True)
-    return hashlib.sha256(text.encode("utf-8")).hexdigest()
-
-
-def fair_comparison_marker(scenario, controllers) -> str:
-    """The first line a fair-comparison file must start with: the scenario it was produced for.
-
-    Parameters
-    ----------
-    scenario : Scenario
-        The scenario the comparison was produced on (its training scenario).
-    controllers : sequence of str
-        The controllers it compares.
-    """
-    names = [get_controller(c).name for c in controllers]
-    name = scenario.name.replace('"', "'").replace("\n", " ")
-    return (
-        f'<!-- wmrctl fair-comparison scenario="{name}" controllers={",".join(names)} '
-        f"sha256={scenario_fingerprint(scenario, names)} -->"
-    )
-
-
-_LINK = re.compile(r"\]\(([^)\s]+)\)")
-
-
-def fair_comparison_section(folder, source, scenario) -> str:
-    """The supplied fair comparison's markdown, with the files it links copied into ``folder``.
-
-    Parameters
-    ----------
-    folder : path-like
-        The report folder.
-    source : path-like
-        A markdown file whose first line is :func:`fair_comparison_marker` of the scenario it
-        was produced for (``python analyses/fair_comparison.py`` writes one).
-    scenario : Scenario
-        The report's scenario.
-
-    Returns
-    -------
-    str
-        The section, headed as supplied by the caller and produced for this scenario.
-
-    Raises
-    ------
-    FairComparisonError
-        If the file is missing or unreadable, does not state its scenario, was produced for
-        another scenario, or links a file that is not beside it.
-    """
-    source = Path(source)
-    where = f"fair comparison {source}"
-    try:
-        text = source.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
-        raise FairComparisonError(f"{where}: cannot read it: {reason}") from None
-    first, _, body = text.partition("\n")
-    m = _MARKER.match(first.strip())
-    if m is None:
-        raise FairComparisonError(
-            f"{where}: does not state the scenario it was produced for (its first line must be "
-            '<!-- wmrctl fair-comparison scenario="..." controllers=... sha256=... -->)'
-        )
-    names = m["controllers"].split(",")
-    if m["digest"] != scenario_fingerprint(scenario, names):
-        raise FairComparisonError(
-            f"{where}: produced for scenario {m['name']!r}, not for this report's scenario "
-            f"{scenario.name!r} (the scenarios differ); produce it for this scenario or leave "
-            "it out"
-        )
-    folder = Path(folder)
-    links = []
-    for link in dict.fromkeys(_LINK.findall(body)):
-        if "://" in link or link.startswith("#"):
-            continue
-        path = source.parent / link
-        if Path(link).is_absolute() or ".." in Path(link).parts or not path.is_file():
-            raise FairComparisonError(f"{where}: links {link!r}, which is not a file beside it")
-        links.append(link)
-    for link in links:
-        dest = folder / link
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        if (source.parent / link).resolve() != dest.resolve():
-            shutil.copyfile(source.parent / link, dest)
-    # Its own headings go one level down, under the heading that says where it comes from.
-    body = re.sub(r"^(#+) ", r"#\1 ", body.strip("\n"), flags=re.MULTILINE)
-    shown = ", ".join(f"`{n}`" for n in names)
-    return (
-        "\n## Fair comparison (supplied by the caller, produced for this scenario)\n\n"
-        f"*Included from `{source.name}`, passed to `wmrctl report` by its caller and produced "
-        f"for this report's scenario ({_cell(m['name'])}; controllers {shown}); "
-        "`wmrctl report` neither runs nor checks its numbers.*\n\n"
-        f"{body}\n"
-    )
-
-
-# --------------------------------------------------------------------------------------------
 # The whole report
 
 
-def write_report(
-    folder, runs, *, quick=False, linearization=True, progress=None, fair_comparison=None
-):
+def write_report(folder, runs, *, quick=False, linearization=True, progress=None, bench=None):
     """Write the whole report into ``folder`` (an existing, empty folder).
 
     Parameters
@@ -904,10 +780,10 @@ def write_report(
         Run the four linearisation studies into ``folder/linearization``.
     progress : callable, optional
         ``progress(message)`` before each step.
-    fair_comparison : path-like, optional
-        A fair-comparison markdown file produced for this scenario
-        (:func:`fair_comparison_section`); included, with the files it links, as its own
-        section. Default: none (a report shows only results of its own scenario).
+    bench : path-like, optional
+        A ``wmrctl bench`` result folder: the claims under equal tuning
+        (:func:`wmrctl.reporting.bench_claims.bench_section`) as their own section and one more
+        returned claim. Default: none (a report shows only results of its own scenario).
 
     Returns
     -------
@@ -918,8 +794,10 @@ def write_report(
     Raises
     ------
     ReportError
-        If ``runs`` lacks a role, mixes scenarios, or the fair comparison is not of this
-        scenario (checked before any file is written).
+        If ``runs`` lacks a role or mixes scenarios (checked before any file is written).
+    wmrctl.reporting.bench_claims.BenchReportError
+        If ``bench`` is not a bench result including both roles (checked before any file is
+        written).
     """
     from ..analysis import physics_report
     from .animation import animate, frame_step
@@ -933,10 +811,12 @@ def write_report(
     runs = as_runs(runs)
     ordered = list(runs.values())
     scenario = ordered[0].scenario
-    fair_text = ""
-    if fair_comparison is not None:
-        # First, so that a mismatching file is refused before anything is written.
-        fair_text = fair_comparison_section(folder, fair_comparison, scenario)
+    bench_judged = None
+    if bench is not None:
+        from .bench_claims import bench_claims
+
+        # First, so that an unusable result is refused before anything is written.
+        bench_judged = bench_claims(bench)
     provisional = provisional_reason(scenario) if quick else ""
     say("figures")
     figure_files = write_figures(folder, runs)
@@ -955,12 +835,28 @@ def write_report(
         lin = studies.run_all(scenario, folder / LINEARIZATION_DIR, quick=quick)
         lin_text = studies.summary_markdown(lin, prefix=f"{LINEARIZATION_DIR}/")
     claims = assess_claims(runs, provisional)
+    bench_text = ""
+    if bench_judged is not None:
+        from .bench_claims import bench_section
+
+        bench_text, judged = bench_section(folder, bench, bench_judged)
+        claims.append(
+            Claim(
+                f"better than the baseline under {judged.condition} "
+                f"(bench {judged.suite} v{judged.suite_version}, overall)",
+                {"better": "holds", "worse": "does not hold"}.get(
+                    judged.verdict, "cannot be decided (not distinguishable)"
+                ),
+                f"overall score ratio proposed / baseline {judged.overall[0]:.3g} "
+                f"(95 % interval {judged.overall[1]:.3g} to {judged.overall[2]:.3g})",
+            )
+        )
     text = readme_text(
         scenario, runs, claims, figure_files, ANIMATION, lin_text, provisional=provisional
     )
     say("kinematic vs MuJoCo plant")
     # Every controller on the other plant too, side by side (a one-line note without mujoco).
     text += "\n" + physics_report.report_section(folder, ordered)
-    text += fair_text
+    text += bench_text
     (folder / "README.md").write_text(text, encoding="utf-8")
     return claims
