@@ -358,7 +358,6 @@ def ranking_figure(result):
                      fmt="o", color=color, capsize=3)  # fmt: skip
     ax2.axvline(1.0, color="0.5", linestyle=":", linewidth=1)
     ax2.set_yticks(y, order)
-    ax2.set_ylabel("controller (ranked)")
     ax2.invert_yaxis()
     ax2.set_xlabel(f"overall score [–]\n(geometric mean of the ratios;\nbar: {100 * LEVEL:g} % "
                    "bootstrap interval)")  # fmt: skip
