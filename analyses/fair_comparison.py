@@ -124,7 +124,7 @@ def readme(judged, suite, budget, wall) -> str:
         f"on the suite `{suite.name}` version {suite.version} "
         f"([`analyses/fair_comparison_suite.toml`](../../analyses/fair_comparison_suite.toml)): "
         f"{suite.description.strip()} Tuned: {budget} candidate evaluations per controller; "
-        f"{wall / 60:.0f} min wall time on a shared 2-core machine.",
+        f"{wall:.0f} s wall time on a shared 2-core machine.",
         "",
     ]
     for setting, c in judged.items():
