@@ -594,3 +594,27 @@ def test_every_figure_names_its_plant_and_commands_show_the_limits(
         assert (out / png).stat().st_size > 0
     _, (v_lines, w_lines) = saved["commands.png"]
     assert v_lines == [-0.4, 0.4] and w_lines == [-1.5, 1.5]
+
+
+def test_a_warning_on_the_command_line_is_one_line(monkeypatch, capsys):
+    """A warning raised while a command runs (e.g. a Dask scheduler whose workers run several
+    threads) prints as one line, ``wmrctl: warning: <message>``, without Python's file, line
+    number and source line; the command still succeeds, and Python's own display is restored."""
+    import warnings
+
+    from wmrctl.cli import common
+
+    real = common.load
+
+    def load(path):
+        warnings.warn("workers run 2 threads each", UserWarning, stacklevel=1)
+        return real(path)
+
+    monkeypatch.setattr(common, "load", load)
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        before = warnings.showwarning
+        assert main(["scenario"]) == 0
+        assert warnings.showwarning is before
+    err = capsys.readouterr().err.strip()
+    assert err == "wmrctl: warning: workers run 2 threads each"

@@ -130,6 +130,7 @@ def _parse(parser, argv):
 def _main(argv) -> int:
     import signal
     import threading
+    import warnings
 
     parser, runners = build_parser()
     args = _parse(parser, argv)
@@ -139,6 +140,10 @@ def _main(argv) -> int:
     previous = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    # A warning on the terminal is one line, like an error (Python's own format adds the file,
+    # the line number and the source line of the library).
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning
     try:
         common.load_plugins([*args.plugins_before, *args.plugins])
         if getattr(args, "out", None) is not None:
@@ -159,9 +164,15 @@ def _main(argv) -> int:
         common.warn("wmrctl: interrupted")
         code = common.EXIT_SIGINT
     finally:
+        warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     return code
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """``warnings.showwarning`` of the command line: ``wmrctl: warning: <message>``."""
+    common.warn(f"wmrctl: warning: {message}")
 
 
 if __name__ == "__main__":
