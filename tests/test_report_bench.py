@@ -18,47 +18,10 @@ from wmrctl.reporting import bench_claims as bc
 from wmrctl.reporting import paper as report
 from wmrctl.scenario import load_scenario
 
-SUITE = """
-[suite]
-name = "tiny-report"
-version = "1"
-description = "two short families for the report's tests"
+from .test_bench import TINY
 
-[base.simulation]
-duration = 5.0
-dt = 0.05
-[base.robot]
-v_max = 1.0
-w_max = 4.0
-[base.montecarlo]
-runs = 8
-seed = 0
-
-[training]
-description = "the paper's lemniscate, 5 s"
-[training.montecarlo]
-runs = 2
-seed = 0
-
-[family.line_offset]
-description = "a line from 1 m beside it, heading 0.8 rad off"
-[family.line_offset.simulation]
-initial_pose = [-0.5, 1.0, -0.8]
-[family.line_offset.reference]
-kind = "line"
-speed = 0.3
-[family.line_offset.montecarlo]
-seed = 1
-
-[family.circle]
-description = "a circle"
-[family.circle.simulation]
-initial_pose = [1.0, 0.0, 1.5707963267948966]
-[family.circle.reference]
-kind = "circle"
-[family.circle.montecarlo]
-seed = 2
-"""
+# The tiny suite of tests/test_bench.py (two held-out families), 8 cases each.
+SUITE = TINY.format(runs=8)
 
 
 def _bench(folder: Path, controllers) -> Path:
@@ -128,13 +91,13 @@ def test_the_report_includes_the_bench_section_and_one_more_claim(bench, tmp_pat
     folder.mkdir()
     claims = report.write_report(folder, runs, linearization=False, bench=bench)
     text = (folder / "README.md").read_text()
-    assert "## The claims under the suite's gains: bench tiny-report (version 1)" in text
+    assert "## The claims under the suite's gains: bench tiny (version 1)" in text
     assert "| line_offset |" in text and "| circle |" in text
     assert (folder / bc.RANKING).is_file() and (folder / bc.LEADERBOARD).is_file()
     assert f"]({bc.RANKING})" in text and f"]({bc.LEADERBOARD})" in text
     last = claims[-1]
     verdict = bc.bench_claims(bench).verdict
-    assert "bench tiny-report v1" in last.claim
+    assert "bench tiny v1" in last.claim
     assert last.outcome == {"better": "holds", "worse": "does not hold"}.get(
         verdict, "cannot be decided (not distinguishable)"
     )

@@ -255,6 +255,16 @@ def _section_key(dotted) -> bool:
     return len(parts) == 2 and parts[0] in SECTIONS
 
 
+def _set_key(tables, name, k, value) -> None:
+    """Set ``tables[name][k]``: None removes the key, a new ``kind`` starts the table afresh."""
+    if k == "kind" and tables[name].get("kind") != value:
+        tables[name] = {}
+    if value is None:
+        tables[name].pop(k, None)
+    else:
+        tables[name][k] = value
+
+
 def _with_keys(scenario: Scenario, ordered, source: str) -> Scenario:
     """:func:`with_overrides` of ``<section>.<key>`` overrides only: the same result, but only
     the sections they touch are rebuilt and validated (the others are immutable and already
@@ -262,15 +272,9 @@ def _with_keys(scenario: Scenario, ordered, source: str) -> Scenario:
     tables: dict[str, dict[str, Any]] = {}
     for dotted, value in ordered:
         name, k = str(dotted).split(".")
-        table = tables.get(name)
-        if table is None:
-            table = tables[name] = _section_to_dict(getattr(scenario, name))
-        if k == "kind" and table.get("kind") != value:
-            table = tables[name] = {}
-        if value is None:
-            table.pop(k, None)
-        else:
-            table[k] = value
+        if name not in tables:
+            tables[name] = _section_to_dict(getattr(scenario, name))
+        _set_key(tables, name, k, value)
     try:
         built = {name: _build_section(name, SECTIONS[name], t) for name, t in tables.items()}
         own = {name: built.get(name, getattr(scenario, name)) for name in STATIC_SECTIONS}
@@ -331,11 +335,6 @@ def with_overrides(
                 key=str(dotted),
             )
         name, k = parts
-        table = data.setdefault(name, {})
-        if k == "kind" and table.get("kind") != value:
-            table = data[name] = {}
-        if value is None:
-            table.pop(k, None)
-        else:
-            table[k] = value
+        data.setdefault(name, {})
+        _set_key(data, name, k, value)
     return scenario_from_dict(data, source)
