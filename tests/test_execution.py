@@ -35,6 +35,14 @@ from wmrctl.scenario import with_overrides
 
 distributed = pytest.importorskip("distributed")
 
+
+def _default_sigint():
+    """In the child before exec: Ctrl-C's default action. A test runner started in the
+    background of a non-interactive shell ignores SIGINT, its children inherit that, and Python
+    then installs no KeyboardInterrupt handler: the signal would be lost, not tested."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 PLUGIN = '''
 from dataclasses import dataclass
 
@@ -42,6 +50,7 @@ import numpy as np
 
 from wmrctl import Controller
 from wmrctl.scenario import Section, key
+
 
 
 @dataclass(frozen=True)
@@ -311,7 +320,10 @@ def test_sigterm_or_ctrl_c_during_a_dask_study_leaves_nothing(tmp_path, sig, cod
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "wmrctl", "montecarlo", str(scenario), "--runs", "4000",
            "--scheduler", "dask", "--workers", "2", "--out", str(out)]  # fmt: skip
-    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        cmd, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_default_sigint,
+    )  # fmt: skip
     try:
         parent = psutil.Process(proc.pid)
         deadline = time.monotonic() + 90

@@ -243,6 +243,13 @@ def test_a_write_error_is_one_line_and_leaves_nothing(tmp_path, short_file, caps
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]
 
 
+def _default_sigint():
+    """In the child before exec: Ctrl-C's default action. A test runner started in the
+    background of a non-interactive shell ignores SIGINT, its children inherit that, and Python
+    then installs no KeyboardInterrupt handler: the signal would be lost, not tested."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_and_kill_while_writing(tmp_path, sig, attempts=3):
     """Start a run, wait until its staged folder holds a file, then send ``sig``.
 
@@ -258,6 +265,7 @@ def _start_and_kill_while_writing(tmp_path, sig, attempts=3):
             [sys.executable, "-m", "wmrctl", "simulate", str(scenario), "--controller",
              "backstepping", "--engine", "direct", "--out", str(tmp_path / "o")],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            preexec_fn=_default_sigint,
         )  # fmt: skip
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
