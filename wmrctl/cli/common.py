@@ -439,3 +439,21 @@ def finish(results) -> int:
     for r in bad:
         warn(f"wmrctl: {r.controller}: {r.message}")
     return EXIT_DIVERGED if bad else EXIT_OK
+
+
+def finish_batch(n_diverged, runs, where) -> int:
+    """Exit code of a batch study; one stderr line per controller with diverged runs.
+
+    Parameters
+    ----------
+    n_diverged : mapping
+        Controller -> number of its runs that diverged.
+    runs : int
+        Runs per controller.
+    where : str
+        Where the user finds them (e.g. ``"status in runs.csv"``).
+    """
+    bad = {c: n for c, n in n_diverged.items() if n}
+    for c, n in bad.items():
+        warn(f"wmrctl: {c}: {n} of {runs} runs diverged (see {where})")
+    return EXIT_DIVERGED if bad else EXIT_OK

@@ -51,11 +51,7 @@ def cmd_montecarlo(sub):
             mc.write_study(study, stage)
         print(mc.format_summary(study))
         print(f"simulated in {study.wall_time:.1f} s; wrote {args.out}/")
-        runs = scenario.montecarlo.runs
-        bad = {c: n for c, n in study.n_diverged.items() if n}
-        for c, n in bad.items():
-            common.warn(f"wmrctl: {c}: {n} of {runs} runs diverged (see status in runs.csv)")
-        return common.EXIT_DIVERGED if bad else common.EXIT_OK
+        return common.finish_batch(study.n_diverged, scenario.montecarlo.runs, "status in runs.csv")
 
     return run
 

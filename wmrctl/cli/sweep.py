@@ -69,11 +69,8 @@ def cmd_sweep(sub):
             sw.write_sweep(result, stage)
         print(sw.format_sweep(result))
         print(f"simulated in {result.wall_time:.1f} s; wrote {args.out}/")
-        total_runs = len(result.points) // len(names)
-        bad = {c: n for c, n in result.n_diverged.items() if n}
-        for c, n in bad.items():
-            common.warn(f"wmrctl: {c}: {n} of {total_runs} runs diverged (see summary.csv)")
-        return common.EXIT_DIVERGED if bad else common.EXIT_OK
+        runs = len(result.points) // len(names)
+        return common.finish_batch(result.n_diverged, runs, "summary.csv")
 
     return run
 
