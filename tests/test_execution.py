@@ -304,16 +304,19 @@ def test_a_killed_worker_is_replaced_and_the_study_gives_the_same_results(small)
         pd.testing.assert_frame_equal(box["res"][name].frame(), expected[name].frame())
 
 
+@pytest.mark.parametrize("when", ["starting", "working"])
 @pytest.mark.parametrize(
     ("sig", "code", "line"),
     [(signal.SIGTERM, 143, "wmrctl: terminated"), (signal.SIGINT, 130, "wmrctl: interrupted")],
     ids=["SIGTERM", "Ctrl-C"],
 )
-def test_sigterm_or_ctrl_c_during_a_dask_study_leaves_nothing(tmp_path, sig, code, line):
+def test_sigterm_or_ctrl_c_during_a_dask_study_leaves_nothing(tmp_path, sig, code, line, when):
     """SIGTERM to ``wmrctl montecarlo --scheduler dask`` (or SIGINT to its whole process
-    group, as Ctrl-C in a terminal) while the cluster works: exit 143 / 130, that one line on
-    stderr, no output or staging folder, and every process the command started (the
-    LocalCluster's workers) gone within 30 s."""
+    group, as Ctrl-C in a terminal, which reaches the cluster's workers too), while the
+    LocalCluster's processes are still starting or while they work: exit 143 / 130, that one
+    line on stderr (no worker's KeyboardInterrupt, no Dask traceback about workers half
+    started), no output or staging folder, and every process the command started gone within
+    30 s."""
     psutil = pytest.importorskip("psutil")
     scenario = tmp_path / "long.toml"
     scenario.write_text("[simulation]\nduration = 60.0\n")
@@ -324,21 +327,32 @@ def test_sigterm_or_ctrl_c_during_a_dask_study_leaves_nothing(tmp_path, sig, cod
         cmd, stderr=subprocess.PIPE, text=True, start_new_session=True,
         preexec_fn=_default_sigint,
     )  # fmt: skip
+    seen = {}
+
+    def look():
+        for child in parent.children(recursive=True):
+            seen.setdefault(child.pid, child)
+
     try:
         parent = psutil.Process(proc.pid)
         deadline = time.monotonic() + 90
-        children = []
-        # Wait for the cluster's two worker processes (the nannies are threads of the command;
-        # multiprocessing may add its resource tracker).
-        while time.monotonic() < deadline and len(children) < 3:
-            time.sleep(0.5)
-            children = parent.children(recursive=True)
-        assert len(children) >= 3, "the LocalCluster did not start"
-        time.sleep(6)  # past the cluster start-up, into the study (see the report on start-up)
+        # "starting": the first process the cluster spawns (multiprocessing's resource tracker,
+        # then the workers, importing Python); "working": both workers (the nannies are threads
+        # of the command) and a few seconds into the study.
+        wanted = 1 if when == "starting" else 3
+        while time.monotonic() < deadline and len(seen) < wanted:
+            time.sleep(0.05)
+            look()
+        assert len(seen) >= wanted, "the LocalCluster did not start"
+        if when == "working":
+            time.sleep(6)  # past the cluster start-up, into the study
         if sig == signal.SIGINT:
             os.killpg(proc.pid, sig)  # a terminal sends Ctrl-C to the whole group
         else:
             proc.send_signal(sig)
+        while proc.poll() is None and time.monotonic() < deadline + 60:
+            look()  # workers spawned after the signal must go too
+            time.sleep(0.1)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -348,7 +362,7 @@ def test_sigterm_or_ctrl_c_during_a_dask_study_leaves_nothing(tmp_path, sig, cod
     assert err.strip() == line, err
     assert "Traceback" not in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]
-    _, alive = psutil.wait_procs(children, timeout=30)
+    _, alive = psutil.wait_procs(list(seen.values()), timeout=30)
     assert not alive, alive
 
 
@@ -460,3 +474,17 @@ def test_threaded_dask_workers_get_one_warning(cluster):
         warnings.simplefilter("error", ThreadedWorkersWarning)
         with DaskExecutor(cluster.scheduler_address) as ex:
             assert ex.run(tasks) == [1, 2, 3]
+
+
+def _sigint_disposition():
+    return signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+
+
+def test_the_commands_own_local_cluster_workers_ignore_sigint():
+    """Ctrl-C in a terminal reaches the whole process group; the command handles it and closes
+    its cluster, so the worker processes of the LocalCluster it starts ignore SIGINT (had they
+    handled it, each would print a KeyboardInterrupt traceback onto the terminal)."""
+    with DaskExecutor(workers=1) as ex:
+        assert ex.run([Task(operator.add, (1, 1), label="warm-up")]) == [2]
+        ignoring = ex.client.run(_sigint_disposition)
+    assert ignoring and all(ignoring.values()), ignoring

@@ -38,7 +38,10 @@ A task that raises is reported as one :class:`ChunkError` line naming the task (
 and run numbers), not as a remote traceback. Bad input (a :class:`~wmrctl.scenario.ScenarioError`
 and the like) is re-raised as it is. On an interruption (Ctrl-C, SIGTERM raised as an exception
 in the main thread) pending tasks are cancelled and the workers this process started are
-stopped before the exception propagates.
+stopped before the exception propagates. Ctrl-C in a terminal reaches the workers of a
+``LocalCluster`` too: they ignore it, and the cluster's start-up holds both signals until it is
+complete (:mod:`wmrctl.engines.daskworker` says why), so the terminal shows the command's one
+line whenever the signal comes.
 
 The executor of a ``with use_executor(ex):`` block is the default of every study started in
 it (:func:`current_executor`); the command line sets it from ``--scheduler`` and ``--workers``.
@@ -349,23 +352,14 @@ class DaskExecutor(Executor):
     def _connect(self):
         if self.client is not None:
             return self.client
-        import logging
-
         import distributed
+
+        from . import daskworker
 
         try:
             if self.address is None:
-                self.cluster = distributed.LocalCluster(
-                    n_workers=self.workers or (os.cpu_count() or 1),
-                    threads_per_worker=1,  # the engine is NumPy-bound: one run stream per core
-                    processes=True,
-                    dashboard_address=":0",
-                    # The workers' own log lines (a heartbeat that fails while the cluster
-                    # shuts down after Ctrl-C) are not the user's business: errors reach the
-                    # caller as ChunkError / SchedulerError lines.
-                    silence_logs=logging.CRITICAL,
-                )
-                self.client = distributed.Client(self.cluster)
+                with daskworker.signals_held():
+                    self._start_local_cluster(distributed)
             else:
                 self.client = distributed.Client(self.address, timeout="10s")
         except (OSError, TimeoutError) as exc:
@@ -373,6 +367,25 @@ class DaskExecutor(Executor):
             where = self.address or "a LocalCluster"
             raise SchedulerError(f"--scheduler: cannot connect to {where}: {exc}") from None
         return self.client
+
+    def _start_local_cluster(self, distributed):
+        import logging
+
+        from . import daskworker
+
+        self.cluster = distributed.LocalCluster(
+            n_workers=self.workers or (os.cpu_count() or 1),
+            threads_per_worker=1,  # the engine is NumPy-bound: one run stream per core
+            processes=True,
+            dashboard_address=":0",
+            # The workers' own log lines (a heartbeat that fails while the cluster
+            # shuts down after Ctrl-C) are not the user's business: errors reach the
+            # caller as ChunkError / SchedulerError lines.
+            silence_logs=logging.CRITICAL,
+            # Ctrl-C reaches the workers too; the command alone handles it.
+            preload=[daskworker.PRELOAD],
+        )
+        self.client = distributed.Client(self.cluster)
 
     def run(self, tasks, progress=None, min_cost=0.0):
         tasks = list(tasks)
