@@ -192,10 +192,11 @@ class FuzzyConfig(Section):
         _gt(0),
         components=("ex", "iex", "ey", "etheta"),
     )
+    # The bound's reason (narrower Gaussians underflow: eq. (12) is 0/0) is in core/fuzzy.py; the
+    # generated TOML comment shows the bound itself.
     sigma: float = key(
-        0.15, "", "width of the input Gaussians, normalised units (narrower than 0.01 is 0/0)",
-        _ge(MIN_SIGMA), per_run=False,
-    )  # fmt: skip
+        0.15, "", "width of the input Gaussians, normalised units", _ge(MIN_SIGMA), per_run=False
+    )
     integral_limit: float = key(
         1.0, "", "anti-windup bound on int e_x, in units of its scale", _gt(0)
     )
