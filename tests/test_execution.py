@@ -305,24 +305,28 @@ def test_a_killed_worker_is_replaced_and_the_study_gives_the_same_results(small)
 
 
 @pytest.mark.parametrize("when", ["starting", "working"])
+@pytest.mark.parametrize("scheduler", ["local", "dask"])
 @pytest.mark.parametrize(
     ("sig", "code", "line"),
     [(signal.SIGTERM, 143, "wmrctl: terminated"), (signal.SIGINT, 130, "wmrctl: interrupted")],
     ids=["SIGTERM", "Ctrl-C"],
 )
-def test_sigterm_or_ctrl_c_during_a_dask_study_leaves_nothing(tmp_path, sig, code, line, when):
-    """SIGTERM to ``wmrctl montecarlo --scheduler dask`` (or SIGINT to its whole process
-    group, as Ctrl-C in a terminal, which reaches the cluster's workers too), while the
-    LocalCluster's processes are still starting or while they work: exit 143 / 130, that one
-    line on stderr (no worker's KeyboardInterrupt, no Dask traceback about workers half
+def test_sigterm_or_ctrl_c_during_a_parallel_study_leaves_nothing(
+    tmp_path, sig, code, line, scheduler, when
+):
+    """SIGTERM to ``wmrctl montecarlo --workers 2`` on the local pool or a Dask LocalCluster
+    (or SIGINT to its whole process group, as Ctrl-C in a terminal, which reaches the workers
+    too), while the worker processes are still starting or while they work: exit 143 / 130,
+    that one line on stderr (no worker's KeyboardInterrupt, no traceback about workers half
     started), no output or staging folder, and every process the command started gone within
-    30 s."""
+    30 s. (Before the start-up was guarded, Ctrl-C in ``multiprocessing.Pool()`` left a worker
+    behind and the command waiting for it forever.)"""
     psutil = pytest.importorskip("psutil")
     scenario = tmp_path / "long.toml"
     scenario.write_text("[simulation]\nduration = 60.0\n")
     out = tmp_path / "o"
     cmd = [sys.executable, "-m", "wmrctl", "montecarlo", str(scenario), "--runs", "4000",
-           "--scheduler", "dask", "--workers", "2", "--out", str(out)]  # fmt: skip
+           "--scheduler", scheduler, "--workers", "2", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(
         cmd, stderr=subprocess.PIPE, text=True, start_new_session=True,
         preexec_fn=_default_sigint,
@@ -336,14 +340,15 @@ def test_sigterm_or_ctrl_c_during_a_dask_study_leaves_nothing(tmp_path, sig, cod
     try:
         parent = psutil.Process(proc.pid)
         deadline = time.monotonic() + 90
-        # "starting": the first process the cluster spawns (multiprocessing's resource tracker,
-        # then the workers, importing Python); "working": both workers (the nannies are threads
-        # of the command) and a few seconds into the study.
-        wanted = 1 if when == "starting" else 3
+        # "starting": the first process the command spawns (a pool worker, or multiprocessing's
+        # resource tracker and then the cluster's workers, importing Python); "working": both
+        # workers (and Dask's tracker; its nannies are threads of the command) and a few
+        # seconds into the study.
+        wanted = 1 if when == "starting" else {"local": 2, "dask": 3}[scheduler]
         while time.monotonic() < deadline and len(seen) < wanted:
             time.sleep(0.05)
             look()
-        assert len(seen) >= wanted, "the LocalCluster did not start"
+        assert len(seen) >= wanted, "the workers did not start"
         if when == "working":
             time.sleep(6)  # past the cluster start-up, into the study
         if sig == signal.SIGINT:
@@ -476,15 +481,12 @@ def test_threaded_dask_workers_get_one_warning(cluster):
             assert ex.run(tasks) == [1, 2, 3]
 
 
-def _sigint_disposition():
-    return signal.getsignal(signal.SIGINT) == signal.SIG_IGN
-
-
 def test_the_commands_own_local_cluster_workers_ignore_sigint():
     """Ctrl-C in a terminal reaches the whole process group; the command handles it and closes
     its cluster, so the worker processes of the LocalCluster it starts ignore SIGINT (had they
     handled it, each would print a KeyboardInterrupt traceback onto the terminal)."""
     with DaskExecutor(workers=1) as ex:
         assert ex.run([Task(operator.add, (1, 1), label="warm-up")]) == [2]
-        ignoring = ex.client.run(_sigint_disposition)
+        # A lambda travels by value: the workers need not import this test module.
+        ignoring = ex.client.run(lambda: signal.getsignal(signal.SIGINT) == signal.SIG_IGN)
     assert ignoring and all(ignoring.values()), ignoring

@@ -38,10 +38,10 @@ A task that raises is reported as one :class:`ChunkError` line naming the task (
 and run numbers), not as a remote traceback. Bad input (a :class:`~wmrctl.scenario.ScenarioError`
 and the like) is re-raised as it is. On an interruption (Ctrl-C, SIGTERM raised as an exception
 in the main thread) pending tasks are cancelled and the workers this process started are
-stopped before the exception propagates. Ctrl-C in a terminal reaches the workers of a
-``LocalCluster`` too: they ignore it, and the cluster's start-up holds both signals until it is
-complete (:mod:`wmrctl.engines.daskworker` says why), so the terminal shows the command's one
-line whenever the signal comes.
+stopped before the exception propagates. Ctrl-C in a terminal reaches the workers of the pool
+or of a ``LocalCluster`` too: they ignore it, and both signals are held while the workers start
+(:mod:`wmrctl.engines.interrupts` says why), so the terminal shows the command's one line
+whenever the signal comes.
 
 The executor of a ``with use_executor(ex):`` block is the default of every study started in
 it (:func:`current_executor`); the command line sets it from ``--scheduler`` and ``--workers``.
@@ -57,6 +57,8 @@ import sys
 import time
 import warnings
 from dataclasses import dataclass
+
+from . import interrupts
 
 __all__ = [
     "ChunkError",
@@ -199,13 +201,10 @@ def _unwrap(outcome):
 
 
 def _init_pool_worker(plugins):
-    import signal
-
     # Interruption is the parent's business: it terminates the pool on Ctrl-C (which a terminal
     # also sends to the workers) or on its own SIGTERM. A forked worker would otherwise run the
     # parent's handlers and print a traceback on its way out.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    interrupts.settle_worker()
     _load_plugins(plugins)
 
 
@@ -293,12 +292,22 @@ class LocalExecutor(Executor):
         return self._run_pool(tasks, n, progress)
 
     def _run_pool(self, tasks, n, progress):
+        # Forked workers (the first ones and any replacement) take their signal settings at
+        # the fork, so that the pool's terminate is never lost on a worker just forked.
+        with interrupts.forks_settled():
+            return self._run_pool_settled(tasks, n, progress)
+
+    def _run_pool_settled(self, tasks, n, progress):
         import multiprocessing
 
         ctx = multiprocessing.get_context(self.start_method)
         plugins = plugin_sources()
-        pool = ctx.Pool(n, initializer=_init_pool_worker, initargs=(plugins,))
+        pool = None
         try:
+            # A Ctrl-C inside Pool() would leave a worker, and us waiting for it: held until the
+            # pool is whole, the signal then raises here, where the pool is terminated.
+            with interrupts.held():
+                pool = ctx.Pool(n, initializer=_init_pool_worker, initargs=(plugins,))
             pending = {
                 j: pool.apply_async(
                     _execute, (plugins, tasks[j].fn, pickle.dumps(tasks[j].args), tasks[j].label)
@@ -318,10 +327,12 @@ class LocalExecutor(Executor):
             pool.close()
         except BaseException:
             # Interrupted (Ctrl-C, SIGTERM) or a task failed: stop the others at once.
-            pool.terminate()
+            if pool is not None:
+                pool.terminate()
             raise
         finally:
-            pool.join()
+            if pool is not None:
+                pool.join()
         return results
 
 
@@ -354,11 +365,9 @@ class DaskExecutor(Executor):
             return self.client
         import distributed
 
-        from . import daskworker
-
         try:
             if self.address is None:
-                with daskworker.signals_held():
+                with interrupts.held():
                     self._start_local_cluster(distributed)
             else:
                 self.client = distributed.Client(self.address, timeout="10s")
@@ -371,8 +380,6 @@ class DaskExecutor(Executor):
     def _start_local_cluster(self, distributed):
         import logging
 
-        from . import daskworker
-
         self.cluster = distributed.LocalCluster(
             n_workers=self.workers or (os.cpu_count() or 1),
             threads_per_worker=1,  # the engine is NumPy-bound: one run stream per core
@@ -383,7 +390,7 @@ class DaskExecutor(Executor):
             # caller as ChunkError / SchedulerError lines.
             silence_logs=logging.CRITICAL,
             # Ctrl-C reaches the workers too; the command alone handles it.
-            preload=[daskworker.PRELOAD],
+            preload=[interrupts.PRELOAD],
         )
         self.client = distributed.Client(self.cluster)
 
