@@ -1,4 +1,6 @@
-"""Shared fixtures: the built-in scenario and short, nominal variants of it."""
+"""Shared fixtures: the built-in scenario and short, nominal variants of it; a Dask cluster."""
+
+import logging
 
 import numpy as np
 import pytest
@@ -31,6 +33,19 @@ def nominal(scenario, **sections):
     overrides = {"plant.uncertainty": 0.0, "disturbance": {"kind": "none"}}
     overrides.update(sections)
     return with_overrides(scenario, overrides)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A LocalCluster of two process workers (one thread each), shut down after the module;
+    a skip without Dask."""
+    distributed = pytest.importorskip("distributed")
+    c = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+        silence_logs=logging.ERROR,
+    )  # fmt: skip
+    yield c
+    c.close()
 
 
 def max_abs(df, cols):

@@ -6,7 +6,6 @@ is known before anything runs.
 """
 
 import importlib.util
-import logging
 import tomllib
 from pathlib import Path
 
@@ -26,6 +25,8 @@ from wmrctl.bench import (
 from wmrctl.bench.bootstrap import draw_indices, ratios_to_best
 from wmrctl.bench.procedure import family_cases
 from wmrctl.cli.main import main
+
+from .helpers import one_line_error
 
 ROOT = Path(__file__).resolve().parents[1]
 COPIES = ROOT / "tests" / "plugins" / "bench_copies.py"
@@ -106,15 +107,6 @@ def copies():
     for name in ("bs_copy", "bs_half"):
         if name in controller_names() and name not in before:
             unregister_controller(name)
-
-
-def _one_line(capsys, *needles):
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert "Traceback" not in err
-    for needle in needles:
-        assert needle in err, err
-    return err
 
 
 # ----------------------------------------------------------------------------------------------
@@ -216,18 +208,6 @@ def test_paired_bootstrap_uses_the_same_cases_for_every_controller():
 def _files(folder):
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
             if p.is_file()}  # fmt: skip
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    """A LocalCluster of two process workers, or a skip without Dask."""
-    distributed = pytest.importorskip("distributed")
-    c = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-        silence_logs=logging.ERROR,
-    )  # fmt: skip
-    yield c
-    c.close()
 
 
 def test_same_seed_same_bytes_in_process_pool_and_dask(tmp_path, cluster, copies):
@@ -338,7 +318,7 @@ def test_bad_input_is_one_line_exit_2_and_no_folder(tmp_path, capsys, argv, need
     the option, exit code 2, no output folder."""
     out = tmp_path / "out"
     assert main(["bench", *argv, "--out", str(out)]) == 2
-    _one_line(capsys, *needles)
+    one_line_error(capsys, *needles)
     assert not out.exists()
 
 
@@ -350,7 +330,7 @@ def test_a_bad_suite_is_one_line_naming_the_family_and_key(tmp_path, capsys):
     with pytest.raises(SuiteError, match=r"\[family.line_offset\].*speed"):
         load_suite(path)
     assert main(["bench", "--suite", str(path), "--out", str(tmp_path / "o")]) == 2
-    _one_line(capsys, "family.line_offset", "speed")
+    one_line_error(capsys, "family.line_offset", "speed")
     same_seed = TINY.format(runs=4).replace("[family.circle.montecarlo]\nseed = 2",
                                             "[family.circle.montecarlo]\nseed = 0")  # fmt: skip
     with pytest.raises(SuiteError, match="training family's seed"):

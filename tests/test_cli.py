@@ -12,6 +12,8 @@ from wmrctl.core.metrics import COLUMNS
 from wmrctl.engines.simulate import TIMESERIES_COLUMNS
 from wmrctl.scenario import parse_scenario
 
+from .helpers import one_line_error
+
 SHORT = 'name = "short"\n[simulation]\nduration = 3.0\n'
 
 
@@ -173,15 +175,6 @@ def plugin_file(tmp_path):
         unregister_controller("ptest")
 
 
-def _one_line_error(capsys, *needles):
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1, err
-    assert "Traceback" not in err
-    for needle in needles:
-        assert needle in err, err
-    return err
-
-
 @pytest.mark.parametrize("where", ["before", "after"])
 def test_plugin_controller_runs_in_compare_beside_the_pair(
     tmp_path, short_file, plugin_file, where
@@ -245,7 +238,7 @@ def test_unknown_controller_is_one_line_naming_the_registered(tmp_path, capsys, 
 
     out = tmp_path / ("o.gif" if argv[0] == "animate" else "o")
     assert main([*argv, "--out", str(out)]) == 2
-    err = _one_line_error(capsys, option, *controller_names())
+    err = one_line_error(capsys, option, *controller_names())
     assert "pid" in err or "empty" in err
     assert not out.exists()
 
@@ -273,14 +266,14 @@ def test_broken_plugin_is_one_line_exit_2(tmp_path, capsys, name, text, needle):
         path.write_text(text)
     out = tmp_path / "o"
     assert main(["--plugin", str(path), "compare", "--out", str(out)]) == 2
-    _one_line_error(capsys, f"{name}.py", needle)
+    one_line_error(capsys, f"{name}.py", needle)
     assert not out.exists()
 
 
 def test_plugin_module_name_that_does_not_import(tmp_path, capsys):
     """--plugin with a module name that cannot be imported is one line, exit 2."""
     assert main(["scenario", "--plugin", "wmrctl_no_such_plugin_module"]) == 2
-    _one_line_error(capsys, "wmrctl_no_such_plugin_module")
+    one_line_error(capsys, "wmrctl_no_such_plugin_module")
 
 
 def test_scenario_prints_a_plugin_section(plugin_file, capsys):

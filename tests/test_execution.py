@@ -33,14 +33,9 @@ from wmrctl.engines.execution import (
 )
 from wmrctl.scenario import with_overrides
 
+from .helpers import default_sigint
+
 distributed = pytest.importorskip("distributed")
-
-
-def _default_sigint():
-    """In the child before exec: Ctrl-C's default action. A test runner started in the
-    background of a non-interactive shell ignores SIGINT, its children inherit that, and Python
-    then installs no KeyboardInterrupt handler: the signal would be lost, not tested."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 PLUGIN = '''
@@ -72,17 +67,6 @@ def law(t, e, r, q, z, g, s):
 CONTROLLER = Controller(name="xtest", label="proportional (execution test)", config=XConfig,
                         law=law)
 '''
-
-
-@pytest.fixture(scope="module")
-def cluster():
-    """A LocalCluster of two process workers (one thread each), shut down after the module."""
-    c = distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-        silence_logs=logging.ERROR,
-    )  # fmt: skip
-    yield c
-    c.close()
 
 
 @pytest.fixture(scope="module")
@@ -329,7 +313,7 @@ def test_sigterm_or_ctrl_c_during_a_parallel_study_leaves_nothing(
            "--scheduler", scheduler, "--workers", "2", "--out", str(out)]  # fmt: skip
     proc = subprocess.Popen(
         cmd, stderr=subprocess.PIPE, text=True, start_new_session=True,
-        preexec_fn=_default_sigint,
+        preexec_fn=default_sigint,
     )  # fmt: skip
     seen = {}
 

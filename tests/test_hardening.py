@@ -28,6 +28,8 @@ from wmrctl.engines.checks import INTEGRATION_TOLERANCE, integration_error, pref
 from wmrctl.output import MARKER, OutputError, staged_folder
 from wmrctl.scenario import ScenarioError, load_scenario, parse_scenario, with_overrides
 
+from .helpers import default_sigint
+
 SHORT = "[simulation]\nduration = 2.0\n"
 
 
@@ -243,13 +245,6 @@ def test_a_write_error_is_one_line_and_leaves_nothing(tmp_path, short_file, caps
     assert sorted(p.name for p in tmp_path.iterdir()) == ["short.toml"]
 
 
-def _default_sigint():
-    """In the child before exec: Ctrl-C's default action. A test runner started in the
-    background of a non-interactive shell ignores SIGINT, its children inherit that, and Python
-    then installs no KeyboardInterrupt handler: the signal would be lost, not tested."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def _start_and_kill_while_writing(tmp_path, sig, attempts=3):
     """Start a run, wait until its staged folder holds a file, then send ``sig``.
 
@@ -265,7 +260,7 @@ def _start_and_kill_while_writing(tmp_path, sig, attempts=3):
             [sys.executable, "-m", "wmrctl", "simulate", str(scenario), "--controller",
              "backstepping", "--engine", "direct", "--out", str(tmp_path / "o")],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-            preexec_fn=_default_sigint,
+            preexec_fn=default_sigint,
         )  # fmt: skip
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:

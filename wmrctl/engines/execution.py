@@ -367,7 +367,7 @@ class DaskExecutor(Executor):
 
         try:
             if self.address is None:
-                with interrupts.held():
+                with interrupts.held(spawns=True):
                     self._start_local_cluster(distributed)
             else:
                 self.client = distributed.Client(self.address, timeout="10s")

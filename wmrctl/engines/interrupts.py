@@ -45,22 +45,29 @@ def _in_main_thread():
 
 
 @contextlib.contextmanager
-def held():
+def held(spawns=False):
     """Defer SIGINT and SIGTERM to the end of the block, and block SIGINT in it.
 
     A signal that arrives in the block is delivered at its end to the handler in place before
     it (Ctrl-C's ``KeyboardInterrupt``, the command line's SIGTERM). Threads and processes
     started in the block inherit the blocked SIGINT. Outside the main thread (where Python runs
     no signal handler) this does nothing.
+
+    Parameters
+    ----------
+    spawns : bool
+        Processes will be *spawned* in the block, from threads it starts (Dask's
+        ``LocalCluster``). multiprocessing starts its resource tracker for spawned processes,
+        with SIGINT and SIGTERM blocked, and then *unblocks* them in the starting thread; were
+        that Dask's event-loop thread, the workers it spawns would inherit an open mask. With
+        ``spawns`` the tracker is started here first, so not again there. (A forked pool needs
+        no tracker.)
     """
     if not _in_main_thread():
         yield
         return
-    # multiprocessing starts its resource tracker with SIGINT and SIGTERM blocked and then
-    # *unblocks* them in the starting thread; were that Dask's event-loop thread, inside the
-    # block, the workers it spawns would inherit an open mask. Started here first, it is not
-    # started again there.
-    resource_tracker.ensure_running()
+    if spawns:
+        resource_tracker.ensure_running()
     arrived = []
     previous = {}
     for sig in _DEFERRED:

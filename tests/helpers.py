@@ -1,0 +1,20 @@
+"""Helpers shared by several test modules (assertions and child-process set-up)."""
+
+import signal
+
+
+def one_line_error(capsys, *needles):
+    """The captured stderr: one line, no traceback, containing every needle; returned."""
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, err
+    return err
+
+
+def default_sigint():
+    """In the child before exec: Ctrl-C's default action. A test runner started in the
+    background of a non-interactive shell ignores SIGINT, its children inherit that, and Python
+    then installs no KeyboardInterrupt handler: the signal would be lost, not tested."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
