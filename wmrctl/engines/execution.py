@@ -202,8 +202,8 @@ def _unwrap(outcome):
 
 def _init_pool_worker(plugins):
     # Interruption is the parent's business: it terminates the pool on Ctrl-C (which a terminal
-    # also sends to the workers) or on its own SIGTERM. A forked worker would otherwise run the
-    # parent's handlers and print a traceback on its way out.
+    # also sends to the workers) or on its own SIGTERM. A forked worker is settled at the fork
+    # already (interrupts.forks_settled); this is for the spawn and forkserver start methods.
     interrupts.settle_worker()
     _load_plugins(plugins)
 
