@@ -297,6 +297,23 @@ def load(path):
     return scenario
 
 
+def check_outputs(args):
+    """Refuse a bad ``--out`` at once, before any simulation (one line, exit 2).
+
+    Every command that writes has its destination here: a folder (``args.out``, checked by
+    :func:`wmrctl.output.check_destination`: a symlink loop, a path through a file, a parent that
+    cannot be written, a folder that is not wmrctl's...) or a GIF file (``args.gif``, by
+    :func:`wmrctl.output.check_file_destination`). The writers check again when they write.
+    """
+    from ..output import check_destination, check_file_destination
+
+    force = getattr(args, "force", False)
+    if getattr(args, "out", None) is not None:
+        check_destination(args.out, force)
+    if getattr(args, "gif", None) is not None:
+        check_file_destination(args.gif, ".gif", force)
+
+
 def progress(quiet):
     """A ``progress(message)`` printing to stderr, or None when ``quiet``.
 

@@ -146,11 +146,8 @@ def _main(argv) -> int:
     warnings.showwarning = _one_line_warning
     try:
         common.load_plugins([*args.plugins_before, *args.plugins])
-        if getattr(args, "out", None) is not None:
-            from ..output import check_destination
-
-            # Refuse a bad destination before a long simulation, not after it.
-            check_destination(args.out, getattr(args, "force", False))
+        # Refuse a bad destination before a long simulation, not after it.
+        common.check_outputs(args)
         # The executor of --scheduler/--workers, for the commands that have them.
         with common.backend(args):
             code = runners[args.command](args)

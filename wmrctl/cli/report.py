@@ -100,7 +100,7 @@ def cmd_animate(sub):
         "animate", help="a GIF of the robots (default: the paper's pair) following the reference"
     )
     common.add_scenario(p)
-    # dest "gif": the command line's folder check on --out is for folders, this is one file.
+    # dest "gif": one file, not a folder (common.check_outputs checks each as such).
     common.add_out(p, dest="gif", help="output file, FILE.gif")
     common.add_force(p, help="replace an existing file")
     common.add_engine(p)
@@ -114,15 +114,7 @@ def cmd_animate(sub):
     def run(args):
         from ..reporting.animation import DEFAULT_FPS, animate
 
-        path = Path(args.gif)
-        if path.suffix.lower() != ".gif":
-            raise common.CommandError(f"--out {path}: must be a .gif file")
-        if path.is_dir():
-            raise common.CommandError(f"--out {path}: is a folder, expected FILE.gif")
-        if path.exists() and not args.force:
-            raise common.CommandError(f"--out {path}: exists (use --force to replace it)")
-        if not path.parent.is_dir():
-            raise common.CommandError(f"--out {path}: folder {path.parent} does not exist")
+        path = Path(args.gif)  # checked before the run by common.check_outputs
         for name, value in (("--fps", args.fps), ("--every", args.every)):
             if value is not None and value < 1:
                 raise common.CommandError(f"{name}: must be >= 1, got {value}")
