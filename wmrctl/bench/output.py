@@ -312,6 +312,17 @@ def _leaderboard_md(result) -> str:
     return "\n".join(lines)
 
 
+def ranking_title(result, n_controllers, n_families) -> str:
+    """The ranking figure's title. The suite's version is spelled out: a suite name may end in
+    a version of its own (``wmr-track-v1``), and "wmr-track-v1 v1" read as a stutter."""
+    s = result.settings
+    how = f"tuned with budget {s['budget']} each" if s["tune"] else "not tuned (--no-tune)"
+    return (
+        f"wmrctl bench: suite {result.suite.name} (version {result.suite.version}), "
+        f"{n_controllers} controllers {how}, {n_families} held-out families"
+    )
+
+
 def ranking_figure(result):
     """Families × controllers heat map of the ratio, and the overall scores with intervals."""
     from matplotlib.colors import LogNorm
@@ -363,12 +374,7 @@ def ranking_figure(result):
                    "bootstrap interval)")  # fmt: skip
     ax2.set_title("overall (1 = best on every family)", fontsize=10)
     ax2.grid(True, axis="x", alpha=0.3)
-    s = result.settings
-    how = f"tuned with budget {s['budget']} each" if s["tune"] else "not tuned (--no-tune)"
-    fig.suptitle(
-        f"wmrctl bench: suite {result.suite.name} v{result.suite.version}, "
-        f"{len(order)} controllers {how}, {len(fams)} held-out families", fontsize=11,
-    )  # fmt: skip
+    fig.suptitle(ranking_title(result, len(order), len(fams)), fontsize=11)
     return fig
 
 

@@ -82,6 +82,34 @@ def add_run_options(p, out_default=None):
     add_engine(p)
 
 
+def version() -> str:
+    """The installed distribution's version (``importlib.metadata``), else the package's own."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("wmrctl")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        from .. import __version__
+
+        return __version__
+
+
+def add_version(p):
+    """``--version``: ``wmrctl X.Y.Z`` on stdout, exit 0; looked up only when asked for."""
+    import argparse
+
+    class _Version(argparse.Action):
+        def __init__(self, option_strings, dest, **kwargs):
+            super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kwargs)
+
+        def __call__(self, parser, namespace, values, option_string=None):
+            print(f"wmrctl {version()}")
+            parser.exit()
+
+    p.add_argument("--version", action=_Version, help="print the version of wmrctl and exit")
+
+
 class RegistryDefault:
     """The default of a controller option, named by the registry only when it is shown or used.
 

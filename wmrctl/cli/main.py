@@ -48,6 +48,7 @@ def build_parser():
         epilog="exit codes: 0 ok, 2 bad input, 3 a run diverged or is not trustworthy "
         "(status unstable or inaccurate), 130/143 interrupted, 141 stdout closed by its reader",
     )
+    common.add_version(parser)
     # Before the command name (`wmrctl --plugin my.py compare`) and after it: two destinations,
     # since a subparser's default would otherwise overwrite what was given before the name.
     common.add_plugin(parser, dest="plugins_before")

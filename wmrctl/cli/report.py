@@ -3,7 +3,7 @@
 Exit codes and error handling are :mod:`wmrctl.cli.common`'s: bad input is one line and exit 2,
 a run that is not a result (diverged, unstable, inaccurate) still writes its files and exits 3.
 
-* ``wmrctl report [SCENARIO] --out DIR`` (default ``reports/``): every registered controller
+* ``wmrctl report [SCENARIO] --out DIR`` (``--out`` required): every registered controller
   (or ``--controllers``; the paper's pair is always included, since the report's claims are
   about its two roles) simulated, then :func:`wmrctl.reporting.paper.write_report` into a
   staged folder (all of it appears, or nothing). ``--quick`` cuts the runs to
@@ -42,7 +42,9 @@ def cmd_report(sub):
     p = sub.add_parser(
         "report", help="the paper-reproduction report: figures, animation, tables, verdicts"
     )
-    common.add_run_options(p, out_default="reports")
+    # Required, as for every command: a default of reports/ made `report --quick --force`
+    # overwrite the committed report with provisional short-run results.
+    common.add_run_options(p)
     common.add_controllers(p, default="all registered; the paper's pair is always included")
     common.add_quick(p)
     common.add_quiet(p)

@@ -18,6 +18,10 @@ import sys
 
 from . import common
 
+#: First line of what ``wmrctl scenario`` prints: a scenario to edit and run, not one that ran
+#: (the files beside a run's results say "as run").
+HEADER = "# wmrctl scenario, every default filled in. Units and meanings in the comments."
+
 #: The kinds ``--help`` lists, without importing the scenario package at parser build (every
 #: ``wmrctl`` run builds this parser). Run time checks against the scenario package's own tables
 #: (:data:`wmrctl.scenario.REFERENCE_KINDS`, ...); tests/test_cli.py checks that they agree.
@@ -92,7 +96,7 @@ def cmd_scenario(sub):
 
         changes = overrides(args)  # bad options first: before reading the file
         if not changes:
-            sys.stdout.write(scenario_to_toml(common.load(args.scenario)))
+            sys.stdout.write(scenario_to_toml(common.load(args.scenario), header=HEADER))
             return common.EXIT_OK
         from ..engines.checks import preflight
         from ..scenario import load_scenario
@@ -106,7 +110,7 @@ def cmd_scenario(sub):
         preflight(scenario, source=options)
         switched = ", ".join(f'{k} = "{v}"' for k, v in changes.items())
         sys.stdout.write(f"# template: {switched}; edit the values below\n")
-        sys.stdout.write(scenario_to_toml(scenario))
+        sys.stdout.write(scenario_to_toml(scenario, header=HEADER))
         return common.EXIT_OK
 
     return run

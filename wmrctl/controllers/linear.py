@@ -36,11 +36,14 @@ from .spec import Controller, Linearization, Tunable
 
 @dataclass(frozen=True)
 class LinearConfig(Section):
-    """Linear law v = v_r cos e_th + k1 e_x, w = w_r + g v_r e_y + k1 e_th, k1 = 2 zeta a."""
+    """Linear law v = v_r cos e_th + k1 e_x, w = w_r + g v_r e_y + k1 e_th, k1 = 2 zeta w_n."""
 
     zeta: float = key(0.7, "", "damping ratio of the linearised error dynamics", _gt(0))
     g: float = key(
-        10.0, "1/m^2", "k2 = g; the lateral natural frequency is sqrt(w_r^2 + g v_r^2)", _gt(0)
+        10.0,
+        "1/m^2",
+        "k2 = g; the lateral natural frequency is w_n = sqrt(w_r^2 + g v_r^2)",
+        _gt(0),
     )
 
 

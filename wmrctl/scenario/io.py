@@ -206,7 +206,11 @@ def _first_line(cls: type) -> str:
     return (cls.__doc__ or "").strip().splitlines()[0]
 
 
-def scenario_to_toml(scenario: Scenario) -> str:
+#: First line of a scenario written beside a run's results (the run's own scenario).
+AS_RUN_HEADER = "# wmrctl scenario (as run). Units and meanings in the comments."
+
+
+def scenario_to_toml(scenario: Scenario, header: str = AS_RUN_HEADER) -> str:
     """Write a scenario as commented TOML, every key filled in (None values are left out).
 
     ``parse_scenario(scenario_to_toml(s)) == s`` holds exactly: floats are written with `repr`.
@@ -214,6 +218,9 @@ def scenario_to_toml(scenario: Scenario) -> str:
     Parameters
     ----------
     scenario : Scenario
+    header : str, optional
+        The first line, a TOML comment (default :data:`AS_RUN_HEADER`: "as run" is true of the
+        files written beside results; ``wmrctl scenario`` prints a scenario nothing has run yet).
 
     Returns
     -------
@@ -221,7 +228,7 @@ def scenario_to_toml(scenario: Scenario) -> str:
         TOML text, with a ``# unit / meaning`` comment on each key.
     """
     lines = [
-        "# wmrctl scenario (as run). Units and meanings in the comments.",
+        header,
         f"name = {_toml_value(scenario.name)}  # scenario name",
     ]
     for name, spec in SECTIONS.items():

@@ -351,13 +351,13 @@ class MonteCarlo(Section):
     Each case draws Delta, the disturbance amplitude and phase per channel and an offset of the
     initial pose, independently and uniformly within the ranges (min = max fixes a value). The
     amplitude applies to a sinusoid, step or noise [disturbance], the phase to a sinusoid only;
-    with kind = "none" no disturbance is sampled. Both controllers run on the same cases.
+    with kind = "none" no disturbance is sampled. Every controller runs on the same cases.
     """
 
     runs: int = key(
         1000,
         "",
-        "number of sampled cases, each run by both controllers",
+        "number of sampled cases, each run by every controller studied",
         _ge(1),
         _Check(f"<= {MAX_MONTECARLO_RUNS}", lambda v: v <= MAX_MONTECARLO_RUNS),
     )
