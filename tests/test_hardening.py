@@ -430,6 +430,9 @@ def test_progress_on_a_closed_stderr_goes_quiet_and_the_command_carries_on(monke
         def flush(self):
             raise BrokenPipeError(errno.EPIPE, "Broken pipe")
 
+        def isatty(self):  # progress lines are printed to a terminal only
+            return True
+
     monkeypatch.setattr(sys, "stderr", ClosedPipe())
     say = common.progress(quiet=False)
     say("simulating")

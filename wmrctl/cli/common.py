@@ -22,6 +22,11 @@ from __future__ import annotations
 
 import contextlib
 import sys
+import time
+
+#: When the command started, near enough: the command line imports this module first. The
+#: progress lines give the time since then.
+STARTED = time.monotonic()
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -342,28 +347,65 @@ def check_outputs(args):
         check_file_destination(args.gif, ".gif", force)
 
 
-def progress(quiet):
-    """A ``progress(message)`` printing to stderr, or None when ``quiet``.
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError, OSError):  # no isatty, or a closed file
+        return False
 
+
+class Progress:
+    """Prints ``wmrctl: [12.3 s] <phase> …`` on stderr: the time since the command started,
+    then what it does now; :meth:`done` ends with the total. See :func:`progress`."""
+
+    def __init__(self, stream=None):
+        self._stream = stream
+        self._closed = False
+
+    def _print(self, text):
+        if self._closed:
+            return
+        stream = self._stream if self._stream is not None else sys.stderr
+        try:
+            print(f"wmrctl: [{time.monotonic() - STARTED:.1f} s] {text}", file=stream, flush=True)
+        except BrokenPipeError:
+            # Not an OSError to raise: inside staged_folder it would read "cannot write --out".
+            self._closed = True
+
+    def __call__(self, msg):
+        """Say that the phase ``msg`` starts now."""
+        self._print(f"{msg} …")
+
+    def counter(self, what, total):
+        """A ``progress(runs)`` callback of the execution layer: ``1 of 6 <what> done`` as each
+        task finishes (the tasks of :func:`run_controllers` are one run each)."""
+        done = 0
+
+        def step(runs=1):
+            nonlocal done
+            done += runs
+            self._print(f"{done} of {total} {what} done")
+
+        return step
+
+    def done(self):
+        """The last line: the total time."""
+        self._print("done")
+
+
+def progress(quiet):
+    """A :class:`Progress` on stderr, or None when ``quiet`` or when stderr is not a terminal.
+
+    The lines are for a person watching a command that can take more than a few seconds
+    (simulate, compare, animate, linearize, report; the batch commands have a tqdm bar): a log
+    file, a pipe or a test that reads stderr gets only the errors and warnings, as before.
     Once its reader has closed stderr (``wmrctl report 2>&1 | head -3``) it prints no more and
     the command carries on: a progress line is not a result, and the output folder still
     appears whole (or, should the command fail later, not at all).
     """
-    if quiet:
+    if quiet or not _is_terminal(sys.stderr):
         return None
-    closed = False
-
-    def say(msg):
-        nonlocal closed
-        if closed:
-            return
-        try:
-            print(f"wmrctl: {msg} …", file=sys.stderr, flush=True)
-        except BrokenPipeError:
-            # Not an OSError to raise: inside staged_folder it would read "cannot write --out".
-            closed = True
-
-    return say
+    return Progress()
 
 
 def load_plugins(targets):
@@ -402,7 +444,13 @@ def _simulate_one(scenario, controller, engine):
 
 
 def run_controllers(
-    scenario, controllers, engine="interconnect", parallel=True, workers=None, start_method=None
+    scenario,
+    controllers,
+    engine="interconnect",
+    parallel=True,
+    workers=None,
+    start_method=None,
+    progress=None,
 ):
     """Simulate each of ``controllers`` on ``scenario``; the results in the order given.
 
@@ -424,6 +472,8 @@ def run_controllers(
         per core, at most one per run).
     start_method : {"fork", "spawn", "forkserver"}, optional
         Of local worker processes (default: multiprocessing's default for the platform).
+    progress : Progress, optional
+        Says when the runs start and as each finishes (:func:`progress`).
 
     Returns
     -------
@@ -435,8 +485,13 @@ def run_controllers(
         Task(_simulate_one, (scenario, c, engine), runs=1, label=f"{c} run 0") for c in controllers
     ]
     executor = current_executor(workers, start_method) if parallel else LocalExecutor(1)
+    step = None
+    if progress is not None:
+        names = ", ".join(controllers)
+        progress(f"simulating {names} ({engine} engine, {scenario.simulation.duration:g} s)")
+        step = progress.counter("runs" if len(tasks) > 1 else "run", len(tasks))
     # min_cost 0: one simulation through python-control costs far more than starting a worker.
-    return executor.run(tasks, min_cost=0.0)
+    return executor.run(tasks, progress=step, min_cost=0.0)
 
 
 def write_run_files(stage, scenario, results, suffix_by_controller):

@@ -23,15 +23,21 @@ def cmd_simulate(sub):
     p = sub.add_parser("simulate", help="simulate one controller on a scenario")
     common.add_run_options(p)
     common.add_controller(p)
+    common.add_quiet(p)
 
     def run(args):
         from ..output import staged_folder
 
+        say = common.progress(args.quiet)
         controller = common.controller(args)
         scenario = common.load(args.scenario)
-        (result,) = common.run_controllers(scenario, [controller], args.engine)
+        (result,) = common.run_controllers(scenario, [controller], args.engine, progress=say)
+        if say:
+            say("writing files and figures")
         with staged_folder(args.out, args.force) as stage:
             table = common.write_run_files(stage, scenario, [result], suffix_by_controller=False)
+        if say:
+            say.done()
         print(common.summary(table))
         print(f"wrote {args.out}/")
         return common.finish([result])
@@ -51,10 +57,12 @@ def cmd_compare(sub):
         help="override the scenario's [plant] model; with mujoco the kinematic plant is run too "
         "and shown side by side (plants.csv, plants.png)",
     )  # fmt: skip
+    common.add_quiet(p)
 
     def run(args):
         from ..output import staged_folder
 
+        say = common.progress(args.quiet)
         names = common.controllers(args)
         scenario = common.load(args.scenario)
         if args.plant is not None:
@@ -62,10 +70,14 @@ def cmd_compare(sub):
 
             scenario = with_overrides(scenario, {"plant.model": args.plant}, source="--plant")
         if scenario.plant.model == "mujoco":
-            return _compare_plants(args, scenario, names)
-        results = common.run_controllers(scenario, names, args.engine)
+            return _compare_plants(args, scenario, names, say)
+        results = common.run_controllers(scenario, names, args.engine, progress=say)
+        if say:
+            say("writing files and figures")
         with staged_folder(args.out, args.force) as stage:
             table = common.write_run_files(stage, scenario, results, suffix_by_controller=True)
+        if say:
+            say.done()
         print(f"scenario: {scenario.name}")
         print(common.summary(table))
         print(f"wrote {args.out}/")
@@ -74,22 +86,30 @@ def cmd_compare(sub):
     return run
 
 
-def _compare_plants(args, scenario, names):
+def _compare_plants(args, scenario, names, say=None):
     """compare on the MuJoCo plant, and on the kinematic plant beside it (physics_report)."""
     from ..analysis import physics_report
     from ..output import staged_folder
     from ..systems.mujoco_plant import MujocoPlant
 
     MujocoPlant(scenario)  # fail now, in one line, without mujoco or with a bad [mujoco] timestep
-    results = common.run_controllers(scenario, names, args.engine)
+    if say:
+        say("MuJoCo plant")
+    results = common.run_controllers(scenario, names, args.engine, progress=say)
     kinematic = physics_report.plant_scenario(scenario, "kinematic")
-    reference = common.run_controllers(kinematic, names, args.engine)
+    if say:
+        say("kinematic plant")
+    reference = common.run_controllers(kinematic, names, args.engine, progress=say)
+    if say:
+        say("writing files and figures")
     with staged_folder(args.out, args.force) as stage:
         common.write_run_files(stage, scenario, results, suffix_by_controller=True)
         for r in reference:
             path = stage / f"timeseries_{r.controller}_kinematic.csv"
             r.timeseries.to_csv(path, index=False, float_format="%.10g")
         table = physics_report.write_comparison(stage, results + reference)
+    if say:
+        say.done()
     print(f"scenario: {scenario.name} (MuJoCo plant, kinematic plant beside it)")
     print(physics_report.summary(table))
     print(f"wrote {args.out}/")

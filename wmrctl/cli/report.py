@@ -77,9 +77,7 @@ def cmd_report(sub):
         if args.quick:
             scenario = quick_scenario(scenario)
         say = common.progress(args.quiet)
-        if say:
-            say(f"simulating {len(names)} controllers ({args.engine} engine)")
-        results = common.run_controllers(scenario, names, args.engine)
+        results = common.run_controllers(scenario, names, args.engine, progress=say)
         runs = {r.controller: r for r in results}
         # merge: reports/ also holds the benchmarks, hardening, bench and stability-map results.
         with staged_folder(args.out, args.force, merge=True) as stage:
@@ -87,6 +85,8 @@ def cmd_report(sub):
                 stage, runs, quick=args.quick, linearization=args.linearization, progress=say,
                 **extra,
             )  # fmt: skip
+        if say:
+            say.done()
         if args.quick:
             print("verdicts of a --quick report (short runs) are provisional:")
         for c in claims:
@@ -112,6 +112,7 @@ def cmd_animate(sub):
         "--every", type=int, default=None,
         help="samples per frame (default: at most 150 frames)",
     )  # fmt: skip
+    common.add_quiet(p)
 
     def run(args):
         from ..reporting.animation import DEFAULT_FPS, animate
@@ -120,13 +121,18 @@ def cmd_animate(sub):
         for name, value in (("--fps", args.fps), ("--every", args.every)):
             if value is not None and value < 1:
                 raise common.CommandError(f"{name}: must be >= 1, got {value}")
+        say = common.progress(args.quiet)
         names = common.controllers(args)
         scenario = common.load(args.scenario)
-        results = common.run_controllers(scenario, names, args.engine)
+        results = common.run_controllers(scenario, names, args.engine, progress=say)
+        if say:
+            say("drawing the animation")
         try:
             animate(results, path, fps=args.fps or DEFAULT_FPS, every=args.every)
         except OSError as exc:
             raise common.CommandError(f"--out {path}: cannot write it: {exc.strerror}") from None
+        if say:
+            say.done()
         print(f"wrote {path}")
         return common.finish(results)
 
@@ -156,11 +162,13 @@ def cmd_linearize(sub):
                 f"[plant] model = {scenario.plant.model!r}: the linearisation studies are of "
                 "the kinematic plant of eq. (1)"
             )
+        say = common.progress(args.quiet)
         with staged_folder(args.out, args.force) as stage:
             summary = studies.run_all(
-                scenario, stage, quick=args.quick, engine=args.engine,
-                progress=common.progress(args.quiet), **extra,
+                scenario, stage, quick=args.quick, engine=args.engine, progress=say, **extra,
             )  # fmt: skip
+        if say:
+            say.done()
         s = summary["sampled"]
         for name, dt_star in s["boundary"].items():
             print(

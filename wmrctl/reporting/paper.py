@@ -832,7 +832,7 @@ def write_report(folder, runs, *, quick=False, linearization=True, progress=None
         from ..analysis import studies
 
         say("linearisation studies")
-        lin = studies.run_all(scenario, folder / LINEARIZATION_DIR, quick=quick)
+        lin = studies.run_all(scenario, folder / LINEARIZATION_DIR, quick=quick, progress=say)
         lin_text = studies.summary_markdown(lin, prefix=f"{LINEARIZATION_DIR}/")
     claims = assess_claims(runs, provisional)
     bench_text = ""
