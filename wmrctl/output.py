@@ -98,7 +98,11 @@ def _protected(path: Path) -> str:
     why = _never_used(path)
     if why:
         return why
-    if _inside(Path.home().resolve(), path):
+    try:
+        home = Path.home().resolve()
+    except (RuntimeError, KeyError, OSError):  # no home folder can be determined: none to keep
+        home = None
+    if home is not None and _inside(home, path):
         return "is the home folder or contains it"
     if path.parent == path:
         return "is a filesystem root"
