@@ -49,10 +49,12 @@ it (:func:`current_executor`); the command line sets it from ``--scheduler`` and
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import contextvars
 import os
 import pickle
+import signal
 import sys
 import time
 import warnings
@@ -68,6 +70,7 @@ __all__ = [
     "SchedulerError",
     "Task",
     "ThreadedWorkersWarning",
+    "WorkerLostError",
     "current_executor",
     "make_executor",
     "plugin_sources",
@@ -82,6 +85,11 @@ DASK_EXTRA = "wmrctl[dask]"
 
 class ChunkError(RuntimeError):
     """A task failed in a worker; the message is one line naming the task and the error."""
+
+
+class WorkerLostError(ChunkError):
+    """A task's worker process died (killed, crashed, or ended by user code) and did not come
+    back: one line naming the task and how its worker ended."""
 
 
 class SchedulerError(ValueError):
@@ -190,7 +198,12 @@ def _execute(plugins, fn, payload, label):
         args = pickle.loads(payload)
     except Exception as exc:  # noqa: BLE001
         return ("error", ChunkError(f"{label} failed: {_one_line(exc)}"))
-    return _call(fn, args, label)
+    try:
+        return _call(fn, args, label)
+    except (SystemExit, KeyboardInterrupt) as exc:
+        # User code that tries to end the worker (sys.exit in a law): a failure of the task,
+        # not a worker that vanishes (workers ignore Ctrl-C: this one is raised by code too).
+        return ("error", ChunkError(f"{label} failed: {_one_line(exc)} raised by the task"))
 
 
 def _unwrap(outcome):
@@ -198,14 +211,6 @@ def _unwrap(outcome):
     if kind == "error":
         raise value
     return value
-
-
-def _init_pool_worker(plugins):
-    # Interruption is the parent's business: it terminates the pool on Ctrl-C (which a terminal
-    # also sends to the workers) or on its own SIGTERM. A forked worker is settled at the fork
-    # already (interrupts.forks_settled); this is for the spawn and forkserver start methods.
-    interrupts.settle_worker()
-    _load_plugins(plugins)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -293,47 +298,186 @@ class LocalExecutor(Executor):
 
     def _run_pool(self, tasks, n, progress):
         # Forked workers (the first ones and any replacement) take their signal settings at
-        # the fork, so that the pool's terminate is never lost on a worker just forked.
+        # the fork, so that a terminate is never lost on a worker just forked.
         with interrupts.forks_settled():
-            return self._run_pool_settled(tasks, n, progress)
+            return _Pool(self.start_method, n).run(tasks, progress)
 
-    def _run_pool_settled(self, tasks, n, progress):
+
+#: How long a worker asked to stop may take before it is killed (seconds).
+STOP_GRACE = 5.0
+
+
+class _Worker:
+    """One worker process of :class:`_Pool` and its end of their pipe."""
+
+    def __init__(self, ctx, plugins):
+        mine, theirs = ctx.Pipe()
+        self.process = ctx.Process(
+            target=_pool_worker, args=(theirs, plugins, os.getpid()), daemon=True
+        )
+        self.process.start()
+        # Closed here at once, before another worker is forked: the worker then holds the only
+        # copy of its end, so a worker that dies half-way through a reply is an EOF, not a wait.
+        theirs.close()
+        self.conn = mine
+        self.task = None  # the index of the task it runs
+
+    def death(self):
+        """How the process ended, for a message: ``"killed by SIGKILL"``, ``"exit code 0"``."""
+        self.process.join(STOP_GRACE)
+        code = self.process.exitcode
+        if code is None:
+            return "unresponsive"
+        if code < 0:
+            with contextlib.suppress(ValueError):
+                return f"killed by {signal.Signals(-code).name}"
+            return f"killed by signal {-code}"
+        return f"exit code {code}"
+
+
+class _Pool:
+    """Worker processes that each run one task at a time, sent over their own pipe.
+
+    Not ``multiprocessing.Pool``: a Pool replaces a worker that died and loses its task, so the
+    study waits for it forever, and its ``terminate`` can then hang on SIGTERM. Here the parent
+    knows which task each worker runs and waits on the workers' pipes *and* their process
+    sentinels in its main thread: a worker that dies (killed, a segfault, the out-of-memory
+    killer, a plug-in's ``os._exit``) is seen at once; its task runs once more on a fresh worker,
+    and a task that loses its worker twice is a :class:`WorkerLostError` naming it. The parent
+    starts no thread, so Ctrl-C and SIGTERM always raise in its wait, and every worker is then
+    stopped (SIGTERM, SIGKILL after :data:`STOP_GRACE` seconds) before the exception goes on.
+    """
+
+    def __init__(self, start_method, n):
         import multiprocessing
 
-        ctx = multiprocessing.get_context(self.start_method)
+        self.ctx = multiprocessing.get_context(start_method)
+        self.n = n
+        self.workers = []
+
+    def _start(self, plugins):
+        # A signal while a worker is being started is handled once it is started and listed,
+        # so that the clean-up knows every process there is.
+        with interrupts.held():
+            self.workers.append(_Worker(self.ctx, plugins))
+
+    def run(self, tasks, progress):
+        from multiprocessing.connection import wait
+
         plugins = plugin_sources()
-        pool = None
+        queue = collections.deque(_ordered(tasks))
+        outcomes = {}
+        lost = {}  # task index -> how its workers ended
         try:
-            # A Ctrl-C inside Pool() would leave a worker, and us waiting for it: held until the
-            # pool is whole, the signal then raises here, where the pool is terminated.
-            with interrupts.held():
-                pool = ctx.Pool(n, initializer=_init_pool_worker, initargs=(plugins,))
-            pending = {
-                j: pool.apply_async(
-                    _execute, (plugins, tasks[j].fn, pickle.dumps(tasks[j].args), tasks[j].label)
-                )
-                for j in _ordered(tasks)
-            }
-            waiting = set(pending)
-            while waiting:
-                done = [j for j in waiting if pending[j].ready()]
-                for j in done:
-                    waiting.discard(j)
-                    if progress is not None:
-                        progress(tasks[j].runs)
-                if not done:
-                    time.sleep(0.02)
-            results = [_unwrap(pending[j].get()) for j in range(len(tasks))]
-            pool.close()
+            for _ in range(self.n):
+                self._start(plugins)
+            while len(outcomes) < len(tasks):
+                for w in self.workers:
+                    if w.task is None and queue:
+                        w.task = j = queue.popleft()
+                        t = tasks[j]
+                        # A worker that just died cannot take it: its sentinel says so below.
+                        with contextlib.suppress(OSError):
+                            w.conn.send((t.fn, pickle.dumps(t.args), t.label))
+                busy = [w.conn for w in self.workers if w.task is not None]
+                ready = set(wait(busy + [w.process.sentinel for w in self.workers], 0.5))
+                for w in list(self.workers):
+                    if w.conn not in ready and w.process.sentinel not in ready:
+                        continue
+                    reply = self._receive(w)
+                    if reply is not None:
+                        outcomes[w.task] = reply
+                        if progress is not None:
+                            progress(tasks[w.task].runs)
+                        w.task = None
+                    elif not w.process.is_alive() or w.process.sentinel in ready:
+                        self._replace(w, tasks, queue, outcomes, lost, plugins)
+            self._stop(polite=True)
         except BaseException:
-            # Interrupted (Ctrl-C, SIGTERM) or a task failed: stop the others at once.
-            if pool is not None:
-                pool.terminate()
+            # Interrupted (Ctrl-C, SIGTERM): stop every worker, whatever it is doing.
+            with interrupts.held():
+                self._stop(polite=False)
             raise
-        finally:
-            if pool is not None:
-                pool.join()
-        return results
+        return [_unwrap(outcomes[j]) for j in range(len(tasks))]
+
+    @staticmethod
+    def _receive(w):
+        if w.task is None:
+            return None
+        try:
+            return w.conn.recv() if w.conn.poll() else None
+        except (EOFError, OSError):
+            return None  # it died while it answered
+
+    def _replace(self, w, tasks, queue, outcomes, lost, plugins):
+        """Take a dead worker out; run its task again once, else record it as lost."""
+        how = w.death()
+        w.conn.close()
+        self.workers.remove(w)
+        j = w.task
+        if j is not None:
+            lost.setdefault(j, []).append(how)
+            if len(lost[j]) < 2:
+                queue.appendleft(j)  # once more, first, on a fresh worker
+            else:
+                outcomes[j] = ("error", WorkerLostError(
+                    f"{tasks[j].label}: its worker process died twice "
+                    f"({lost[j][0]}, then {lost[j][1]}); a law that ends its process "
+                    "(os._exit, a crash) or the out-of-memory killer does this"
+                ))  # fmt: skip
+        if queue and len(self.workers) < self.n:
+            self._start(plugins)
+
+    def _stop(self, polite):
+        workers, self.workers = self.workers, []
+        for w in workers:
+            with contextlib.suppress(OSError, ValueError):
+                if polite:
+                    w.conn.send(None)
+                else:
+                    w.process.terminate()
+        deadline = time.monotonic() + STOP_GRACE
+        for w in workers:
+            w.process.join(max(0.0, deadline - time.monotonic()))
+        for w in workers:
+            if w.process.is_alive():
+                w.process.kill()  # it ignored SIGTERM (a plug-in's handler) or hangs
+                w.process.join(STOP_GRACE)
+            w.conn.close()
+
+
+def _pool_worker(conn, plugins, parent):
+    """A :class:`_Pool` worker: run the tasks that come over ``conn`` until told to stop."""
+    # Interruption is the parent's business: it stops its workers on Ctrl-C (which a terminal
+    # also sends to the workers) or on its own SIGTERM. A forked worker is settled at the fork
+    # already (interrupts.forks_settled); this is for the spawn and forkserver start methods.
+    interrupts.settle_worker()
+    _load_plugins(plugins)
+    try:
+        while True:
+            # Waking up now and then: a parent killed outright (SIGKILL) sends no message, and
+            # its end of the pipe may live on in the other workers it forked.
+            while not conn.poll(1.0):
+                if os.getppid() != parent:
+                    return
+            message = conn.recv()
+            if message is None:
+                return
+            fn, payload, label = message
+            outcome = _execute(plugins, fn, payload, label)
+            try:
+                conn.send(outcome)
+            except Exception as exc:  # noqa: BLE001 - e.g. a result that does not pickle
+                conn.send(("error", ChunkError(f"{label} failed: {_one_line(exc)}")))
+    except (EOFError, OSError):
+        return  # the parent is gone
+    finally:
+        # Not Python's normal exit, which would wait for any non-daemon thread a plug-in left
+        # running; the results are sent already.
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(0)
 
 
 class DaskExecutor(Executor):
