@@ -26,6 +26,9 @@ import sys
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
+#: A worker process died on the same chunk twice (killed, crashed, or ended by a plug-in's
+#: ``os._exit``): one line naming the chunk, nothing written.
+EXIT_WORKER_LOST = 5
 EXIT_SIGINT = 130
 EXIT_SIGTERM = 143
 #: Standard output was closed by its reader. 128 + SIGPIPE is what a shell reports for ``cat``,
@@ -224,7 +227,13 @@ def backend(args):
     block (:func:`wmrctl.engines.execution.use_executor`); a Dask cluster is started on first use
     and stopped on the way out, interrupted or not. A bad or unavailable scheduler, or a task
     that failed, is one line (``CommandError``)."""
-    from ..engines.execution import ChunkError, SchedulerError, make_executor, use_executor
+    from ..engines.execution import (
+        ChunkError,
+        SchedulerError,
+        WorkerLostError,
+        make_executor,
+        use_executor,
+    )
 
     if not hasattr(args, "scheduler"):
         yield None
@@ -237,6 +246,8 @@ def backend(args):
     try:
         with use_executor(executor):
             yield executor
+    except WorkerLostError:
+        raise  # its own exit code (main)
     except (ChunkError, SchedulerError) as exc:
         raise CommandError(str(exc)) from None
 

@@ -1,7 +1,8 @@
 """The ``wmrctl`` command line: the parser, the dispatch and the signal handling.
 
 Exit codes are :mod:`wmrctl.cli.common`'s: 0 success; 2 bad input (one line on stderr, never a
-traceback); 3 a run that is not a result (its files are still written); 130 / 143 interrupted by
+traceback); 3 a run that is not a result (its files are still written); 5 a worker process was
+lost (one line naming its chunk, nothing written); 130 / 143 interrupted by
 SIGINT / SIGTERM (nothing written); 141 standard output closed by its reader (``| head``): a quiet
 exit, as a tool that SIGPIPE kills, after the output folder is complete.
 
@@ -19,6 +20,7 @@ controllers of a plug-in before the command runs, so that every command takes th
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 
 from . import bench, common, compare, montecarlo, report, scenario, sweep, tune
@@ -46,7 +48,8 @@ def build_parser():
         description="Trajectory-tracking controllers of differential-drive robots as "
         "python-control blocks: the paper's controller, its baselines and your own (--plugin).",
         epilog="exit codes: 0 ok, 2 bad input, 3 a run diverged or is not trustworthy "
-        "(status unstable or inaccurate), 130/143 interrupted, 141 stdout closed by its reader",
+        "(status unstable or inaccurate), 5 a worker process died twice on one chunk, "
+        "130/143 interrupted, 141 stdout closed by its reader",
     )
     # Before the command name (`wmrctl --plugin my.py compare`) and after it: two destinations,
     # since a subparser's default would otherwise overwrite what was given before the name.
@@ -98,8 +101,44 @@ def main(argv=None) -> int:
         sys.stdout.flush()
     except BrokenPipeError:
         _discard_stdout()
-        return common.EXIT_SIGPIPE
+        code = common.EXIT_SIGPIPE
+    if argv is None:
+        _exit_if_threads_remain(code)
     return code
+
+
+def _lingering_threads():
+    """Threads that Python's exit would wait for: not daemons, and not the idle workers of a
+    ``concurrent.futures`` thread pool (which its own exit hook stops)."""
+    import threading
+    from concurrent.futures import thread as futures_threads
+
+    pooled = set(getattr(futures_threads, "_threads_queues", {}))
+    return [
+        t for t in threading.enumerate()
+        if t is not threading.main_thread() and not t.daemon and t.is_alive() and t not in pooled
+    ]  # fmt: skip
+
+
+def _exit_if_threads_remain(code):
+    """End the process now when a thread would keep it alive: a plug-in that started a
+    non-daemon thread would otherwise hang the command at exit, its work done. Only for
+    :func:`main` run as the program (no ``argv``): a caller that passes ``argv`` owns its
+    process and its threads."""
+    import os
+
+    lingering = _lingering_threads()
+    if not lingering:
+        return
+    names = ", ".join(repr(t.name) for t in lingering)
+    common.warn(
+        f"wmrctl: warning: exiting without waiting for {len(lingering)} thread(s) left running "
+        f"({names}), started by a plug-in"
+    )
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    os._exit(code)
 
 
 def _discard_stdout():
@@ -132,6 +171,8 @@ def _main(argv) -> int:
     import threading
     import warnings
 
+    from ..engines.execution import WorkerLostError
+
     parser, runners = build_parser()
     args = _parse(parser, argv)
     errors = _user_errors()
@@ -157,6 +198,9 @@ def _main(argv) -> int:
     except errors as exc:
         common.warn(f"wmrctl: error: {exc}")
         code = EXIT_BAD_INPUT
+    except WorkerLostError as exc:
+        common.warn(f"wmrctl: error: {exc}")
+        code = common.EXIT_WORKER_LOST
     except _Terminated:
         common.warn("wmrctl: terminated")
         code = common.EXIT_SIGTERM

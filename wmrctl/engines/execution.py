@@ -54,6 +54,7 @@ import contextlib
 import contextvars
 import os
 import pickle
+import re
 import signal
 import sys
 import time
@@ -73,6 +74,7 @@ __all__ = [
     "WorkerLostError",
     "current_executor",
     "make_executor",
+    "parse_address",
     "plugin_sources",
     "use_executor",
 ]
@@ -496,9 +498,10 @@ class DaskExecutor(Executor):
 
     name = "dask"
 
-    def __init__(self, address=None, workers=None):
+    def __init__(self, address=None, workers=None, option="--scheduler"):
         _import_distributed()
-        self.address = address
+        self.address = None if address is None else parse_address(address, option)
+        self.option = option
         self.workers = None if workers is None else max(1, int(workers))
         self.client = None
         self.cluster = None
@@ -514,11 +517,17 @@ class DaskExecutor(Executor):
                 with interrupts.held(spawns=True):
                     self._start_local_cluster(distributed)
             else:
-                self.client = distributed.Client(self.address, timeout="10s")
+                # The client's own timeout bounds the TCP connection only, not the exchange
+                # that follows: asked first, a silent server or another protocol is one line.
+                _check_scheduler(self.address, self.option)
+                self.client = distributed.Client(self.address, timeout=f"{CONNECT_TIMEOUT}s")
         except (OSError, TimeoutError) as exc:
             self.close()
             where = self.address or "a LocalCluster"
-            raise SchedulerError(f"--scheduler: cannot connect to {where}: {exc}") from None
+            raise SchedulerError(f"{self.option}: cannot connect to {where}: {exc}") from None
+        except SchedulerError:
+            self.close()
+            raise
         return self.client
 
     def _start_local_cluster(self, distributed):
@@ -573,7 +582,9 @@ class DaskExecutor(Executor):
                 try:
                     outcomes.append(future.result())
                 except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker after the retries
-                    raise ChunkError(
+                    # KilledWorker: the chunk's workers died, as many times as Dask allows.
+                    lost = type(exc).__name__ == "KilledWorker"
+                    raise (WorkerLostError if lost else ChunkError)(
                         f"{tasks[j].label} failed on the cluster: {_one_line(exc)}"
                     ) from None
         except BaseException:
@@ -616,6 +627,71 @@ def _import_distributed():
         ) from None
 
 
+#: Seconds allowed to reach a ``tcp://`` scheduler and hear it answer as one.
+CONNECT_TIMEOUT = 10.0
+
+_ADDRESS = re.compile(r"tcp://(?P<host>\[[0-9A-Fa-f:.]+\]|[^\s:/\[\]]+):(?P<port>[^:/]*)")
+
+
+def parse_address(text, option="--scheduler"):
+    """``text`` as a ``tcp://HOST:PORT`` address, checked before any connection is tried.
+
+    Raises
+    ------
+    SchedulerError
+        One line naming ``option`` (the option or the environment variable) and the value:
+        no port, a port that is not a number in 1-65535, anything after the port.
+    """
+    text = str(text).strip()
+    match = _ADDRESS.fullmatch(text)
+    port = match["port"] if match else ""
+    if not (port.isascii() and port.isdigit() and 1 <= int(port) <= 65535):
+        raise SchedulerError(
+            f"{option}: expected tcp://HOST:PORT with PORT a number in 1-65535, got {text!r}"
+        )
+    return text
+
+
+def _check_scheduler(address, option):
+    """Connect to ``address``, shake hands and ask who it is, all within
+    :data:`CONNECT_TIMEOUT` seconds: a server that says nothing, speaks another protocol
+    (whose bytes Dask would read as a frame length of exabytes) or is a Dask worker is one line
+    naming the address."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def identity():
+        comm = await connect(address, timeout=CONNECT_TIMEOUT)
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()  # not close(), which may wait on a peer that reads nothing
+
+    async def bounded():
+        return await asyncio.wait_for(identity(), CONNECT_TIMEOUT)
+
+    try:
+        reply = asyncio.run(bounded())
+    except TimeoutError:
+        raise SchedulerError(
+            f"{option}: {address} did not answer as a Dask scheduler within {CONNECT_TIMEOUT:g} s"
+        ) from None
+    except OSError as exc:
+        raise SchedulerError(f"{option}: cannot connect to {address}: {_one_line(exc)}") from None
+    except Exception as exc:  # noqa: BLE001 - whatever a foreign protocol makes Dask raise
+        raise SchedulerError(
+            f"{option}: {address} is not a Dask scheduler (its answer is not Dask's "
+            f"protocol: {type(exc).__name__})"
+        ) from None
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if kind != "Scheduler":
+        raise SchedulerError(
+            f"{option}: {address} is not a Dask scheduler (it says it is {kind or 'unknown'})"
+        )
+
+
 def make_executor(scheduler=None, workers=None, start_method=None):
     """The executor of a ``--scheduler`` value.
 
@@ -632,16 +708,18 @@ def make_executor(scheduler=None, workers=None, start_method=None):
     SchedulerError
         For another spelling, or ``dask``/``tcp://`` without Dask installed.
     """
+    option = "--scheduler"
     if scheduler is None:
         scheduler = os.environ.get(SCHEDULER_ENV) or "local"
+        option = SCHEDULER_ENV
     text = str(scheduler).strip()
     if text == "local":
         return LocalExecutor(workers, start_method)
     if text == "dask":
         return DaskExecutor(None, workers)
-    if text.startswith("tcp://") and len(text) > len("tcp://"):
-        return DaskExecutor(text, workers)
-    raise SchedulerError(f"--scheduler: expected local, dask or tcp://HOST:PORT, got {text!r}")
+    if text.startswith("tcp://"):
+        return DaskExecutor(text, workers, option)  # its address is checked there first
+    raise SchedulerError(f"{option}: expected local, dask or tcp://HOST:PORT, got {text!r}")
 
 
 _CURRENT = contextvars.ContextVar("wmrctl_executor", default=None)
