@@ -10,11 +10,16 @@ Backends
 --------
 :class:`LocalExecutor` (the default)
     In-process for small work; a process pool of one worker per core when the work is above
-    a size threshold (``min_cost``) or when ``workers`` asks for one.
+    a size threshold (``min_cost``) or when ``workers`` asks for one. The pool (``_Pool``) knows
+    which task each worker runs: a worker that dies (killed, crashed, ended by a plug-in's
+    ``os._exit``) is replaced and its task runs once more; a task that loses its worker twice
+    is a :class:`WorkerLostError` naming it.
 :class:`DaskExecutor`
     A ``distributed.Client``: either a ``LocalCluster`` started on this machine (``"dask"``)
-    or an existing scheduler (``"tcp://HOST:PORT"``). Dask is the optional extra
-    ``wmrctl[dask]``; :func:`make_executor` says so in one line when it is missing.
+    or an existing scheduler (``"tcp://HOST:PORT"``, checked by :func:`parse_address` before
+    any connection; the scheduler must answer as one within :data:`CONNECT_TIMEOUT` seconds).
+    Dask is the optional extra ``wmrctl[dask]``; :func:`make_executor` says so in one line when
+    it is missing.
 
 A task's arguments are pickled once per task (a chunk carries its scenario and its case arrays
 once, not once per run). Workers load the plug-ins of the registered controllers again
@@ -34,8 +39,9 @@ one at a time, each slower; measured, two chunks in two threads of one process t
 long as one alone. :class:`DaskExecutor` warns (:class:`ThreadedWorkersWarning`) when a
 scheduler's workers have more threads.
 
-A task that raises is reported as one :class:`ChunkError` line naming the task (its controller
-and run numbers), not as a remote traceback. Bad input (a :class:`~wmrctl.scenario.ScenarioError`
+A task that raises (``SystemExit`` included: user code cannot end a worker that way) is
+reported as one :class:`ChunkError` line naming the task (its controller and run numbers), not
+as a remote traceback. Bad input (a :class:`~wmrctl.scenario.ScenarioError`
 and the like) is re-raised as it is. On an interruption (Ctrl-C, SIGTERM raised as an exception
 in the main thread) pending tasks are cancelled and the workers this process started are
 stopped before the exception propagates. Ctrl-C in a terminal reaches the workers of the pool

@@ -129,7 +129,8 @@ os.register_at_fork(
 def forks_settled():
     """Settle every process this process forks in the block at the fork (see the module).
 
-    For the whole life of a forked pool: its handler thread forks replacement workers too.
+    For the whole life of a forked pool: it forks replacement workers too, for workers that
+    died.
     """
     global _settling
     _settling += 1
