@@ -392,7 +392,7 @@ class _Pool:
                 for w in list(self.workers):
                     if w.conn not in ready and w.process.sentinel not in ready:
                         continue
-                    reply = self._receive(w)
+                    reply = self._receive(w, tasks)
                     if reply is not None:
                         outcomes[w.task] = reply
                         if progress is not None:
@@ -409,13 +409,17 @@ class _Pool:
         return [_unwrap(outcomes[j]) for j in range(len(tasks))]
 
     @staticmethod
-    def _receive(w):
+    def _receive(w, tasks):
+        """The worker's reply to its task, or None: no reply yet, or it died while replying."""
         if w.task is None:
             return None
         try:
             return w.conn.recv() if w.conn.poll() else None
         except (EOFError, OSError):
-            return None  # it died while it answered
+            return None
+        except Exception as exc:  # noqa: BLE001 - a reply that does not unpickle here
+            label = tasks[w.task].label
+            return ("error", ChunkError(f"{label} failed: its result: {_one_line(exc)}"))
 
     def _replace(self, w, tasks, queue, outcomes, lost, plugins):
         """Take a dead worker out; run its task again once, else record it as lost."""
