@@ -93,6 +93,10 @@ def main(argv=None) -> int:
     quietly with :data:`~wmrctl.cli.common.EXIT_SIGPIPE`, never a ``BrokenPipeError``
     traceback. Every command prints only after its output folder is in place, so the folder is
     complete whenever this happens.
+
+    Run as the program (``argv`` None), it ends the process itself, after one warning line,
+    when a thread that Python's exit would wait for is still running (a plug-in's): the command's
+    work is done and its code is returned to the shell, instead of a hang.
     """
     try:
         code = _main(argv)
