@@ -48,6 +48,7 @@ from scipy.optimize import brentq
 
 from ..controllers import params as P
 from ..controllers.spec import Linearization
+from ..core.exceptions import NoDesignError
 from ..core.plant import unicycle_jacobian, unicycle_step
 from ..core.posture import SIGNALS as ERROR_SIGNALS
 from ..core.posture import posture_error
@@ -593,6 +594,9 @@ def sampled_closed_loop(scenario, controller, times, dt, gain_scale=1.0, referen
     Returns
     -------
     numpy.ndarray, shape ([D,] P, 3 + n_z, 3 + n_z)
+        NaN at a dt where the controller has no design
+        (:class:`~wmrctl.core.exceptions.NoDesignError`, e.g. no stabilising LQR): a finding
+        about that dt (:func:`design_failures` says what), whose ρ is NaN.
     """
     reference = reference or reference_of(scenario)
     times = np.atleast_1d(np.asarray(times, dtype=float))
@@ -601,14 +605,55 @@ def sampled_closed_loop(scenario, controller, times, dt, gain_scale=1.0, referen
     out = []
     for step in np.atleast_1d(np.asarray(dt, dtype=float)):
         Ad, Bd = zoh(A, B, step)
-        lin = controller_model(scenario, controller, times, step, numeric=numeric)
+        try:
+            lin = controller_model(scenario, controller, times, step, numeric=numeric)
+        except NoDesignError:
+            out.append(None)
+            continue
         out.append(_close_sampled(Ad, Bd, lin, gain_scale))
+    shape = next((x.shape for x in out if x is not None), None)
+    if shape is None:
+        # No design at any of these dt: the size of the loop is the controller's own states'.
+        n = 3 + len(get_controller(controller).states)
+        shape = times.shape + (n, n)
+    out = [np.full(shape, np.nan) if x is None else x for x in out]
     return np.stack(out) if np.ndim(dt) else out[0]
 
 
+def design_failures(scenario, controller, times, dt, numeric=False):
+    """The sample times of ``dt`` at which the controller has no design, and why.
+
+    Returns
+    -------
+    dict
+        ``{dt: message}`` of each dt at which building the controller model at the points
+        ``times`` raises :class:`~wmrctl.core.exceptions.NoDesignError` (e.g. "no stabilising
+        LQR at dt = 10 s: ..."); empty if it exists everywhere.
+    """
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    found = {}
+    for step in np.atleast_1d(np.asarray(dt, dtype=float)):
+        try:
+            controller_model(scenario, controller, times, step, numeric=numeric)
+        except NoDesignError as exc:
+            found[float(step)] = str(exc)
+    return found
+
+
 def spectral_radius(M):
-    """Largest eigenvalue magnitude of each matrix of a stack."""
-    return np.max(np.abs(np.linalg.eigvals(M)), axis=-1)
+    """Largest eigenvalue magnitude of each matrix of a stack.
+
+    NaN for a matrix with a NaN entry (no design at that dt, :func:`sampled_closed_loop`), inf
+    for one that overflowed.
+    """
+    M = np.asarray(M, dtype=float)
+    finite = np.isfinite(M).all(axis=(-2, -1))
+    if finite.all():
+        return np.max(np.abs(np.linalg.eigvals(M)), axis=-1)
+    out = np.where(np.isnan(M).any(axis=(-2, -1)), np.nan, np.inf)
+    if finite.any():
+        out[finite] = np.max(np.abs(np.linalg.eigvals(M[finite])), axis=-1)
+    return out
 
 
 def rho_along(scenario, controller, times, dt, gain_scale=1.0, reference=None, numeric=False):
@@ -629,9 +674,11 @@ def stability_boundary(scenario, controller, times, dt_grid, gain_scale=1.0, ref
     Returns
     -------
     dt_star : float
-        NaN if ρ_max stays below 1 on the grid (or is above 1 at its start).
+        NaN if ρ_max stays below 1 on the grid (or is above 1 at its start, or has no value
+        below 1 before the crossing): no boundary found up to ``dt_grid[-1]``.
     rho_max : numpy.ndarray
-        ρ_max on ``dt_grid``.
+        ρ_max on ``dt_grid``; NaN at a dt where the controller has no design (e.g. no
+        stabilising LQR: :func:`design_failures`), which is neither side of the boundary.
     """
     reference = reference or reference_of(scenario)
     grid = np.asarray(dt_grid, dtype=float)
@@ -639,12 +686,23 @@ def stability_boundary(scenario, controller, times, dt_grid, gain_scale=1.0, ref
     above = np.flatnonzero(rho > 1.0)
     if above.size == 0 or above[0] == 0:
         return float("nan"), rho
+    # The bracket's lower end: the last dt before the crossing with a design (ρ < 1 there).
+    below = np.flatnonzero(rho[: above[0]] <= 1.0)
+    if below.size == 0:
+        return float("nan"), rho
 
     def excess(dt):
-        return float(np.max(rho_along(scenario, controller, times, dt, gain_scale, reference))) - 1
+        rho_dt = float(np.max(rho_along(scenario, controller, times, dt, gain_scale, reference)))
+        if np.isnan(rho_dt):
+            raise NoDesignError("no design inside the bracket", dt)
+        return rho_dt - 1.0
 
-    lo, hi = grid[above[0] - 1], grid[above[0]]
-    return float(brentq(excess, lo, hi, xtol=1e-12, rtol=1e-9)), rho
+    lo, hi = grid[below[-1]], grid[above[0]]
+    try:
+        return float(brentq(excess, lo, hi, xtol=1e-12, rtol=1e-9)), rho
+    except NoDesignError:
+        # A dt without a design inside the bracket: the crossing is not a boundary of ρ alone.
+        return float("nan"), rho
 
 
 def loop_error_map(scenario, controller, t, loop=None):

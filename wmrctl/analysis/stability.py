@@ -49,7 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.exceptions import DivergedError
+from ..core.exceptions import DivergedError, NoDesignError
 from ..core.trajectory import make_reference
 from ..registry import get_controller
 from ..scenario import with_overrides
@@ -339,14 +339,19 @@ def stability_boundary(scenario, controller, times, lo, hi, params=None, rtol=1e
     Returns
     -------
     float
-        dt* [s]; NaN if ρ_max − 1 does not change sign on [lo, hi].
+        dt* [s]; NaN if ρ_max − 1 does not change sign on [lo, hi], or if the controller has
+        no design at a dt of the search (:class:`~wmrctl.core.exceptions.NoDesignError`, e.g.
+        no stabilising LQR there: a finding about that dt, not a boundary of ρ).
     """
     from scipy.optimize import brentq
 
     def excess(dt):
         return max_rho(scenario, controller, dt, times, params) - 1.0
 
-    f_lo, f_hi = excess(lo), excess(hi)
-    if not (np.isfinite(f_lo) and f_lo < 0 < f_hi):
+    try:
+        f_lo, f_hi = excess(lo), excess(hi)
+        if not (np.isfinite(f_lo) and f_lo < 0 < f_hi):
+            return float("nan")
+        return float(brentq(excess, lo, hi, xtol=1e-12, rtol=rtol))
+    except NoDesignError:
         return float("nan")
-    return float(brentq(excess, lo, hi, xtol=1e-12, rtol=rtol))

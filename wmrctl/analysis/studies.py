@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..core.exceptions import NoDesignError
 from ..core.trajectory import _STILL_SPEED_SQ as STILL_SPEED_SQ
 from ..core.trajectory import make_reference
 from ..registry import controller_names, get_controller
@@ -68,6 +69,8 @@ GAIN_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
 QUICK_GAIN_SCALES = (0.5, 1.0, 2.0)
 #: The plant linearisation must match the analytic Jacobian to this [1/s, -].
 PLANT_TOLERANCE = 1e-6
+#: Largest sample time [s] of study 4's dt sweep: "no boundary found up to" this.
+DT_SEARCH_MAX = 10.0
 
 
 def _points(scenario, quick):
@@ -253,16 +256,23 @@ def closed_loop_study(scenario, folder, quick=False, controllers=None):
     v_ref, w_ref = np.broadcast_to(r.v, times.shape), np.broadcast_to(r.w, times.shape)
     dt = scenario.simulation.dt
     specs = _specs(controllers)
-    rows, summary, checks = [], {}, {}
+    rows, summary, checks, no_design = [], {}, {}, {}
     for spec in specs:
         c = spec.name
-        M = L.closed_loop_matrix(scenario, c, times)
-        if spec.linearization is not None:
-            Pa = L.sampled_closed_loop(scenario, c, times, dt)
-            Pn = L.sampled_closed_loop(scenario, c, times, dt, numeric=True)
-            checks[c] = max(L.match_eigenvalues(a, n) for a, n in zip(Pa, Pn, strict=True))
-        else:
-            checks[c] = float("nan")
+        try:
+            M = L.closed_loop_matrix(scenario, c, times)
+            if spec.linearization is not None:
+                Pa = L.sampled_closed_loop(scenario, c, times, dt)
+                Pn = L.sampled_closed_loop(scenario, c, times, dt, numeric=True)
+                checks[c] = max(L.match_eigenvalues(a, n) for a, n in zip(Pa, Pn, strict=True))
+            else:
+                checks[c] = float("nan")
+            residual = L.equilibrium_residual(scenario, c, times)
+        except NoDesignError as exc:
+            # No design at the scenario's dt (e.g. no stabilising LQR): a finding, said in the
+            # text; the controller has no loop to linearise here.
+            no_design[c] = str(exc)
+            continue
         lam = L.sorted_eigenvalues(M)
         wn, zeta = L.modes(lam)
         for j in range(lam.shape[1]):
@@ -288,9 +298,10 @@ def closed_loop_study(scenario, folder, quick=False, controllers=None):
                 "wn": (float(wn.min()), float(wn.max())),
                 "states": L.state_labels(c, scenario),
                 "notes": _notes(spec, scenario, times),
-                "equilibrium_residual": L.equilibrium_residual(scenario, c, times),
+                "equilibrium_residual": residual,
             }
-    table = pd.concat(rows, ignore_index=True)
+    columns = ["controller", "time", "v_ref", "w_ref", "mode", "real", "imag", "wn", "zeta"]
+    table = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(columns=columns)
     files = [_csv(table, folder, "closed_loop_eigenvalues.csv")]
     modes = pd.DataFrame(
         [
@@ -339,7 +350,7 @@ def closed_loop_study(scenario, folder, quick=False, controllers=None):
         f"{scenario.reference.kind} (frozen time, nominal plant)"
     )
     files.append(_save(fig, folder, "closed_loop_eigenvalues.png"))
-    return {"controllers": summary, "ct_check": checks, "files": files}
+    return {"controllers": summary, "ct_check": checks, "no_design": no_design, "files": files}
 
 
 # --------------------------------------------------------------------------------------------
@@ -447,11 +458,14 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
     times = _points(scenario, quick)
     reference = L.reference_of(scenario)
     dt0 = scenario.simulation.dt
-    grid = np.geomspace(min(0.005, dt0), 10.0, 25 if quick else 90)
+    grid = np.geomspace(min(0.005, dt0), DT_SEARCH_MAX, 25 if quick else 90)
     scales = QUICK_GAIN_SCALES if quick else GAIN_SCALES
     specs = _specs(controllers)
     rho_rows, bound_rows = [], []
     boundary, boundary_zoh, at_dt, at_dt_zoh, notes = {}, {}, {}, {}, {}
+    # {controller: {dt: message}}: the dt at which it has no design (e.g. no stabilising LQR),
+    # findings about those dt; their ρ is NaN and they are on neither side of a boundary.
+    no_design = {}
     for spec in specs:
         c = spec.name
         pts = _sweep_points(spec, times)
@@ -463,12 +477,18 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
             bound_rows.append({"controller": c, "gain_scale": g, "dt_star": dt_star})
             if g == 1.0:
                 boundary[c] = dt_star
+                no_design[c] = L.design_failures(scenario, c, pts, grid[np.isnan(rho)])
         boundary_zoh[c] = boundary[c]
         boundary[c] = _loop_boundary(scenario, c, times, boundary_zoh[c])
         at_dt_zoh[c] = float(np.max(L.rho_along(scenario, c, pts, dt0, 1.0, reference)))
-        stab = S.sampled_stability(scenario, c)
-        at_dt[c] = stab.worst[1] if stab is not None else float("nan")
-        notes[c] = _notes(spec, scenario, times)
+        try:
+            stab = S.sampled_stability(scenario, c)
+            at_dt[c] = stab.worst[1] if stab is not None else float("nan")
+            notes[c] = _notes(spec, scenario, times)
+        except NoDesignError as exc:
+            at_dt[c] = float("nan")
+            notes[c] = {}
+            no_design[c][float(dt0)] = str(exc)
     rho_table = pd.concat(rho_rows, ignore_index=True)
     bounds = pd.DataFrame(bound_rows)
     files = [
@@ -492,8 +512,12 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
                 k = int(round(t / dt))
                 if not 1 <= k < sc.n_samples - 1:
                     continue
-                rho_loop = S.spectral_radius(S.sampled_error_map(sc, c, k, loop=loop,
-                                                                 reference=ref_sc))  # fmt: skip
+                try:
+                    rho_loop = S.spectral_radius(S.sampled_error_map(sc, c, k, loop=loop,
+                                                                     reference=ref_sc))  # fmt: skip
+                except NoDesignError as exc:
+                    no_design[c][float(dt)] = str(exc)
+                    break
                 rho_zoh = float(L.rho_along(scenario, c, [k * dt], dt, 1.0, reference)[0])
                 check_rows.append(
                     {"controller": c, "dt": dt, "time": k * dt, "rho_loop": rho_loop,
@@ -512,7 +536,11 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
             continue
         for f in factors:
             dt = f * boundary[c]
-            growth, t, sep, statuses = perturbation_growth(scenario, c, dt, engine)
+            try:
+                growth, t, sep, statuses = perturbation_growth(scenario, c, dt, engine)
+            except NoDesignError as exc:
+                no_design[c][float(dt)] = str(exc)
+                continue
             predicted = "stable" if f < 1 else "unstable"
             observed = "stable" if growth < 1 else "unstable"
             confirm_rows.append(
@@ -542,7 +570,14 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
     small = check.loc[check["dt"] == dt0, "abs_diff"]
     return {
         "dt": dt0,
+        "dt_max": float(grid[-1]),
         "boundary": boundary,
+        "boundary_missing": {
+            c: _missing_boundary(boundary_zoh[c], float(grid[-1]), scenario)
+            for c in boundary
+            if not np.isfinite(boundary[c])
+        },
+        "no_design": {c: dict(sorted(d.items())) for c, d in no_design.items() if d},
         "boundary_zoh": boundary_zoh,
         "rho_at_dt": at_dt,
         "rho_zoh_at_dt": at_dt_zoh,
@@ -555,8 +590,26 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
     }
 
 
-def _dt_star_text(dt_star):
-    return f"dt* = {dt_star:.3g} s" if np.isfinite(dt_star) else "no dt* found"
+def _missing_boundary(dt_zoh, dt_max, scenario):
+    """Why the loop map's dt* is missing, for text: where it was searched and found none."""
+    if not np.isfinite(dt_zoh):
+        return f"no boundary found up to {dt_max:.4g} s"
+    text = f"no boundary found within 0.5–2 × the ZOH model's dt* = {dt_zoh:.4g} s"
+    if scenario.simulation.duration < 6.0 * dt_zoh:
+        # _loop_boundary needs points one searched sample from the start, two from the end.
+        text += f" (the {scenario.simulation.duration:g} s run is short for that search)"
+    return text
+
+
+def _dt_star_text(dt_star, up_to=DT_SEARCH_MAX):
+    return f"dt* = {dt_star:.3g} s" if np.isfinite(dt_star) else f"no dt* up to {up_to:g} s"
+
+
+def boundary_text(dt_star, up_to, digits=4):
+    """A boundary dt* for text: ``"0.1234 s"``, or ``"none found up to 10 s"`` (never "nan")."""
+    if np.isfinite(dt_star):
+        return f"{dt_star:.{digits}g} s"
+    return f"none found up to {up_to:.{digits}g} s"
 
 
 def _rho_figure(rho_table, bounds, boundary, dt0, scenario, names):
@@ -777,6 +830,9 @@ def summary_markdown(summary, prefix=""):
             f"{_g(d['dominant_zeta'][0])} … {_g(d['dominant_zeta'][1])} | {_g(d['min_zeta'])} | "
             f"{_g(c['ct_check'][name])} | {_g(d['equilibrium_residual'])} |"
         )
+    for name, why in c.get("no_design", {}).items():
+        lines.append(f"| {_label(name)} | {why} at the scenario's dt: no loop to linearise |"
+                     + " |" * 6)  # fmt: skip
     own = " ".join(
         d["notes"]["closed_loop"]
         for d in c["controllers"].values()
@@ -813,16 +869,22 @@ def summary_markdown(summary, prefix=""):
             agree = int(d["agrees"].sum())
             sims += f" — {agree} of {len(d)} agree with the prediction"
         else:
-            sims = "no boundary found"
+            sims = "no boundary found: no runs on either side of it"
+        # Summaries written before these keys existed searched up to 10 s.
+        dt_max = s.get("dt_max", DT_SEARCH_MAX)
+        loop = s["boundary"][name]
+        missing = s.get("boundary_missing", {}).get(name, f"none found up to {dt_max:g} s")
         lines.append(
             f"| {_label(name)} | {_g(s['rho_at_dt'][name], 6)} | "
-            f"{_g(s['boundary'][name], 4)} s | {_g(s['boundary_zoh'][name], 4)} s | {sims} |"
+            f"{boundary_text(loop, dt_max) if np.isfinite(loop) else missing} | "
+            f"{boundary_text(s['boundary_zoh'][name], dt_max)} | {sims} |"
         )
     bounds = s["bounds"]
+    dt_max = s.get("dt_max", DT_SEARCH_MAX)
     per_gain = "; ".join(
         f"{_label(n)}: "
         + ", ".join(
-            f"g = {r.gain_scale:g} → {_g(r.dt_star)} s"
+            f"g = {r.gain_scale:g} → {boundary_text(r.dt_star, dt_max, 3)}"
             for r in bounds[bounds["controller"] == n].itertuples()
         )
         for n in s["boundary"]
@@ -850,6 +912,34 @@ def summary_markdown(summary, prefix=""):
         "the two runs' errors over the final quarter / their initial separation (< 1: the "
         "perturbation decays, locally stable). "
         + _disagreement_note(conf, s["notes"])
+        + _no_design_note(s.get("no_design", {}))
         + _links(s["files"], prefix),
     ]
     return "\n".join(lines)
+
+
+def no_design_lines(no_design):
+    """One line per controller with a dt of no design: the first such dt's finding, and how
+    many dt of the study had none (``{controller: {dt: message}}``, study 4's ``no_design``)."""
+    out = []
+    for name, found in no_design.items():
+        first = next(iter(found.values()))
+        more = f" (and at {len(found) - 1} more dt of the study)" if len(found) > 1 else ""
+        out.append(f"{name}: {first}{more}")
+    return out
+
+
+def _no_design_note(no_design):
+    """A sentence on the dt at which a controller has no design, if any (a finding)."""
+    if not no_design:
+        return ""
+    parts = []
+    for name, found in no_design.items():
+        dts = ", ".join(f"{dt:.4g} s" for dt in found)
+        parts.append(f"{_label(name)} at dt = {dts} ({next(iter(found.values()))})")
+    return (
+        "**No design**: "
+        + "; ".join(parts)
+        + ". There the controller cannot be built (its ρ is left blank in the tables and "
+        "figures): a property of that dt, on neither side of a boundary. "
+    )

@@ -18,6 +18,7 @@ a run that is not a result (diverged, unstable, inaccurate) still writes its fil
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from . import common
@@ -167,16 +168,35 @@ def cmd_linearize(sub):
                 scenario, stage, quick=args.quick, engine=args.engine,
                 progress=common.progress(args.quiet), **extra,
             )  # fmt: skip
-        s = summary["sampled"]
-        for name, dt_star in s["boundary"].items():
-            print(
-                f"{name}: sampled loop, linearised about zero error, stable for "
-                f"dt < {dt_star:.4g} s (rho_max at dt = {s['dt']:g} s: {s['rho_at_dt'][name]:.6f})"
-            )
+        for line in boundary_lines(summary["sampled"]):
+            print(line)
         print(f"wrote {args.out}/ (README.md)")
         return common.EXIT_OK
 
     return run
+
+
+def boundary_lines(sampled):
+    """The terminal lines of study 4: each controller's boundary, then the dt of no design.
+
+    A missing boundary reads "no boundary found up to ... s" (never "dt < nan s"), and a ρ
+    that does not exist (no design at the scenario's dt) "n/a".
+    """
+    from ..analysis import studies
+
+    out = []
+    for name, dt_star in sampled["boundary"].items():
+        rho = sampled["rho_at_dt"][name]
+        rho_text = f"{rho:.6f}" if math.isfinite(rho) else "n/a"
+        if math.isfinite(dt_star):
+            where = f"stable for dt < {dt_star:.4g} s"
+        else:
+            where = sampled["boundary_missing"][name]
+        out.append(
+            f"{name}: sampled loop, linearised about zero error, {where} "
+            f"(rho_max at dt = {sampled['dt']:g} s: {rho_text})"
+        )
+    return out + studies.no_design_lines(sampled["no_design"])
 
 
 COMMANDS = (cmd_report, cmd_animate, cmd_linearize)

@@ -60,6 +60,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.exceptions import NoDesignError
 from ..scenario.schema import Pair, Section, Triple, _Check, _gt, key
 from .spec import Controller, Linearization, Tunable
 
@@ -150,13 +151,47 @@ def design_speed(v_ref, v_min):
 
 
 def dlqr_gain(v_ref, w_ref, weights, dt, v_min):
-    """K of one (v_r, w_r) with ``control.dlqr`` (the reference design), shape (2, 3)."""
+    """K of one (v_r, w_r) with ``control.dlqr`` (the reference design), shape (2, 3).
+
+    Raises
+    ------
+    wmrctl.core.exceptions.NoDesignError
+        If the ZOH model at this (v_r, w_r) and dt has no stabilising LQR gain.
+    """
+    v_d = design_speed(v_ref, v_min)
+    Ad, Bd = zoh(v_d, w_ref, dt)
+    weights = _check_weights(weights)
+    return _dlqr(Ad, Bd, np.diag(weights[:3]), np.diag(weights[3:]), v_d, w_ref, dt)
+
+
+def _dlqr(Ad, Bd, Q, R, v_design, w_ref, dt):
+    """``control.dlqr(Ad, Bd, Q, R)``'s K, or :class:`NoDesignError` naming the point and dt.
+
+    The ZOH error model loses stabilisability where sampling hides the e_x–e_y rotation:
+    w_r·dt a multiple of π (the pair's eigenvalues e^{±i w_r dt} meet on the unit circle), or
+    a stopped reference. The Riccati equation then has no stabilising solution; that is a
+    finding about the settings (no LQR at that dt), not a failure of the code.
+    """
     import control as ct
 
-    Ad, Bd = zoh(design_speed(v_ref, v_min), w_ref, dt)
-    weights = _check_weights(weights)
-    K, _, _ = ct.dlqr(Ad, Bd, np.diag(weights[:3]), np.diag(weights[3:]))
-    return np.asarray(K, dtype=float)
+    try:
+        K = np.asarray(ct.dlqr(Ad, Bd, Q, R)[0], dtype=float)
+    except (np.linalg.LinAlgError, ValueError):
+        K = None
+    if K is None or not np.isfinite(K).all():
+        v, w = float(v_design), float(w_ref)
+        turns = w * dt / np.pi
+        why = (
+            "; w_r·dt is a multiple of π, where sampling hides the e_x–e_y rotation"
+            if abs(turns) >= 0.5 and abs(turns - round(turns)) < 1e-3
+            else ""
+        )
+        raise NoDesignError(
+            f"no stabilising LQR at dt = {dt:.4g} s: the ZOH error model at v_r = {v:.4g} m/s, "
+            f"w_r = {w:.4g} rad/s (w_r·dt = {w * dt:.4g} rad) is not stabilisable{why}",
+            dt,
+        )
+    return K
 
 
 def _check_weights(weights):
@@ -226,18 +261,21 @@ class LqrSetup:
         return self._schedules[weights]
 
     def _solve(self, weights):
-        import control as ct
-
         w = _check_weights(weights)
         Q, R = np.diag(w[:3]), np.diag(w[3:])
-        Ad, Bd = zoh(design_speed(self.v_ref, self.v_min), self.w_ref, self.dt)
+        v_d = design_speed(self.v_ref, self.v_min)
+        Ad, Bd = zoh(v_d, self.w_ref, self.dt)
         step = max(1, round(ANCHOR_SPACING / self.dt))
         anchors = np.unique(np.r_[np.arange(0, self.times.size, step), self.times.size - 1])
-        K_anchor = np.stack([ct.dlqr(Ad[i], Bd[i], Q, R)[0] for i in anchors])
+
+        def dlqr(i):
+            return _dlqr(Ad[i], Bd[i], Q, R, v_d[i], self.w_ref[i], self.dt)
+
+        K_anchor = np.stack([dlqr(i) for i in anchors])
         nearest = np.abs(np.arange(self.times.size)[:, None] - anchors[None, :]).argmin(axis=1)
         K, ok = hewer(Ad, Bd, Q, R, K_anchor[nearest])
         for i in np.flatnonzero(~ok):
-            K[i] = ct.dlqr(Ad[i], Bd[i], Q, R)[0]
+            K[i] = dlqr(i)
         K[anchors] = K_anchor
         return K
 

@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from ..core.exceptions import NoDesignError
 from ..core.sensor import SENSOR_SIGNALS
 from ..registry import PluginError
 from .step import COMMON_SIGNALS
@@ -384,6 +385,8 @@ class Controller:
                 )
             try:
                 out = self.law(0.0, e, r, q, z, g, setup)
+            except NoDesignError:
+                raise  # a finding about the settings (no design at this dt), not a broken law
             except Exception as exc:
                 raise PluginError(f"controller {self.name!r}: law failed: {exc!r}") from None
             if not (isinstance(out, tuple) and len(out) == 3 and isinstance(out[2], Mapping)):
