@@ -12,6 +12,7 @@ on every controller are marked slow.
 """
 
 import math
+import pickle
 import re
 
 import numpy as np
@@ -25,8 +26,8 @@ from wmrctl.analysis import studies
 from wmrctl.cli.main import main
 from wmrctl.cli.report import boundary_lines
 from wmrctl.controllers import lqr
-from wmrctl.core.exceptions import NoDesignError
 from wmrctl.registry import get_controller
+from wmrctl.scenario.schema import NoDesignError, ScenarioError
 
 BUILTIN = ("fuzzy", "backstepping", "linear", "pure_pursuit", "lqr", "integral_backstepping")
 
@@ -133,6 +134,10 @@ def test_no_stabilising_lqr_is_a_finding_with_the_dt():
     with pytest.raises(NoDesignError, match=r"no stabilising LQR at dt = 10 s: .*w_r·dt") as info:
         lqr.dlqr_gain(1.0 * w, w, (1.0, 10.0, 1.0, 1.0, 1.0), 10.0, 0.05)
     assert info.value.dt == 10.0
+    # It crosses worker processes as itself (a ScenarioError: one line, exit 2 at the CLI).
+    again = pickle.loads(pickle.dumps(info.value))
+    assert isinstance(again, ScenarioError) and again.dt == 10.0
+    assert str(again) == str(info.value)
     # Away from the pathological dt the design is the one it always was.
     assert np.isfinite(lqr.dlqr_gain(1.0 * w, w, (1.0, 10.0, 1.0, 1.0, 1.0), 9.0, 0.05)).all()
 
@@ -227,6 +232,28 @@ def test_the_markdown_says_no_boundary_and_no_design_never_nan():
     assert "g = 1 → none found up to 10 s" in text
 
 
+def _fast_circle(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text(
+        'name = "fast circle"\n[simulation]\nduration = 6.0\ndt = 1.0\n'
+        '[reference]\nkind = "circle"\nradius = 1.0\nperiod = 2.0\n',
+        encoding="utf-8",
+    )
+    return path
+
+
+def test_simulate_without_an_lqr_design_at_the_scenario_dt_is_one_line(tmp_path, capsys):
+    """``wmrctl simulate`` of LQR on a circle sampled exactly at w_r·dt = π: exit 2, one line
+    "no stabilising LQR at dt = 1 s: ...", nothing written (was: a ``LinAlgError`` as
+    "law failed", or a ``ChunkError`` traceback)."""
+    out = tmp_path / "sim"
+    code = main(["simulate", str(_fast_circle(tmp_path)), "--controller", "lqr", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and "no stabilising LQR at dt = 1 s" in err[0], err
+    assert not out.exists()
+
+
 @pytest.mark.slow
 def test_linearize_on_the_issue_circle(tmp_path, capsys):
     """``wmrctl linearize`` on the issue's circle (r = 1 m, T = 20 s, 6 s), LQR only: exit 0,
@@ -254,12 +281,7 @@ def test_linearize_on_the_issue_circle(tmp_path, capsys):
 def test_linearize_with_no_lqr_at_the_scenario_dt(tmp_path, capsys):
     """A scenario sampled exactly where LQR has no design (w_r·dt = π): ``linearize`` still
     exits 0 and says so in one line; study 3 and 4 record it instead of crashing."""
-    path = tmp_path / "p.toml"
-    path.write_text(
-        'name = "fast circle"\n[simulation]\nduration = 6.0\ndt = 1.0\n'
-        '[reference]\nkind = "circle"\nradius = 1.0\nperiod = 2.0\n',
-        encoding="utf-8",
-    )
+    path = _fast_circle(tmp_path)
     out = tmp_path / "lin"
     code = main(["linearize", str(path), "--quick", "--controllers", "lqr", "--out", str(out)])
     r = capsys.readouterr()

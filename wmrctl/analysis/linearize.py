@@ -48,12 +48,12 @@ from scipy.optimize import brentq
 
 from ..controllers import params as P
 from ..controllers.spec import Linearization
-from ..core.exceptions import NoDesignError
 from ..core.plant import unicycle_jacobian, unicycle_step
 from ..core.posture import SIGNALS as ERROR_SIGNALS
 from ..core.posture import posture_error
 from ..core.trajectory import make_reference
 from ..registry import get_controller
+from ..scenario.schema import NoDesignError
 from ..systems import blocks
 from . import stability as S
 from .stability import nominal  # noqa: F401  (part of this module's API)

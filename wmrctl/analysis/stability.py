@@ -49,10 +49,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.exceptions import DivergedError, NoDesignError
+from ..core.exceptions import DivergedError
 from ..core.trajectory import make_reference
 from ..registry import get_controller
 from ..scenario import with_overrides
+from ..scenario.schema import NoDesignError
 from ..systems.diagram import closed_loop
 
 #: ρ above 1 + this counts as unstable. Finite-difference Jacobians are accurate to ~1e-6; a loop

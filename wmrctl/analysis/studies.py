@@ -49,12 +49,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..core.exceptions import NoDesignError
 from ..core.trajectory import _STILL_SPEED_SQ as STILL_SPEED_SQ
 from ..core.trajectory import make_reference
 from ..registry import controller_names, get_controller
 from ..reporting import plots
 from ..scenario import with_overrides
+from ..scenario.schema import NoDesignError
 from ..systems.diagram import closed_loop
 from . import linearize as L
 from . import stability as S

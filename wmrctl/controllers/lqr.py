@@ -60,8 +60,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.exceptions import NoDesignError
-from ..scenario.schema import Pair, Section, Triple, _Check, _gt, key
+from ..scenario.schema import NoDesignError, Pair, Section, Triple, _Check, _gt, key
 from .spec import Controller, Linearization, Tunable
 
 #: Seconds between the samples where the schedule calls ``control.dlqr`` itself; the others

@@ -47,9 +47,9 @@ from typing import Any
 
 import numpy as np
 
-from ..core.exceptions import NoDesignError
 from ..core.sensor import SENSOR_SIGNALS
 from ..registry import PluginError
+from ..scenario.schema import NoDesignError
 from .step import COMMON_SIGNALS
 
 __all__ = ["Context", "Controller", "Linearization", "Tunable", "gain_keys"]

@@ -92,6 +92,24 @@ class ScenarioError(ValueError):
         )
 
 
+class NoDesignError(ScenarioError):
+    """A controller has no design at these settings, e.g. no stabilising LQR gain at this dt.
+
+    A finding about the settings (the sampled design model is not stabilisable there), not a
+    failure of the code: the linearisation studies record it at that dt, and a run at the
+    scenario's own dt is refused in one line like any other invalid scenario (it is a
+    :class:`ScenarioError`). ``dt`` is the sample time [s] it was found at.
+    """
+
+    def __init__(self, message: str, dt: float = float("nan")) -> None:
+        super().__init__(message)
+        self.dt = float(dt)
+
+    def __reduce__(self):
+        # Through a worker process's pickle: the message and the dt, not the formatted text.
+        return (type(self), (self.problem, self.dt))
+
+
 # --------------------------------------------------------------------------------------------------
 # Field schema: units, descriptions, domain checks
 
