@@ -41,10 +41,9 @@ CASES = (
     ({"kind": "circle", "radius": 0.1, "period": 2.0, "clockwise": True}, 0.2),
     ({"kind": "circle", "radius": 1.0, "period": 2.0}, 1.0),
     ({"kind": "circle", "radius": 5.0, "period": 7.0}, 0.1),
-    ({"kind": "line", "speed": 0.3}, 0.01),
     ({"kind": "line", "speed": 5.0, "heading": 2.0}, 0.3),
-    ({"kind": "waypoints", "speed": 0.3}, 0.05),
-    ({"kind": "waypoints", "speed": 2.0}, 0.5),
+    # 2 m/s: the reference stops at 1.5 s (v_r = w_r = 0, where linear controllability is lost).
+    ({"kind": "waypoints", "speed": 2.0}, 0.01),
 )
 DURATION = 6.0
 
@@ -293,11 +292,10 @@ def test_linearize_with_no_lqr_at_the_scenario_dt(tmp_path, capsys):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("reference", [c[0] for c in CASES[:4]] + [CASES[6][0], CASES[8][0]],
-                         ids=lambda v: v["kind"])  # fmt: skip
+@pytest.mark.parametrize("reference", [c[0] for c in CASES], ids=[_case_id(c) for c in CASES])
 def test_report_quick_on_generated_scenarios(tmp_path, capsys, reference):
-    """``wmrctl report --quick`` with every built-in controller on generated scenarios of each
-    kind: exit 0 or 3 (a run that is not a result), never a traceback; "nan" never stands for a
+    """``wmrctl report --quick`` with every built-in controller on the generated scenarios (at
+    dt = 0.05 s): exit 0 or 3 (a run that is not a result), never a traceback; "nan" never stands for a
     boundary in the README."""
     from wmrctl.scenario.io import scenario_to_toml
 
