@@ -295,8 +295,8 @@ def test_linearize_with_no_lqr_at_the_scenario_dt(tmp_path, capsys):
 @pytest.mark.parametrize("reference", [c[0] for c in CASES], ids=[_case_id(c) for c in CASES])
 def test_report_quick_on_generated_scenarios(tmp_path, capsys, reference):
     """``wmrctl report --quick`` with every built-in controller on the generated scenarios (at
-    dt = 0.05 s): exit 0 or 3 (a run that is not a result), never a traceback; "nan" never stands for a
-    boundary in the README."""
+    dt = 0.05 s): exit 0 or 3 (a run that is not a result), never a traceback; "nan" never
+    stands for a boundary in the README."""
     from wmrctl.scenario.io import scenario_to_toml
 
     path = tmp_path / "s.toml"
