@@ -43,6 +43,7 @@ from ..registry import default_controllers, get_controller, resolve_names
 from ..scenario import with_overrides
 
 __all__ = [
+    "DISTRIBUTION_METRICS",
     "FIGURE_METRICS",
     "configure",
     "STATISTICS",
@@ -79,6 +80,11 @@ FIGURE_METRICS = (
     "effort_v",
     "effort_w",
 )
+
+#: Metrics of the distributions figure: those of the table but max |·|, which on these runs is
+#: the initial offset (the largest error is at t = 0), the same for every controller on the
+#: same cases: a panel of identical boxes says nothing about the controllers.
+DISTRIBUTION_METRICS = tuple(m for m in FIGURE_METRICS if not m.startswith("maxabs_"))
 
 _FLOAT_FORMAT = "%.10g"
 _SIGNAL_UNITS = {"e_x": "m", "e_y": "m", "err_x": "m", "err_y": "m", "e_theta": "rad"}
@@ -388,13 +394,14 @@ def format_summary(study, metrics=FIGURE_METRICS) -> str:
     return "\n".join(lines)
 
 
-def distribution_figure(study, metrics=FIGURE_METRICS):
+def distribution_figure(study, metrics=DISTRIBUTION_METRICS):
     """Box plots of the metric distributions, the controllers side by side in each panel.
 
     Each box spans p25-p75 with the median line, whiskers at p5 and p95, and a diamond at the
     mean. Runs that diverged are left out and counted over their box ("n div"). A run that
-    never settles (settling time inf) is drawn at the run's duration and counted ("n ∞"):
-    leaving it out would put the box's median below the table's, which ranks it last. The
+    never settles (settling time inf) is left out of the box and the mean too and counted over
+    the box ("n never settled"): drawn at the run's duration it entered the box and the mean as
+    if it had settled then, where ``summary.csv`` says inf. The
     boxes are labelled with the controllers' registered names (what ``--controllers`` takes)
     and coloured as in every other figure (:func:`wmrctl.reporting.plots.style`); the legend
     gives their labels.
@@ -424,10 +431,10 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
             mine = runs["controller"] == c
             v = runs.loc[mine & (runs["status"] == "ok"), metric].to_numpy(dtype=float)
             never = int(np.isinf(v).sum())
-            data.append(np.where(np.isinf(v), duration, v))
+            data.append(v[np.isfinite(v)])
             diverged = int(mine.sum()) - v.size
             note = [f"{diverged} div"] if diverged else []
-            note += [f"{never} ∞"] if never else []
+            note += [f"{never} never\nsettled"] if never else []
             notes.append("\n".join(note))
         box = ax.boxplot(
             [d if d.size else [np.nan] for d in data],
@@ -452,7 +459,7 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
         if any(notes):
             # Counts at the top of the panel, over their box, in room made above the data.
             lo, hi = ax.get_ylim()
-            ax.set_ylim(lo, hi + 0.18 * (hi - lo))
+            ax.set_ylim(lo, hi + 0.26 * (hi - lo))
             at_top = blended_transform_factory(ax.transData, ax.transAxes)
             for i, note in enumerate(notes, start=1):
                 if note:
@@ -475,10 +482,10 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
     sc = study.scenario
     fig.suptitle(
         f"Monte Carlo robustness: {sc.montecarlo.runs} cases (seed {sc.montecarlo.seed}) of "
-        f"scenario {sc.name}, {_every(len(controllers))} on the same cases\n"
+        f"scenario {plots.text(sc.name)}, {_every(len(controllers))} on the same cases\n"
         + _ranges_short(sc, study.cases)
-        + f"\n(n div over a box: n diverged runs, left out; n ∞: n runs that never settle, "
-        f"drawn at {duration:g} s)",
+        + "\n(over a box: n div = n runs diverged; n never settled = n runs that never enter "
+        f"the band in {duration:g} s, inf in summary.csv; both left out of the box and the mean)",
         fontsize=9,
     )
     return fig

@@ -198,7 +198,7 @@ def comparison_figure(results, title=None):
             ax_err.semilogy(ts["time"], np.maximum(err, 1e-6), label=label, **style)
             ax_lat.plot(ts["time"].to_numpy()[1:], lateral_speed(ts), label=label, **style)
         ax_path.set_aspect("equal", adjustable="datalim")
-        ax_path.set_title(get_controller(controller).label)
+        ax_path.set_title(plots.label(controller))
         for ax, xlabel, ylabel in (
             (ax_path, "x [m]", "y [m]"),
             (ax_err, "time [s]", "position error |q_ref − q| [m]"),
@@ -215,7 +215,8 @@ def comparison_figure(results, title=None):
     fig.suptitle(
         title
         or (
-            f"Kinematic vs MuJoCo plant, {scenario.name}: Δ = {scenario.plant.uncertainty:g}, "
+            f"Kinematic vs MuJoCo plant, {plots.text(scenario.name)}: "
+            f"Δ = {scenario.plant.uncertainty:g}, "
             f"d(t) {scenario.disturbance.kind}, floor friction {mj.floor_friction:g}, "
             f"servo gain {mj.servo_gain:g} N·m·s/rad"
         )

@@ -53,6 +53,7 @@ from ..core.trajectory import _STILL_SPEED_SQ as STILL_SPEED_SQ
 from ..core.trajectory import make_reference
 from ..registry import controller_names, get_controller
 from ..reporting import plots
+from ..reporting.text import markdown
 from ..scenario import with_overrides
 from ..systems.diagram import closed_loop
 from . import linearize as L
@@ -91,7 +92,13 @@ def _specs(controllers):
 
 
 def _label(controller):
-    return get_controller(controller).label
+    # For figures: a plug-in's label is the user's text, never mathtext.
+    return plots.label(controller)
+
+
+def _md_label(controller):
+    # For the README: the label as literal Markdown.
+    return markdown(get_controller(controller).label)
 
 
 def _colour(controller):
@@ -687,7 +694,7 @@ def run_all(scenario, folder, quick=False, engine="interconnect", progress=None,
     say("study 4: sampled data")
     out["sampled"] = sampled_data_study(scenario, folder, quick, engine, controllers)
     (folder / "README.md").write_text(
-        f"# Linearisation studies: {scenario.name}\n\n" + summary_markdown(out) + "\n",
+        f"# Linearisation studies: {markdown(scenario.name)}\n\n" + summary_markdown(out) + "\n",
         encoding="utf-8",
     )
     return out
@@ -711,7 +718,7 @@ def _disagreement_note(confirm, notes):
     if not len(confirm) or confirm["agrees"].all():
         return ""
     bad = confirm[~confirm["agrees"]]
-    runs = ", ".join(f"{_label(r.controller)} at {r.factor:g}·dt*" for r in bad.itertuples())
+    runs = ", ".join(f"{_md_label(r.controller)} at {r.factor:g}·dt*" for r in bad.itertuples())
     text = f"**Disagreements**: {runs}. "
     for name in dict.fromkeys(bad["controller"]):
         why = notes.get(name, {}).get("disagreement")
@@ -815,12 +822,12 @@ def summary_markdown(summary, prefix=""):
         else:
             sims = "no boundary found"
         lines.append(
-            f"| {_label(name)} | {_g(s['rho_at_dt'][name], 6)} | "
+            f"| {_md_label(name)} | {_g(s['rho_at_dt'][name], 6)} | "
             f"{_g(s['boundary'][name], 4)} s | {_g(s['boundary_zoh'][name], 4)} s | {sims} |"
         )
     bounds = s["bounds"]
     per_gain = "; ".join(
-        f"{_label(n)}: "
+        f"{_md_label(n)}: "
         + ", ".join(
             f"g = {r.gain_scale:g} → {_g(r.dt_star)} s"
             for r in bounds[bounds["controller"] == n].itertuples()

@@ -718,7 +718,7 @@ def map_panels(sweep, metric="rmse_ss_pos", norm=None):
     width = max(40, int(15 * fig.get_figwidth()))
     fig.suptitle(
         "\n".join(textwrap.wrap(
-            f"{what} [{unit}] ({metric}), scenario {sweep.scenario.name}", width=width
+            f"{what} [{unit}] ({metric}), scenario {plots.text(sweep.scenario.name)}", width=width
         ) + textwrap.wrap(stat_text, width=width)),
         fontsize=9,
     )  # fmt: skip

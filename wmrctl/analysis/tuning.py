@@ -739,7 +739,7 @@ def convergence_figure(results):
     kinds = ([], [], [])
     for r in results:
         h = r.history
-        name = get_controller(r.controller).label
+        name = plots.label(r.controller)
         style = plots.style(r.controller)
         color = style["color"]
         (cand,) = ax.semilogy(h["evaluation"], h["objective"], ".", color=color, alpha=0.3,
@@ -788,7 +788,7 @@ def convergence_figure(results):
     # candidates of the first generations (they scatter over the whole height).
     fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=7, frameon=False)
     which = (
-        f"the {get_controller(results[0].controller).label} controller"
+        f"the {plots.label(results[0].controller)} controller"
         if len(results) == 1
         else f"{'both' if len(results) == 2 else len(results)} controllers "
         "(same objective, budget and training set)"
@@ -796,7 +796,7 @@ def convergence_figure(results):
     ax.set_title(
         f"Tuning of {which}\nbudget {s['budget']}, seed {s['seed']}, "
         f"{_plural(s['training_runs'], 'training case')} (seed {s['training_seed']}) of "
-        f"{results[0].base.name}" + ("".join(f"\n({h})" for h in hidden)),
+        f"{plots.text(results[0].base.name)}" + ("".join(f"\n({h})" for h in hidden)),
         fontsize=10,
     )
     return fig

@@ -30,6 +30,7 @@ import numpy as np
 from .. import __version__
 from ..analysis.tuning import Objective
 from ..registry import get_controller
+from ..reporting.text import markdown
 from .bootstrap import LEVEL
 
 __all__ = [
@@ -222,14 +223,14 @@ def _leaderboard_md(result) -> str:
     cases = sorted({suite.family(f).runs for f in result.families})
     case_text = "/".join(str(c) for c in cases)
     lines = [
-        f"# Leaderboard: suite {suite.name}, version {suite.version}",
+        f"# Leaderboard: suite {markdown(suite.name)}, version {markdown(suite.version)}",
         "",
-        suite.description.strip(),
+        markdown(suite.description),
         "",
     ]
     if s["tune"]:
         lines += [
-            f"Every controller was tuned on the training family ({train.description}; "
+            f"Every controller was tuned on the training family ({markdown(train.description)}; "
             f"{train.runs} Monte Carlo cases, seed {train.seed}) by differential evolution with "
             f"the same objective, {obj.text()}, the same budget of **{s['budget']} candidate "
             f"evaluations**, {s['population']} per generation, and the same optimiser seed "
@@ -267,7 +268,10 @@ def _leaderboard_md(result) -> str:
             "Every pair of controllers is distinguishable (no pairwise interval contains 1)."
         )
     if result.skipped:
-        lines += [""] + [f"**Skipped family** {f}: {why}." for f, why in result.skipped.items()]
+        lines += [""] + [
+            f"**Skipped family** {markdown(f)}: {markdown(why)}."
+            for f, why in result.skipped.items()
+        ]
     lines += ["", "## Gains scored", "", "| controller | parameters |", "|---|---|"]
     for c in result.controllers:
         t = result.tuned[c]
@@ -288,7 +292,7 @@ def _leaderboard_md(result) -> str:
             if row["diverged"]:
                 text += f", {int(row['diverged'])} div"
             cells.append(f"**{text}**" if row["best"] else text)
-        lines.append(f"| {f} | " + " | ".join(cells) + " |")
+        lines.append(f"| {markdown(f)} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "Ratio of each controller's family score to the family's best (bold: the best), with "
@@ -298,12 +302,16 @@ def _leaderboard_md(result) -> str:
         "| family | description |",
         "|---|---|",
     ]
-    lines += [f"| {f.name} | {f.description} |" for f in (suite.training, *suite.families)]
+    lines += [
+        f"| {markdown(f.name)} | {markdown(f.description)} |"
+        for f in (suite.training, *suite.families)
+    ]
     lines += [
         "",
         "## Versions",
         "",
-        f"wmrctl {__version__}; suite {suite.name} version {suite.version}; controllers: "
+        f"wmrctl {__version__}; suite {markdown(suite.name)} version {markdown(suite.version)}; "
+        "controllers: "
         + ", ".join(f"{c} {get_controller(c).version}" for c in result.controllers)
         + ". Two results compare only for the same suite version and controller versions "
         "(`wmrctl.bench.compare_manifests`).",
@@ -341,7 +349,7 @@ def ranking_figure(result):
             ax.text(j, i, "∞" if not np.isfinite(v) else f"{v:.2f}", ha="center", va="center",
                     fontsize=7, color="white" if dark else "black")  # fmt: skip
     ax.set_xticks(range(len(order)), order, rotation=30, ha="right", rotation_mode="anchor")
-    ax.set_yticks(range(len(fams)), fams)
+    ax.set_yticks(range(len(fams)), [plots.text(f) for f in fams])
     ax.set_xlabel("controller (ranked)")
     ax.set_ylabel("held-out family")
     ax.set_title("family score / best of the family [–]", fontsize=10)
@@ -366,7 +374,8 @@ def ranking_figure(result):
     s = result.settings
     how = f"tuned with budget {s['budget']} each" if s["tune"] else "not tuned (--no-tune)"
     fig.suptitle(
-        f"wmrctl bench: suite {result.suite.name} v{result.suite.version}, "
+        f"wmrctl bench: suite {plots.text(result.suite.name)} "
+        f"v{plots.text(result.suite.version)}, "
         f"{len(order)} controllers {how}, {len(fams)} held-out families", fontsize=11,
     )  # fmt: skip
     return fig

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from ..registry import get_controller, paper_roles
+from .text import code, markdown
 
 __all__ = ["BenchClaims", "BenchReportError", "bench_claims", "bench_section"]
 
@@ -247,16 +248,17 @@ def bench_section(folder, source, claims=None) -> tuple[str, BenchClaims]:
     for name, dest in (("ranking.png", RANKING), ("leaderboard.md", LEADERBOARD)):
         if (source / name).is_file():
             shutil.copyfile(source / name, folder / dest)
-    label = {r: get_controller(r).label for r in (c.proposed, c.baseline)}
+    label = {r: markdown(get_controller(r).label) for r in (c.proposed, c.baseline)}
     fam = c.families
     verdicts = ("better", "worse", "not distinguishable")
     counts = {v: int((fam["verdict"] == v).sum()) for v in verdicts}
     ratio, lo, hi = c.overall
     heading = "equal tuning" if c.tuned else "the suite's gains"
     lines = [
-        f"\n## The claims under {heading}: bench {c.suite} (version {c.suite_version})",
+        f"\n## The claims under {heading}: bench {markdown(c.suite)} (version "
+        f"{markdown(c.suite_version)})",
         "",
-        f"*From the bench result `{source.name}` ({c.condition}; "
+        f"*From the bench result {code(source.name)} ({markdown(c.condition)}; "
         f"[leaderboard]({LEADERBOARD})). `wmrctl report` does not re-run it.*",
         "",
         f"Overall, the proposed controller ({label[c.proposed]}, `{c.proposed}`) ranks "
@@ -275,7 +277,7 @@ def bench_section(folder, source, claims=None) -> tuple[str, BenchClaims]:
     ]
     for r in fam.itertuples(index=False):
         lines.append(
-            f"| {r.family} | {_g(r.proposed_score, 4)} | {_g(r.baseline_score, 4)} | "
+            f"| {markdown(r.family)} | {_g(r.proposed_score, 4)} | {_g(r.baseline_score, 4)} | "
             f"{_g(r.ratio)} [{_g(r.ratio_lo)}, {_g(r.ratio_hi)}] | {r.verdict} | "
             f"{r.proposed_diverged} / {r.baseline_diverged} | "
             f"{_mm(r.proposed_rmse_ss_pos)} / {_mm(r.baseline_rmse_ss_pos)} |"

@@ -63,6 +63,7 @@ from ..engines.simulate import metrics_table
 from ..registry import get_controller, paper_roles
 from ..scenario import SECTIONS, scenario_to_toml, with_overrides
 from . import figures, plots
+from .text import markdown, table_cell
 
 #: Below this steady-state error [m] the error counts as zero.
 ZERO_TOLERANCE_M = 1e-3
@@ -307,7 +308,9 @@ def assess_claims(results, provisional="", baseline=None):
     runs = as_runs(results)
     roles = paper_roles()
     pr, bl = runs[roles["proposed"]], runs[baseline or roles["baseline"]]
-    vs = f"({plots.label(pr.controller)} vs {plots.label(bl.controller)})"
+    # Raw labels: the claims are terminal text, escaped where they become Markdown.
+    lab = {r.controller: get_controller(r.controller).label for r in (pr, bl)}
+    vs = f"({lab[pr.controller]} vs {lab[bl.controller]})"
     if not (pr.ok and bl.ok):
         why = "; ".join(f"{r.controller}: {r.message}" for r in (pr, bl) if not r.ok)
         return [
@@ -348,7 +351,7 @@ def assess_claims(results, provisional="", baseline=None):
     frac = pr.scenario.metrics.steady_fraction
     evidence = (
         f"largest |error| over the final {frac:.0%} of the run, x: {_fmt(ss_p[0], 'm')}, "
-        f"y: {_fmt(ss_p[1], 'm')} ({plots.label(bl.controller)} {_fmt(ss_b[0], 'm')}, "
+        f"y: {_fmt(ss_p[1], 'm')} ({lab[bl.controller]} {_fmt(ss_b[0], 'm')}, "
         f"{_fmt(ss_b[1], 'm')}); steady-state RMS x: {_fmt(pr.metrics['rmse_ss_err_x'], 'm')}, "
         f"y: {_fmt(pr.metrics['rmse_ss_err_y'], 'm')}; zero means below "
         f"{ZERO_TOLERANCE_M * 1e3:g} mm"
@@ -384,7 +387,7 @@ def opponent_table(results, claims, provisional=""):
         rows.append(f"| {_header(name)} | " + " | ".join(mine[c] for c in CLAIMS) + " |")
         moved = [f"{c}: {base[c]} → {mine[c]}" for c in CLAIMS if mine[c] != base[c]]
         if moved:
-            changes.append(f"against {plots.label(name)} (`{name}`): " + "; ".join(moved))
+            changes.append(f"against {_label(name)} (`{name}`): " + "; ".join(moved))
     text = "\n".join(rows) + "\n\n"
     if changes:
         text += "Verdicts that depend on the opponent: " + "; ".join(changes) + "."
@@ -487,22 +490,38 @@ def _value_text(value):
 def scenario_table(scenario):
     """Markdown table of every key of every section: value, unit, meaning."""
     lines = ["| section | key | value | unit | meaning |", "|---|---|---|---|---|"]
-    lines.append(f"| | name | {_cell(scenario.name)} | | scenario name |")
+    lines.append(f"| | name | {markdown(scenario.name)} | | scenario name |")
     for name in SECTIONS:
         obj = getattr(scenario, name)
         for f in dataclasses.fields(obj):
             meta = f.metadata
-            value = _cell(_value_text(getattr(obj, f.name)))
+            value = _value_cell(getattr(obj, f.name))
             lines.append(
-                f"| [{name}] | {f.name} | {value} | {meta.get('unit', '')} | "
-                f"{meta.get('doc', '')} |"
+                f"| [{name}] | {f.name} | {value} | {_cell(meta.get('unit', ''))} | "
+                f"{_cell(meta.get('doc', ''))} |"
             )
     return "\n".join(lines)
 
 
 def _cell(text) -> str:
-    """``text`` safe inside a markdown table cell (one line, no column breaks)."""
-    return " ".join(str(text).split()).replace("|", "\\|")
+    """Composed Markdown safe inside a table cell (one line, no column breaks); user text in it
+    is already escaped by :func:`wmrctl.reporting.text.markdown`."""
+    return table_cell(text)
+
+
+def _value_cell(value) -> str:
+    """A scenario value in a table cell: numbers as they are, text (a plug-in section's string
+    keys are the user's) escaped."""
+    text = _value_text(value)
+    has_text = isinstance(value, str) or (
+        isinstance(value, tuple) and any(isinstance(v, str) for v in value)
+    )
+    return markdown(text) if has_text else _cell(text)
+
+
+def _label(name) -> str:
+    """A controller's label as Markdown (a plug-in's label is the user's text)."""
+    return markdown(get_controller(name).label)
 
 
 def _module_path(spec) -> str:
@@ -531,9 +550,9 @@ def controllers_text(scenario, runs) -> list[str]:
         spec = get_controller(name)
         role = _role_of(name)
         role_text = f"the paper's {role} controller" if role else "shown beside the paper's pair"
-        what = spec.reference or "no reference given by the plug-in"
+        what = markdown(spec.reference) if spec.reference else "no reference given by the plug-in"
         out.append(
-            f"**{plots.label(name)}** (`{name}`, {role_text}; `{_module_path(spec)}`): {what}. "
+            f"**{_label(name)}** (`{name}`, {role_text}; `{_module_path(spec)}`): {what}. "
             f"Gains `[{spec.section}]`: {_gains_text(spec, scenario.controller_config(name))}."
         )
     return out
@@ -603,7 +622,7 @@ def paper_reading_choices(scenario, runs=None):
 
 def _header(name) -> str:
     role = _role_of(name)
-    return f"{plots.label(name)} (`{name}`{', ' + role if role else ''})"
+    return f"{_label(name)} (`{name}`{', ' + role if role else ''})"
 
 
 def _metric_rows(runs):
@@ -645,7 +664,7 @@ def readme_text(
     engine_note = ", ".join(f"{c}: {r.status}" for c, r in runs.items())
     extra = [n for n in runs if not _role_of(n)]
     out = [
-        f"# Reproduction report: {_cell(scenario.name)}",
+        f"# Reproduction report: {markdown(scenario.name)}",
         "",
         "Generated by `wmrctl report` from fresh simulations of every controller shown on this "
         "scenario; every number and figure below comes from those runs. Regenerate with "
@@ -677,7 +696,8 @@ def readme_text(
         "| claim | verdict | deciding numbers |",
         "|---|---|---|",
     ]
-    out += [f"| {c.claim} | **{c.verdict}** | {_cell(c.evidence)} |" for c in claims]
+    # The claims are terminal text too (str(claim)): escaped here, where they become Markdown.
+    out += [f"| {markdown(c.claim)} | **{c.verdict}** | {markdown(c.evidence)} |" for c in claims]
     out += [
         "",
         "Rules (from `wmrctl/reporting/paper.py`): transient = IAE and overshoot of x_r − x and "

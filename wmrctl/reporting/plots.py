@@ -23,6 +23,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..registry import controllers, get_controller
+from .text import figure as text
 
 __all__ = [
     "LABELS",
@@ -42,6 +43,7 @@ __all__ = [
     "save",
     "style",
     "subplots",
+    "text",
 ]
 
 #: The reference's line style (every figure draws the reference alike).
@@ -128,8 +130,10 @@ def marker(controller) -> str:
 
 
 def label(controller) -> str:
-    """Legend and table label of a registered controller (``spec.label``)."""
-    return get_controller(controller).label
+    """Figure label of a registered controller: ``spec.label`` as literal figure text
+    (:func:`text`; a plug-in's label is the user's, never mathtext). Markdown takes
+    ``spec.label`` through :func:`wmrctl.reporting.text.markdown` instead."""
+    return text(get_controller(controller).label)
 
 
 class _Live(Mapping):
