@@ -49,3 +49,54 @@ def legends_clear_of_data(fig):
                 f"{ax.get_title()!r}: {box.bounds} vs {frame.bounds}"
             )
     return len(legends)
+
+
+def inside_figure(fig, *, pad=0.5):
+    """Every legend, axes title, axes label and figure title of ``fig`` lies inside the figure
+    (within ``pad`` pixels): nothing is clipped at the edge of the saved image. Returns the
+    number of artists checked."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    artists = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    for ax in fig.axes:
+        if ax.get_visible():
+            artists += [ax.title, ax.xaxis.label, ax.yaxis.label]
+    if fig._suptitle is not None:
+        artists.append(fig._suptitle)
+    checked = 0
+    for a in artists:
+        if a is None or not a.get_visible() or (hasattr(a, "get_text") and not a.get_text()):
+            continue
+        box = a.get_window_extent(renderer)
+        assert (
+            box.x0 >= page.x0 - pad
+            and box.y0 >= page.y0 - pad
+            and box.x1 <= page.x1 + pad
+            and box.y1 <= page.y1 + pad
+        ), f"{type(a).__name__} {getattr(a, 'get_text', lambda: '')()!r} clipped: {box.bounds}"
+        checked += 1
+    return checked
+
+
+def equal_aspect(ax, rtol=0.02):
+    """``ax`` draws one metre in x as long as one metre in y (its data aspect, after layout)."""
+    ax.figure.canvas.draw()
+    box = ax.get_window_extent()
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    px_per_x = box.width / abs(x1 - x0)
+    px_per_y = box.height / abs(y1 - y0)
+    assert abs(px_per_x / px_per_y - 1.0) < rtol, (px_per_x, px_per_y, ax.get_title())
+
+
+def tick_labels(axis):
+    """The non-empty tick labels ``axis`` draws (major and minor, in its view limits)."""
+    axis.figure.canvas.draw()
+    lo, hi = sorted(axis.get_view_interval())
+    out = []
+    for ticks in (axis.get_major_ticks(), axis.get_minor_ticks()):
+        for t in ticks:
+            label = t.label1 if t.label1.get_visible() else t.label2
+            if label.get_visible() and label.get_text() and lo <= t.get_loc() <= hi:
+                out.append(label.get_text())
+    return out

@@ -26,13 +26,19 @@ from PIL import Image
 
 from . import plots
 
-# Frame rate [1/s], samples per frame target (see frame_step), resolution [dpi], size [in].
+# Frame rate [1/s], samples per frame target (see frame_step), resolution [dpi], size [in]:
+# 720 × 640 pixels, so that six robots' markers and a three-row legend stay readable.
 DEFAULT_FPS = 10
 DEFAULT_FRAMES = 150
 DEFAULT_DPI = 80
 # Colours of the shared GIF palette.
 PALETTE_COLOURS = 64
-FIGSIZE = (6.4, 5.2)
+FIGSIZE = (9.0, 8.0)
+# Marker size of the first robot [pt]; each further one is smaller and drawn above it, so that
+# robots at one pose (at the start, all of them) show as nested arrows, not one.
+MARKER_SIZE = 22.0
+MARKER_SHRINK = 3.0
+MARKER_MIN = 7.0
 
 
 class PalettePillowWriter(PillowWriter):
@@ -73,10 +79,25 @@ def frame_step(n_samples, max_frames=DEFAULT_FRAMES):
     return max(1, int(np.ceil(n_samples / max_frames)))
 
 
+# The triangle pointing along +x: ">"'s path with its own transform applied (``get_path()``
+# alone is the unrotated triangle, which points along +y: the markers were 90° off).
+_ARROW = MarkerStyle(">")
+_ARROW_PATH = _ARROW.get_path().transformed(_ARROW.get_transform())
+
+
 def _heading_marker(theta):
-    """A triangle marker rotated to point along ``theta`` [rad]."""
-    marker = MarkerStyle(">")
-    return MarkerStyle(marker.get_path(), transform=Affine2D().rotate(theta))
+    """A triangle marker rotated to point along ``theta`` [rad] (θ = 0: along +x)."""
+    return MarkerStyle(_ARROW_PATH, transform=Affine2D().rotate(theta))
+
+
+def marker_direction(marker):
+    """The direction [rad] a heading marker points in: from its centroid to its tip (the
+    vertex farthest from the centroid), in the marker's own frame after its transform. For
+    the tests: it equals the heading the marker was made for."""
+    v = marker.get_transform().transform(marker.get_path().vertices)
+    centre = v[:-1].mean(axis=0) if len(v) > 3 else v.mean(axis=0)
+    tip = v[np.argmax(np.hypot(*(v - centre).T))]
+    return float(np.arctan2(tip[1] - centre[1], tip[0] - centre[0]))
 
 
 def animation_figure(results, every):
@@ -106,20 +127,27 @@ def animation_figure(results, every):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.grid(True, alpha=0.3)
-    (ref_dot,) = ax.plot([], [], "o", color="0.35", markersize=6, label="reference now")
+    # Above the robots' markers: where they have converged, it would be hidden under them.
+    (ref_dot,) = ax.plot([], [], "o", color="0.35", markersize=6, label="reference now", zorder=4)
     runs = []
-    for r in results:
+    for i, r in enumerate(results):
         style = plots.style(r.controller)
         colour = style.get("color")
         (trail,) = ax.plot(
             [], [], color=colour, linewidth=1.3, linestyle=style.get("linestyle", "-"),
             label=plots.label(r.controller),
         )  # fmt: skip
-        (body,) = ax.plot([], [], linestyle="none", color=colour, markersize=11)
+        size = max(MARKER_MIN, MARKER_SIZE - MARKER_SHRINK * i)
+        (body,) = ax.plot(
+            [], [], linestyle="none", color=colour, markersize=size,
+            markeredgewidth=0.0, zorder=3 + 0.01 * i,
+        )  # fmt: skip
         ts = r.timeseries
         runs.append((trail, body, ts["x"].to_numpy(), ts["y"].to_numpy(), ts["theta"].to_numpy()))
-    # Two columns for the paper's pair, three once more controllers are shown beside it.
-    fig.legend(loc="outside lower center", ncol=2 if len(results) <= 2 else 3, fontsize=8)
+    # Two columns up to six entries (the paper's pair with the reference), three beyond: at
+    # this width three columns of the longest built-in labels fit, four did not (clipped).
+    n_entries = len(results) + 2
+    fig.legend(loc="outside lower center", ncol=2 if n_entries <= 6 else 3, fontsize=9)
     kind = results[0].scenario.reference.kind
 
     def caption(time):
