@@ -82,26 +82,20 @@ def disturbance_figure(result):
 def error_figure(results, column, ylabel, title):
     """One error signal of every controller against time (Figs. 7a, 7b and e_θ).
 
-    The settling band of the metrics is drawn on the position errors (``[metrics] band``, m) and,
-    when the scenario defines one, on the heading error (``[metrics] heading_band``, rad).
+    Top: the whole run, with the settling band of the metrics (``[metrics] band`` [m] for the
+    position errors, ``band_theta`` [rad] for e_θ). Below: the final ``steady_fraction`` of
+    the run zoomed (the steady state the claims rest on;
+    :func:`wmrctl.reporting.plots.steady_zoom`). ``ylabel`` says the frame of the error.
     """
-    fig, ax = subplots(figsize=(7.5, 4.6))
-    for r in results:
-        ts = r.timeseries
-        name = r.controller
-        ax.plot(ts["time"], ts[column], label=plots.label(name), **plots.style(name))
-    ax.axhline(0.0, color="0.6", linewidth=0.8)
-    metrics = results[0].scenario.metrics
-    band, unit = (metrics.band, "m") if column.startswith("err_") else (None, "rad")
-    if column == "e_theta":
-        band = getattr(metrics, "heading_band", None)
-    if band is not None:
-        for sign in (-1, 1):
-            ax.axhline(sign * band, color="0.6", linewidth=0.8, linestyle=":")
-        ax.plot([], [], color="0.6", linestyle=":", label=f"settling band ±{band:g} {unit}")
-    _finish(ax, "time [s]", ylabel, legend=False)
+    fig, (ax, zoom) = subplots(2, 1, figsize=(7.5, 6.6), height_ratios=[1.5, 1.0])
+    plots.error_panel(ax, results, column, ylabel)
+    plots.steady_zoom(zoom, results, column)
+    zoom.set_ylabel(ylabel.split("\n")[0])
+    ax.set_xlabel("time [s]")
+    zoom.set_xlabel("time [s]")
     legend_below(fig, ax)
-    ax.set_title(f"{title} — {plots.plant_note(results)}", fontsize=11)
+    fig.suptitle(title, fontsize=11)
+    ax.set_title(plots.plant_note(results), fontsize=9, color="0.3")
     return fig
 
 

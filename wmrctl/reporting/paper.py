@@ -448,13 +448,16 @@ def write_figures(folder, results):
         "fig5_paths.png": lambda: figures.path_figure(ordered),
         "fig6_disturbance.png": lambda: figures.disturbance_figure(proposed),
         "fig7a_error_x.png": lambda: figures.error_figure(
-            ordered, "err_x", "x_r − x [m]", "Fig. 7a — tracking error in x"
+            ordered, "err_x", "x_r − x [m]\n(world frame)", "Fig. 7a — tracking error in x"
         ),
         "fig7b_error_y.png": lambda: figures.error_figure(
-            ordered, "err_y", "y_r − y [m]", "Fig. 7b — tracking error in y"
+            ordered, "err_y", "y_r − y [m]\n(world frame)", "Fig. 7b — tracking error in y"
         ),
         "heading_error.png": lambda: figures.error_figure(
-            ordered, "e_theta", "e_θ [rad]", "Heading error e_θ = θ_r − θ (wrapped)"
+            ordered,
+            "e_theta",
+            "e_θ [rad]\n(heading, any frame)",
+            "Heading error e_θ = θ_r − θ (wrapped)",
         ),
         "commands.png": lambda: figures.commands_figure(ordered),
     }

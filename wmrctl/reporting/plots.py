@@ -27,9 +27,12 @@ from .text import figure as text
 
 __all__ = [
     "LABELS",
+    "REFERENCE_BAND",
+    "ERROR_LABELS",
     "REFERENCE_STYLE",
     "STYLE",
     "commands_figure",
+    "error_panel",
     "errors_figure",
     "figure",
     "get_cmap",
@@ -41,13 +44,21 @@ __all__ = [
     "path_figure",
     "plant_note",
     "save",
+    "settling_band",
+    "steady_zoom",
     "style",
     "subplots",
     "text",
 ]
 
-#: The reference's line style (every figure draws the reference alike).
-REFERENCE_STYLE = {"color": "0.35", "linestyle": "--", "linewidth": 1.4}
+#: The reference's line style (every figure draws the reference alike): black, which no
+#: controller uses, finely dashed, and above the robots' lines (it was grey and dashed under
+#: them: buried where they track it, and like the dashed LQR and linear lines).
+REFERENCE_STYLE = {"color": "k", "linestyle": (0, (3, 1.5)), "linewidth": 1.1, "zorder": 5}
+#: A wide light band under a reference path: where the robots' lines cover the path, the band
+#: still shows where it runs (and how far off a robot is, against its width).
+REFERENCE_BAND = {"color": "0.55", "linewidth": 7.0, "alpha": 0.25, "zorder": 0.5,
+                  "solid_capstyle": "round"}  # fmt: skip
 
 # Colours for controllers that declare none: the tab10 colours in a fixed order, skipping those
 # a registered controller declares (so a plug-in never takes the blue of the proposed one).
@@ -216,25 +227,27 @@ def legend_in_slot(slot, axes, fontsize=8, **kwargs):
 
 def path_figure(results, title=None):
     """Reference path and robot paths (start marked, arrows for the direction of travel)."""
-    fig, ax = subplots(figsize=(7.0, 6.0))
+    fig, ax = subplots(figsize=(7.0, 6.4))
     ts0 = results[0].timeseries
+    ax.plot(ts0["x_ref"], ts0["y_ref"], **REFERENCE_BAND)
     ax.plot(ts0["x_ref"], ts0["y_ref"], label="reference", **REFERENCE_STYLE)
     for r in results:
         ts = r.timeseries
         st = style(r.controller)
         ax.plot(ts["x"], ts["y"], label=label(r.controller), **st)
         _arrows(ax, ts["x"].to_numpy(), ts["y"].to_numpy(), st.get("color"))
-    ax.plot(*ts0[["x_ref", "y_ref"]].iloc[0], "o", color="0.35", label="reference start")
-    ax.plot(*ts0[["x", "y"]].iloc[0], "s", color="k", label="robot start")
-    _arrows(ax, ts0["x_ref"].to_numpy(), ts0["y_ref"].to_numpy(), "0.35")
+    ax.plot(*ts0[["x_ref", "y_ref"]].iloc[0], "o", color="k", label="reference start", zorder=6)
+    ax.plot(*ts0[["x", "y"]].iloc[0], "s", color="0.4", label="robot start", zorder=6)
+    _arrows(ax, ts0["x_ref"].to_numpy(), ts0["y_ref"].to_numpy(), "k")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)
     legend_below(fig, ax)
     kind = results[0].scenario.reference.kind
-    ax.set_title(title or f"Tracking of the {kind} reference", fontsize=11)
-    fig.suptitle(plant_note(results), fontsize=9, color="0.3")
+    # The title above, the plant below it (as a subtitle: it was above the title).
+    fig.suptitle(title or f"Tracking of the {kind} reference", fontsize=11)
+    ax.set_title(plant_note(results), fontsize=9, color="0.3")
     return fig
 
 
@@ -259,19 +272,85 @@ def _arrows(ax, x, y, color, n=6):
         )  # fmt: skip
 
 
+#: What each error column is, for axis labels: the frame it is measured in.
+ERROR_LABELS = {
+    "err_x": "x_ref − x [m]\n(world frame)",
+    "err_y": "y_ref − y [m]\n(world frame)",
+    "e_x": "e_x [m]\n(robot frame, eq. 4)",
+    "e_y": "e_y [m]\n(robot frame, eq. 4)",
+    "e_theta": "e_θ = θ_r − θ [rad]\n(heading)",
+}
+
+
+def settling_band(scenario, column):
+    """``(band, unit)`` of the metrics' settling band for an error column: ``[metrics] band``
+    [m] for the position errors, ``[metrics] band_theta`` [rad] for e_θ."""
+    metrics = scenario.metrics
+    if column == "e_theta":
+        return metrics.band_theta, "rad"
+    return metrics.band, "m"
+
+
+def _draw_band(ax, band, unit, label=True):
+    ax.axhspan(-band, band, color="0.5", alpha=0.12, linewidth=0, zorder=0)
+    for sign in (-1, 1):
+        ax.axhline(sign * band, color="0.45", linewidth=0.8, linestyle=":", zorder=1)
+    if label:
+        ax.plot([], [], color="0.45", linestyle=":", label=f"settling band ±{band:g} {unit}")
+
+
+def error_panel(ax, results, column, ylabel=None):
+    """One error signal of every run against time, with the settling band and a zero line."""
+    for r in results:
+        ts = r.timeseries
+        ax.plot(ts["time"], ts[column], label=label(r.controller), **style(r.controller))
+    ax.axhline(0.0, color="0.6", linewidth=0.8)
+    _draw_band(ax, *settling_band(results[0].scenario, column))
+    ax.set_ylabel(ylabel or ERROR_LABELS.get(column, column))
+    ax.grid(True, alpha=0.3)
+
+
+def steady_zoom(ax, results, column):
+    """The final ``[metrics] steady_fraction`` of the run, where the steady-state metrics and
+    claims are measured, with the y range of that window (the initial error sets the range of
+    the full panel and leaves the steady state a sliver). Returns ``(t0, t1)`` of the window."""
+    sc = results[0].scenario
+    frac = sc.metrics.steady_fraction
+    band, unit = settling_band(sc, column)
+    t = results[0].timeseries["time"].to_numpy()
+    t0 = t[-1] - frac * (t[-1] - t[0])
+    peak = 0.0
+    for r in results:
+        ts = r.timeseries
+        window = ts["time"].to_numpy() >= t0
+        ax.plot(ts["time"][window], ts[column][window], **style(r.controller))
+        v = np.abs(ts[column].to_numpy()[window])
+        v = v[np.isfinite(v)]
+        peak = max(peak, float(v.max()) if v.size else 0.0)
+    ax.axhline(0.0, color="0.6", linewidth=0.8)
+    _draw_band(ax, band, unit, label=False)
+    # The window's own range, never narrower than the band (so the band is always in view).
+    top = 1.15 * max(peak, band)
+    ax.set_ylim(-top, top)
+    ax.set_xlim(t0, t[-1])
+    ax.grid(True, alpha=0.3)
+    ax.set_title(f"steady state: final {frac:.0%} of the run (zoomed)", fontsize=9)
+    return t0, t[-1]
+
+
 def errors_figure(results, title=None):
-    """World-frame errors x_ref − x, y_ref − y (the paper's Fig. 7) and the heading error."""
-    fig, axes = subplots(3, 1, figsize=(7.5, 7.6), sharex=True)
-    rows = (("err_x", "x_ref − x [m]"), ("err_y", "y_ref − y [m]"), ("e_theta", "e_θ [rad]"))
-    for ax, (col, ylabel) in zip(axes, rows, strict=True):
-        for r in results:
-            ts = r.timeseries
-            ax.plot(ts["time"], ts[col], label=label(r.controller), **style(r.controller))
-        ax.axhline(0.0, color="0.6", linewidth=0.8)
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("time [s]")
-    legend_below(fig, axes)
+    """World-frame errors x_ref − x, y_ref − y (the paper's Fig. 7) and the heading error,
+    each with its settling band, and beside each the steady-state window zoomed
+    (:func:`steady_zoom`)."""
+    fig, axes = subplots(3, 2, figsize=(10.5, 8.0), sharex="col", width_ratios=[2.2, 1.0])
+    for row, col in zip(axes, ("err_x", "err_y", "e_theta"), strict=True):
+        error_panel(row[0], results, col)
+        steady_zoom(row[1], results, col)
+    for ax in axes[1:, 1]:
+        ax.set_title("")
+    axes[-1, 0].set_xlabel("time [s]")
+    axes[-1, 1].set_xlabel("time [s]")
+    legend_below(fig, axes[:, 0])
     fig.suptitle(f"{title or 'Tracking errors'} — {plant_note(results)}")
     return fig
 
