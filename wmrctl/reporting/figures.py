@@ -173,28 +173,63 @@ def membership_figure(config):
 
 
 def _surface_axes(fig, pos, x1, x2, f, xlabel, ylabel, zlabel, title, azim):
+    from matplotlib.ticker import MaxNLocator
+
     ax = fig.add_subplot(2, 2, pos, projection="3d")
-    ax.plot_surface(x1, x2, f, cmap="viridis", linewidth=0, antialiased=True, alpha=0.95)
-    ax.set_xlabel(xlabel, fontsize=8, labelpad=2)
-    ax.set_ylabel(ylabel, fontsize=8, labelpad=2)
-    ax.set_zlabel(zlabel, fontsize=8, labelpad=2)
+    surf = ax.plot_surface(x1, x2, f, cmap="viridis", linewidth=0, antialiased=True, alpha=0.95)
+    ax.set_xlabel(xlabel, fontsize=8, labelpad=4)
+    ax.set_ylabel(ylabel, fontsize=8, labelpad=4)
+    ax.set_zlabel(zlabel, fontsize=8, labelpad=4)
+    # Five ticks per axis at round values: the default eight or nine ran together at this size.
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5, steps=[1, 2, 2.5, 5, 10]))
     ax.tick_params(labelsize=7, pad=0)
     ax.set_title(title, fontsize=10)
-    # Look from the surface's low corner so that its slope is not foreshortened.
-    ax.view_init(elev=28, azim=azim)
-    ax.set_box_aspect(None, zoom=0.85)
+    ax.view_init(elev=48, azim=azim)
+    ax.set_box_aspect(None, zoom=0.8)
+    # The colour is the output: its bar gives the value where the 3-D axis is hard to read.
+    bar = fig.colorbar(surf, ax=ax, shrink=0.55, pad=0.08)
+    bar.set_label(zlabel, fontsize=8)
+    bar.ax.tick_params(labelsize=7)
+    return ax
+
+
+# The 3-D view with the first input increasing to the right and the second into the page, as
+# on the maps below (x right, y up): the two rows read the same way.
+SURFACE_AZIMUTH = -70.0
+
+
+def _surface_map(fig, pos, x1, x2, f, xlabel, ylabel, zlabel, title):
+    """The physical surface as a filled contour map: the inputs on plain x and y axes."""
+    ax = fig.add_subplot(2, 2, pos)
+    lim = float(np.max(np.abs(f))) or 1.0
+    levels = np.linspace(-lim, lim, 17)
+    filled = ax.contourf(x1, x2, f, levels=levels, cmap="viridis")
+    lines = ax.contour(x1, x2, f, levels=levels[::4], colors="k", linewidths=0.6)
+    ax.clabel(lines, fontsize=7, fmt="%.2g")
+    ax.set_xlabel(xlabel, fontsize=9)
+    ax.set_ylabel(ylabel, fontsize=9)
+    ax.tick_params(labelsize=8)
+    ax.set_title(title, fontsize=10)
+    bar = fig.colorbar(filled, ax=ax, shrink=0.85)
+    bar.set_label(zlabel, fontsize=8)
+    bar.ax.tick_params(labelsize=7)
     return ax
 
 
 def surfaces_figure(config, n=41):
-    """Control surfaces of FLC 1 and FLC 2 (gensurf-style), normalised and in physical units.
+    """Control surfaces of FLC 1 and FLC 2: the normalised surfaces in 3-D (gensurf-style),
+    and below them the physical commands as contour maps.
 
-    ``config`` is the paper's controller's section (see :func:`membership_figure`).
+    ``config`` is the paper's controller's section (see :func:`membership_figure`). The bottom
+    row is drawn as maps (first input along x, second along y, as the 3-D axes above are
+    labelled): a 3-D view of the physical surface, which TABLE_SIGN < 0 turns upside down,
+    had to be seen from the opposite corner, which reversed its axes against the top row.
     """
     flc_v, flc_w = make_flcs(config)
     scales = _input_scales(config)
     kv, kw = float(config.kv), float(config.kw)
-    fig = plots.figure(figsize=(10.0, 8.4), layout="constrained")
+    fig = plots.figure(figsize=(11.0, 9.6), layout="constrained")
     for col, (flc, (a, b), gain, out, unit) in enumerate(
         (
             (flc_v, (FLC_INPUTS[0], FLC_INPUTS[1]), kv, "v_fb", "m/s"),
@@ -206,18 +241,21 @@ def surfaces_figure(config, n=41):
         tilde = "ṽ_fb" if no == 1 else "w̃_fb"
         _surface_axes(
             fig, 1 + col, x1, x2, f, f"{a[0]} (normalised)", f"{b[0]} (normalised)",
-            tilde, f"FLC {no} (Table {'I' * no}), normalised universe", 55.0,
+            f"{tilde} (normalised)", f"FLC {no} (Table {'I' * no}), normalised universe",
+            SURFACE_AZIMUTH,
         )  # fmt: skip
         sa, sb = scales[a[2]], scales[b[2]]
-        _surface_axes(
+        k = "k_v" if no == 1 else "k_w"
+        _surface_map(
             fig, 3 + col, x1 * sa, x2 * sb, TABLE_SIGN * gain * f, f"{a[0]} [{a[1]}]",
             f"{b[0]} [{b[1]}]", f"{out} [{unit}]",
-            f"{out} = {'−' if TABLE_SIGN < 0 else ''}{'k_v' if no == 1 else 'k_w'}·FLC {no} "
-            f"({'k_v' if no == 1 else 'k_w'} = {gain:g} {unit}), physical units",
-            55.0 if TABLE_SIGN > 0 else -125.0,
+            f"{out} = {'−' if TABLE_SIGN < 0 else ''}{k}·FLC {no} ({k} = {gain:g} {unit}), "
+            "physical units",
         )  # fmt: skip
     fig.suptitle(
-        "Fuzzy control surfaces, eq. (12) (sign and gains of eqs. 10-11 in the bottom row)"
+        "Fuzzy control surfaces, eq. (12): normalised (top), and the commands with the sign "
+        "and gains of eqs. 10-11 (bottom)",
+        fontsize=11,
     )
     return fig
 
@@ -265,7 +303,9 @@ def firing_figure(config, e, int_ex, time):
         zip(axes, cases, strict=True), start=1
     ):
         w = flc.firing(*xn)
-        im = ax.imshow(w, cmap="Blues", vmin=0.0, vmax=max(w.max(), 1e-12), origin="upper")
+        # NL at the bottom and the left, PL at the top and the right: both axes increase
+        # away from the origin as on any plot (the rows ran PL at the bottom: backwards).
+        im = ax.imshow(w, cmap="Blues", vmin=0.0, vmax=max(w.max(), 1e-12), origin="lower")
         for i in range(len(TERMS)):
             for j in range(len(TERMS)):
                 strong = w[i, j] > 0.5 * w.max()
@@ -275,8 +315,8 @@ def firing_figure(config, e, int_ex, time):
                 )  # fmt: skip
         ax.set_xticks(range(len(TERMS)), TERMS)
         ax.set_yticks(range(len(TERMS)), TERMS)
-        ax.set_xlabel(f"{names[1]} term ({_input_text(xn[1], phys[1], units[1])})")
-        ax.set_ylabel(f"{names[0]} term ({_input_text(xn[0], phys[0], units[0])})")
+        ax.set_xlabel(f"{names[1]} term ({_input_text(names[1], xn[1], phys[1], units[1])})")
+        ax.set_ylabel(f"{names[0]} term ({_input_text(names[0], xn[0], phys[0], units[0])})")
         value = flc.evaluate(*xn)
         ax.set_title(
             f"FLC {no}: output {value:+.3f} → {out} = {gain * value:+.3f} {unit}", fontsize=10
@@ -288,9 +328,12 @@ def firing_figure(config, e, int_ex, time):
     return fig
 
 
-def _input_text(normalised, physical, unit):
-    """``input +0.62 normalised = +0.310 m``, or the clipped value and the value before it."""
+def _input_text(name, normalised, physical, unit):
+    """``e_x = +0.310 m, normalised +0.62``: the input the loop sees first, then what the
+    rules see; beyond the universe, the clipped value too."""
     clipped = float(np.clip(normalised, -1.0, 1.0))
     if clipped == normalised:
-        return f"input {normalised:+.2f} normalised = {physical:+.3f} {unit}"
-    return f"input clipped to {clipped:+.0f} normalised; {physical:+.3f} {unit} = {normalised:+.2f}"
+        return f"{name} = {physical:+.3f} {unit}, normalised {normalised:+.2f}"
+    return (
+        f"{name} = {physical:+.3f} {unit}, normalised {normalised:+.2f}, clipped to {clipped:+.0f}"
+    )
