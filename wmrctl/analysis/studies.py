@@ -44,6 +44,7 @@ Decisions
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -69,6 +70,8 @@ GAIN_SCALES = (0.25, 0.5, 1.0, 2.0, 4.0)
 QUICK_GAIN_SCALES = (0.5, 1.0, 2.0)
 #: The plant linearisation must match the analytic Jacobian to this [1/s, -].
 PLANT_TOLERANCE = 1e-6
+#: Colour of "no data" in the ρ maps (ρ = 1 is white there).
+NO_DATA_COLOUR = "0.3"
 
 
 def _points(scenario, quick):
@@ -199,6 +202,8 @@ def error_dynamics_study(scenario, folder, quick=False):
             ax.semilogy(df["time"], np.maximum(df[f"sv_{k}"], 1e-17), color=colour,
                         label=f"σ_{k}")  # fmt: skip
         ax.set_ylabel("singular values of [B AB A²B]\n(SI units)")
+        # Round labels on a range of less than a decade (was: two labels, 10⁰ and 6×10⁻¹).
+        plots.log_ticks(ax.yaxis, *ax.get_ylim())
         ax = axes[2, col]
         ax.step(df["time"], df["rank"], where="mid", color="k")
         ax.set_ylim(1.5, 3.5)
@@ -314,39 +319,72 @@ def closed_loop_study(scenario, folder, quick=False, controllers=None):
     )  # fmt: skip
     files.append(_csv(modes, folder, "closed_loop_modes.csv"))
 
-    fig, axes = plots.subplots(2, 2, figsize=(11.0, 8.2))
-    ax = axes[0, 0]
-    for c in summary:
-        d = table[table["controller"] == c]
-        ax.scatter(d["real"], d["imag"], s=9, color=_colour(c), marker=plots.marker(c),
-                   label=_label(c), alpha=0.6, linewidths=0)  # fmt: skip
-    ax.axvline(0.0, color="0.6", linewidth=0.8)
-    ax.set_xlabel("Re λ [1/s]")
-    ax.set_ylabel("Im λ [rad/s]")
-    ax.set_title("Eigenvalues along the reference (all points)")
-    for ax, col, ylabel, title in (
-        (axes[0, 1], "real", "Re λ [1/s]", "Real parts over time"),
-        (axes[1, 0], "wn", "ω_n = |λ| [rad/s]", "Natural frequency of each mode"),
-        (axes[1, 1], "zeta", "ζ = −Re λ / |λ| [–]", "Damping ratio of each mode"),
-    ):
-        for c in summary:
-            d = table[table["controller"] == c]
-            ax.scatter(d["time"], d[col], s=8, color=_colour(c), marker=plots.marker(c),
-                       alpha=0.6, linewidths=0)  # fmt: skip
-        ax.set_xlabel("time along the reference [s]")
-        ax.set_ylabel(ylabel)
-        ax.set_title(title)
-    for ax in axes.flat:
-        ax.grid(True, alpha=0.3)
-    # One legend below the panels: with six controllers any legend inside covered points
-    # (the damping-ratio panel has points from ζ = 0.4 to 1 over the whole run).
-    plots.legend_below(fig, axes[0, 0], ncol=3, fontsize=9, markerscale=2.0)
-    fig.suptitle(
-        "Study 3 — closed loops linearised about zero error along the "
-        f"{scenario.reference.kind} (frozen time, nominal plant)"
-    )
+    fig = _eigenvalue_figure(table, list(summary), scenario.reference.kind)
     files.append(_save(fig, folder, "closed_loop_eigenvalues.png"))
     return {"controllers": summary, "ct_check": checks, "files": files}
+
+
+def _eigenvalue_figure(table, names, kind):
+    """Study 3's figure: one complex plane per controller (six clouds on one plane hid each
+    other), each with the stability boundary Re λ = 0 of the continuous-time loop, on shared
+    axes; below, the real parts, natural frequencies and damping ratios over time."""
+    from matplotlib.lines import Line2D
+
+    cols = 3
+    plane_rows = -(-len(names) // cols)
+    fig = plots.figure(figsize=(12.0, 3.3 * plane_rows + 3.9), layout="constrained")
+    grid = fig.add_gridspec(plane_rows + 1, cols)
+    planes = []
+    for i, c in enumerate(names):
+        share = planes[0] if planes else None
+        ax = fig.add_subplot(grid[i // cols, i % cols], sharex=share, sharey=share)
+        d = table[table["controller"] == c]
+        ax.scatter(d["real"], d["imag"], s=9, color=_colour(c), marker=plots.marker(c),
+                   alpha=0.6, linewidths=0)  # fmt: skip
+        ax.axvline(0.0, color="k", linewidth=1.0, linestyle="--")
+        ax.axhline(0.0, color="0.6", linewidth=0.6)
+        ax.set_title(f"{_label(c)}", fontsize=9)
+        ax.set_xlabel("Re λ [1/s]", fontsize=8)
+        ax.set_ylabel("Im λ [rad/s]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        planes.append(ax)
+    # The boundary in view: the clouds lie left of it, and a plane cut off at Re λ < 0 would
+    # not show how far they are from it.
+    lo, hi = planes[0].get_xlim()
+    planes[0].set_xlim(lo, max(hi, 0.08 * (hi - lo)))
+    series = [fig.add_subplot(grid[plane_rows, k]) for k in range(cols)]
+    for ax, col, ylabel, title in (
+        (series[0], "real", "Re λ [1/s]", "Real parts over time"),
+        (series[1], "wn", "ω_n = |λ| [rad/s]", "Natural frequency of each mode"),
+        (series[2], "zeta", "ζ = −Re λ / |λ| [–]", "Damping ratio of each mode"),
+    ):
+        for c in names:
+            d = table[table["controller"] == c]
+            ax.scatter(d["time"], d[col], s=8, color=_colour(c), marker=plots.marker(c),
+                       alpha=0.6, linewidths=0, label=_label(c))  # fmt: skip
+        ax.set_xlabel("time along the reference [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title, fontsize=10)
+    series[0].axhline(0.0, color="k", linewidth=1.0, linestyle="--")
+    series[2].axhline(0.0, color="k", linewidth=1.0, linestyle="--")
+    for ax in planes + series:
+        ax.grid(True, alpha=0.3)
+    boundary = Line2D(
+        [],
+        [],
+        color="k",
+        linestyle="--",
+        linewidth=1.0,
+        label="Re λ = 0 (ζ = 0): stability boundary of the continuous-time loop",
+    )
+    handles, labels = plots.legend_entries(series)
+    fig.legend([*handles, boundary], [*labels, boundary.get_label()], loc="outside lower center",
+               ncol=3, fontsize=9, markerscale=2.0, frameon=False)  # fmt: skip
+    fig.suptitle(
+        f"Study 3 — closed loops linearised about zero error along the {kind} (frozen time, "
+        "nominal plant): eigenvalues at every point"
+    )
+    return fig
 
 
 # --------------------------------------------------------------------------------------------
@@ -544,7 +582,7 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
         )  # fmt: skip
     )
     files.append(
-        _save(_confirm_figure(traces, boundary, names), folder, "sampled_confirmation.png")
+        _save(_confirm_figure(traces, boundary, names, confirm), folder, "sampled_confirmation.png")
     )
     small = check.loc[check["dt"] == dt0, "abs_diff"]
     return {
@@ -595,14 +633,21 @@ def _rho_figure(rho_table, bounds, boundary, dt0, scenario, names):
     ax.set_ylabel("max over the reference of ρ(Φ) [–]")
     ax.set_title("Spectral radius vs dt (scenario gains)", fontsize=10)
     mesh = None
+    # ρ = 1 is the white middle of RdBu_r; "no data" (ρ not finite, or no point computed) is
+    # dark grey, so that the boundary and a hole in the map cannot be confused (both were
+    # white: the axes' background showed through the missing cells).
+    rho_cmap = plots.get_cmap("RdBu_r").with_extremes(bad=NO_DATA_COLOUR)
+    missing = False
     for ax, c in zip(axes[1:], names, strict=True):
         d = rho_table[rho_table["controller"] == c]
         scales = np.sort(d["gain_scale"].unique())
         grid = np.sort(d["dt"].unique())
         Z = d.pivot(index="gain_scale", columns="dt", values="rho_max").loc[scales, grid].to_numpy()
         # Linear colours centred on ρ = 1 and capped: what matters is which side of 1.
-        mesh = ax.pcolormesh(grid, scales, Z, cmap="RdBu_r", vmin=0.5, vmax=1.5,
-                             shading="nearest")  # fmt: skip
+        mesh = ax.pcolormesh(grid, scales, np.ma.masked_invalid(Z), cmap=rho_cmap, vmin=0.5,
+                             vmax=1.5, shading="nearest")  # fmt: skip
+        ax.set_facecolor(NO_DATA_COLOUR)
+        missing = missing or not np.isfinite(Z).all()
         b = bounds[bounds["controller"] == c]
         ax.plot(b["dt_star"], b["gain_scale"], "k.-", label="gain sweep: boundary ρ = 1")
         ax.set_xscale("log")
@@ -612,8 +657,9 @@ def _rho_figure(rho_table, bounds, boundary, dt0, scenario, names):
         ax.set_title(f"{_label(c)}: ρ_max", fontsize=10)
     if mesh is not None:
         # One colour bar for all the maps (they share the scale): one per map crowded them.
-        fig.colorbar(mesh, ax=list(axes[1:]), shrink=0.6, aspect=30,
-                     label="ρ_max (> 1: unstable; colours capped at 1.5) [–]")  # fmt: skip
+        no_data = "; dark grey: no data" if missing else ""
+        label = f"ρ_max (> 1: unstable; colours capped at 1.5{no_data}) [–]"
+        fig.colorbar(mesh, ax=list(axes[1:]), shrink=0.6, aspect=30, label=label)
     for ax in axes:
         ax.grid(True, which="both", alpha=0.3)
     # In a free cell of the grid if there is one, else below the panels: inside a panel, the
@@ -629,7 +675,31 @@ def _rho_figure(rho_table, bounds, boundary, dt0, scenario, names):
     return fig
 
 
-def _confirm_figure(traces, boundary, names):
+def confirmation_title(confirm) -> str:
+    """The confirmation figure's title, computed from its runs (``sampled_confirmation.csv``):
+    it says the prediction holds only when every run agrees, and otherwise how many do not
+    (the title claimed agreement while 9 of 48 runs disagreed)."""
+    head = "Study 4 — simulation near the boundary (nominal plant): "
+    n = len(confirm)
+    if not n:
+        return head + "no dt* found, no runs"
+    agree = int(confirm["agrees"].sum())
+    if agree == n:
+        return head + (
+            f"a small initial perturbation decays below dt* and grows above it in all {n} runs"
+        )
+    bad = confirm[~confirm["agrees"]]
+    who = ", ".join(
+        f"{_label(c)} {int((bad['controller'] == c).sum())}"
+        for c in dict.fromkeys(bad["controller"])
+    )
+    return head + (
+        f"the prediction (decay below dt*, growth above) holds in {agree} of {n} runs; "
+        f"{n - agree} disagree ({who})"
+    )
+
+
+def _confirm_figure(traces, boundary, names, confirm):
     cols = min(3, len(names))
     rows = -(-len(names) // cols)
     fig, axes = plots.subplots(rows, cols, figsize=(4.6 * cols + 1.0, 3.9 * rows + 0.8),
@@ -665,10 +735,7 @@ def _confirm_figure(traces, boundary, names):
         ax.grid(True, which="both", alpha=0.3)
     # Every panel runs the same factors: one legend, below, so that it hides no curve.
     plots.legend_below(fig, axes[: len(names)], ncol=3, fontsize=8)
-    fig.suptitle(
-        "Study 4 — simulation near the boundary: a small initial perturbation decays below dt* "
-        "and grows above it (nominal plant)"
-    )
+    fig.suptitle("\n".join(textwrap.wrap(confirmation_title(confirm), 110)))
     return fig
 
 

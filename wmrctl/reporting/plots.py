@@ -40,6 +40,7 @@ __all__ = [
     "legend_below",
     "legend_entries",
     "legend_in_slot",
+    "log_ticks",
     "marker",
     "path_figure",
     "plant_note",
@@ -223,6 +224,34 @@ def legend_in_slot(slot, axes, fontsize=8, **kwargs):
     return slot.legend(
         handles, labels, loc="center", fontsize=fontsize, frameon=False, **kwargs,
     )  # fmt: skip
+
+
+def log_ticks(axis, lo=None, hi=None, min_labels=3):
+    """Label a log-scaled ``axis`` (an axis or a colour bar's) at round values, at least
+    ``min_labels`` of them: matplotlib labels only the powers of ten, which on a range under
+    two decades is one or two labels (``10⁰``, ``6×10⁻¹``) or none.
+
+    Over less than three decades the labels are 1, 2, 5 (or every digit, over less than one
+    decade) times the powers of ten, written as plain numbers (``0.5``, ``2``, ``50``); wider
+    ranges keep the powers of ten. ``lo``, ``hi``: the range to label (default the view).
+    """
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    if lo is None or hi is None:
+        lo, hi = sorted(axis.get_view_interval())
+    if not (np.isfinite(lo) and np.isfinite(hi)) or lo <= 0 or hi <= lo:
+        return
+    decades = np.log10(hi / lo)
+    if decades >= 3:
+        axis.set_major_locator(LogLocator(base=10, numticks=8))
+        return
+    for subs in ((1.0,), (1.0, 2.0, 5.0), (1.0, 2.0, 3.0, 5.0), tuple(range(1, 10))):
+        ticks = LogLocator(base=10, subs=subs).tick_values(lo, hi)
+        if np.sum((ticks >= lo * (1 - 1e-9)) & (ticks <= hi * (1 + 1e-9))) >= min_labels:
+            break
+    axis.set_major_locator(LogLocator(base=10, subs=subs))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def path_figure(results, title=None):
