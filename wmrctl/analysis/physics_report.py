@@ -197,7 +197,9 @@ def comparison_figure(results, title=None):
             # A log axis cannot show an exact zero (the first sample on the reference).
             ax_err.semilogy(ts["time"], np.maximum(err, 1e-6), label=label, **style)
             ax_lat.plot(ts["time"].to_numpy()[1:], lateral_speed(ts), label=label, **style)
-        ax_path.set_aspect("equal", adjustable="datalim")
+        # "box": the panel shrinks to the path's aspect ("datalim" lost to the constrained
+        # layout, which sized the panels first: one metre in x was longer than one in y).
+        ax_path.set_aspect("equal", adjustable="box")
         ax_path.set_title(plots.label(controller))
         for ax, xlabel, ylabel in (
             (ax_path, "x [m]", "y [m]"),

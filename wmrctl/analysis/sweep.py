@@ -621,10 +621,9 @@ def map_panels(sweep, metric="rmse_ss_pos", norm=None):
     """
     import textwrap
 
-    from matplotlib.colors import ListedColormap
+    from matplotlib.colors import ListedColormap, LogNorm
     from matplotlib.patches import Patch
 
-    from ..registry import get_controller
     from ..reporting import plots
 
     check_metrics([metric])
@@ -677,12 +676,13 @@ def map_panels(sweep, metric="rmse_ss_pos", norm=None):
                 ax.set_yscale("log")
             ax.set_xlim(X[0, 0], X[0, -1])
             ax.set_ylim(Y[0, 0], Y[-1, 0])
-            if nx <= 8:
-                ax.set_xticks(np.sort(gx.values), [f"{v:.3g}" for v in np.sort(gx.values)])
-                ax.xaxis.set_minor_locator(_null_locator())
-            if ny <= 8:
-                ax.set_yticks(np.sort(gy.values), [f"{v:.3g}" for v in np.sort(gy.values)])
-                ax.yaxis.set_minor_locator(_null_locator())
+            _grid_ticks(ax.xaxis, gx, xlog, X[0, 0], X[0, -1])
+            _grid_ticks(ax.yaxis, gy, ylog, Y[0, 0], Y[-1, 0])
+            if metric == "diverged" and np.isfinite(frac).any() and np.nanmax(frac) == 0:
+                # An all-zero map is one flat colour: say what it means.
+                ax.text(0.5, 0.5, "none diverged", transform=ax.transAxes, ha="center",
+                        va="center", fontsize=9, color="0.2",
+                        bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})  # fmt: skip
             ax.tick_params(labelsize=7)
             if nx > 5:
                 ax.tick_params(axis="x", labelrotation=45)
@@ -690,7 +690,7 @@ def map_panels(sweep, metric="rmse_ss_pos", norm=None):
                 ax.set_xlabel(_axis_label(sweep.scenario, gx), fontsize=8)
             if c == 0:
                 ax.set_ylabel(_axis_label(sweep.scenario, gy), fontsize=8)
-            title = get_controller(name).label
+            title = plots.label(name)
             if gz is not None:
                 unit = key_unit(sweep.scenario, gz)
                 title += f"\n{gz.label} = {zv:.4g}" + (f" {unit}" if unit else "")
@@ -699,8 +699,12 @@ def map_panels(sweep, metric="rmse_ss_pos", norm=None):
     bar = fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.9, pad=0.02)
     what = _metric_title(metric)
     # The full name is in the title; the bar says which column of summary.csv it shows.
-    bar.set_label(f"{_value_column(metric)} [{unit}]", fontsize=8)
+    # Words on the bar, not the summary.csv column (diverged_fraction, rmse_ss_pos_mean).
+    bar_text = "fraction of the runs that diverged" if metric == "diverged" else f"mean {what}"
+    bar.set_label("\n".join(textwrap.wrap(f"{bar_text} [{unit}]", 40)), fontsize=8)
     bar.ax.tick_params(labelsize=7)
+    if isinstance(norm, LogNorm):
+        plots.log_ticks(bar.ax.yaxis, norm.vmin, norm.vmax)
     handles = []
     if hatched:
         handles.append(Patch(facecolor="0.6", hatch="xx", edgecolor="0.25",
@@ -729,6 +733,30 @@ def _null_locator():
     from matplotlib.ticker import NullLocator
 
     return NullLocator()
+
+
+def _round_values(values) -> bool:
+    """Every value has at most two significant digits (0.3, 1, 25, 0.05; not 0.646)."""
+    v = np.asarray(values, dtype=float)
+    return bool(np.all([float(f"{x:.2g}") == x for x in v]))
+
+
+def _grid_ticks(axis, grid, log, lo, hi):
+    """Ticks of a map's axis: at the grid values when they are few and round (each cell's
+    centre then has its label), else at round values (a ``log:0.3:3:4`` grid's 0.646 and
+    1.39 read as noise): the 1-2-5 values of a log axis, or a linear axis' own locator."""
+    from matplotlib.ticker import MaxNLocator
+
+    from ..reporting import plots
+
+    values = np.sort(np.asarray(grid.values, dtype=float))
+    if values.size <= 8 and _round_values(values):
+        axis.set_ticks(values, [f"{v:g}" for v in values])
+        axis.set_minor_locator(_null_locator())
+    elif log:
+        plots.log_ticks(axis, lo, hi)
+    else:
+        axis.set_major_locator(MaxNLocator(6, steps=[1, 2, 2.5, 5, 10]))
 
 
 def map_figure(sweep, metric="rmse_ss_pos", norm=None):

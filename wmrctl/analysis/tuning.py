@@ -764,6 +764,9 @@ def convergence_figure(results):
     bottom = 0.7 * min(r.best_objective for r in results)
     ax.set_ylim(bottom if np.isfinite(bottom) and bottom > 0 else None,
                 top * 1.25 if top is not None else None)  # fmt: skip
+    # Round labels (1, 2, 5 × 10ⁿ) where the range is under three decades: matplotlib
+    # labelled one or two powers of ten.
+    plots.log_ticks(ax.yaxis, *ax.get_ylim())
     hidden = []
     if above:
         hidden.append(f"{_plural(above, 'candidate')} above J = {top * 1.25:.3g} not shown, "

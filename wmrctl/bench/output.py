@@ -323,7 +323,6 @@ def _leaderboard_md(result) -> str:
 def ranking_figure(result):
     """Families × controllers heat map of the ratio, and the overall scores with intervals."""
     from matplotlib.colors import LogNorm
-    from matplotlib.ticker import FuncFormatter
 
     from ..reporting import plots
 
@@ -355,9 +354,8 @@ def ranking_figure(result):
     ax.set_title("family score / best of the family [–]", fontsize=10)
     cb = fig.colorbar(im, ax=ax, shrink=0.8)
     cb.set_label("ratio [–] (log scale)")
-    # Plain numbers on the colour bar (matplotlib writes 2×10⁰ on a log axis).
-    cb.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    cb.ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if top < 5 else ""))
+    # Round, plain labels at 1, 2, 5, 10, ... (matplotlib labelled 1 and 10 only).
+    plots.log_ticks(cb.ax.yaxis, 1.0, top)
     y = np.arange(len(order))
     board = sc.overall
     for k, r in enumerate(board.itertuples(index=False)):
