@@ -299,7 +299,7 @@ def test_distribution_figure_of_every_controller_is_readable(tiny):
     """With every registered controller the box-plot figure is made without pyplot, its legend
     lies off the panels, each box is labelled with its controller's registered name (never a
     role such as "proposed") and no two tick labels of a panel overlap; runs that never settle
-    are counted over their box ("n ∞"), as many as the runs table has."""
+    are counted over their box ("n never settled"), as many as the runs table has."""
     from tests.figure_checks import legends_clear_of_data, made_outside_pyplot
     from wmrctl.analysis.montecarlo import distribution_figure
     from wmrctl.registry import controller_names
@@ -330,4 +330,4 @@ def test_distribution_figure_of_every_controller_is_readable(tiny):
         mine = runs[(runs["controller"] == c) & (runs["status"] == "ok")]
         never = int(np.isinf(mine["settle_err_y"]).sum())
         notes = [t.get_text() for t in settle.texts if t.get_position()[0] == i]
-        assert notes == ([f"{never} ∞"] if never else [])
+        assert notes == ([f"{never} never\nsettled"] if never else [])

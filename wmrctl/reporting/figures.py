@@ -334,6 +334,5 @@ def _input_text(name, normalised, physical, unit):
     clipped = float(np.clip(normalised, -1.0, 1.0))
     if clipped == normalised:
         return f"{name} = {physical:+.3f} {unit}, normalised {normalised:+.2f}"
-    return (
-        f"{name} = {physical:+.3f} {unit}, normalised {normalised:+.2f}, clipped to {clipped:+.0f}"
-    )
+    where = f"clipped to {clipped:+.0f} normalised (was {normalised:+.2f})"
+    return f"{name} = {physical:+.3f} {unit}, {where}"
