@@ -315,7 +315,9 @@ def test_study_figures_are_made_outside_pyplot_with_legends_off_the_data(
     for name, fig in figures.items():
         assert isinstance(fig.canvas, FigureCanvasAgg), name
         assert legends_clear_of_data(fig), name
-    scatter = figures["closed_loop_eigenvalues.png"].axes[0].collections
+    # One complex plane per controller (issue 18: six clouds on one plane hid each other).
+    planes = figures["closed_loop_eigenvalues.png"].axes[: len(controller_names())]
+    scatter = [c for ax in planes for c in ax.collections]
     assert len(scatter) == len(controller_names())
     styles = {(tuple(c.get_facecolor()[0][:3]), c.get_paths()[0].vertices.tobytes())
               for c in scatter}  # fmt: skip
