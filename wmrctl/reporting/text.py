@@ -28,7 +28,9 @@ __all__ = ["code", "figure", "markdown", "table_cell"]
 # columns, GitHub's math, and the backslash itself (one pass, so no escape is escaped again).
 # "#", "+", "-" and "." only matter at a line's start, where wmrctl never puts user text
 # (always after a label), so names like "paper-lemniscate" stay readable in the source.
-_MD_PUNCTUATION = re.compile(r"([\\`*_\[\]|~$])")
+# "_" inside a word ("line_offset") never starts emphasis in GitHub Markdown: only one at a
+# word's edge is escaped, so that plain names read the same in the source.
+_MD_PUNCTUATION = re.compile(r"([\\`*\[\]|~$]|(?<![0-9A-Za-z])_|_(?![0-9A-Za-z]))")
 # Bare URLs (scheme:// and www.) that GitHub would turn into links: break the pattern.
 _MD_URL = re.compile(r"(?i)(?<=[a-z])(://)|\b(www)\.")
 
