@@ -739,7 +739,7 @@ def convergence_figure(results):
     kinds = ([], [], [])
     for r in results:
         h = r.history
-        name = get_controller(r.controller).label
+        name = plots.label(r.controller)
         style = plots.style(r.controller)
         color = style["color"]
         (cand,) = ax.semilogy(h["evaluation"], h["objective"], ".", color=color, alpha=0.3,
@@ -764,6 +764,9 @@ def convergence_figure(results):
     bottom = 0.7 * min(r.best_objective for r in results)
     ax.set_ylim(bottom if np.isfinite(bottom) and bottom > 0 else None,
                 top * 1.25 if top is not None else None)  # fmt: skip
+    # Round labels (1, 2, 5 × 10ⁿ) where the range is under three decades: matplotlib
+    # labelled one or two powers of ten.
+    plots.log_ticks(ax.yaxis, *ax.get_ylim())
     hidden = []
     if above:
         hidden.append(f"{_plural(above, 'candidate')} above J = {top * 1.25:.3g} not shown, "
@@ -788,7 +791,7 @@ def convergence_figure(results):
     # candidates of the first generations (they scatter over the whole height).
     fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=7, frameon=False)
     which = (
-        f"the {get_controller(results[0].controller).label} controller"
+        f"the {plots.label(results[0].controller)} controller"
         if len(results) == 1
         else f"{'both' if len(results) == 2 else len(results)} controllers "
         "(same objective, budget and training set)"
@@ -796,7 +799,7 @@ def convergence_figure(results):
     ax.set_title(
         f"Tuning of {which}\nbudget {s['budget']}, seed {s['seed']}, "
         f"{_plural(s['training_runs'], 'training case')} (seed {s['training_seed']}) of "
-        f"{results[0].base.name}" + ("".join(f"\n({h})" for h in hidden)),
+        f"{plots.text(results[0].base.name)}" + ("".join(f"\n({h})" for h in hidden)),
         fontsize=10,
     )
     return fig

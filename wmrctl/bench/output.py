@@ -30,6 +30,7 @@ import numpy as np
 from .. import __version__
 from ..analysis.tuning import Objective
 from ..registry import get_controller
+from ..reporting.text import markdown
 from .bootstrap import LEVEL
 
 __all__ = [
@@ -222,14 +223,14 @@ def _leaderboard_md(result) -> str:
     cases = sorted({suite.family(f).runs for f in result.families})
     case_text = "/".join(str(c) for c in cases)
     lines = [
-        f"# Leaderboard: suite {suite.name}, version {suite.version}",
+        f"# Leaderboard: suite {markdown(suite.name)}, version {markdown(suite.version)}",
         "",
-        suite.description.strip(),
+        markdown(suite.description),
         "",
     ]
     if s["tune"]:
         lines += [
-            f"Every controller was tuned on the training family ({train.description}; "
+            f"Every controller was tuned on the training family ({markdown(train.description)}; "
             f"{train.runs} Monte Carlo cases, seed {train.seed}) by differential evolution with "
             f"the same objective, {obj.text()}, the same budget of **{s['budget']} candidate "
             f"evaluations**, {s['population']} per generation, and the same optimiser seed "
@@ -267,7 +268,10 @@ def _leaderboard_md(result) -> str:
             "Every pair of controllers is distinguishable (no pairwise interval contains 1)."
         )
     if result.skipped:
-        lines += [""] + [f"**Skipped family** {f}: {why}." for f, why in result.skipped.items()]
+        lines += [""] + [
+            f"**Skipped family** {markdown(f)}: {markdown(why)}."
+            for f, why in result.skipped.items()
+        ]
     lines += ["", "## Gains scored", "", "| controller | parameters |", "|---|---|"]
     for c in result.controllers:
         t = result.tuned[c]
@@ -288,7 +292,7 @@ def _leaderboard_md(result) -> str:
             if row["diverged"]:
                 text += f", {int(row['diverged'])} div"
             cells.append(f"**{text}**" if row["best"] else text)
-        lines.append(f"| {f} | " + " | ".join(cells) + " |")
+        lines.append(f"| {markdown(f)} | " + " | ".join(cells) + " |")
     lines += [
         "",
         "Ratio of each controller's family score to the family's best (bold: the best), with "
@@ -298,12 +302,16 @@ def _leaderboard_md(result) -> str:
         "| family | description |",
         "|---|---|",
     ]
-    lines += [f"| {f.name} | {f.description} |" for f in (suite.training, *suite.families)]
+    lines += [
+        f"| {markdown(f.name)} | {markdown(f.description)} |"
+        for f in (suite.training, *suite.families)
+    ]
     lines += [
         "",
         "## Versions",
         "",
-        f"wmrctl {__version__}; suite {suite.name} version {suite.version}; controllers: "
+        f"wmrctl {__version__}; suite {markdown(suite.name)} version {markdown(suite.version)}; "
+        "controllers: "
         + ", ".join(f"{c} {get_controller(c).version}" for c in result.controllers)
         + ". Two results compare only for the same suite version and controller versions "
         "(`wmrctl.bench.compare_manifests`).",
@@ -326,7 +334,6 @@ def ranking_title(result, n_controllers, n_families) -> str:
 def ranking_figure(result):
     """Families × controllers heat map of the ratio, and the overall scores with intervals."""
     from matplotlib.colors import LogNorm
-    from matplotlib.ticker import FuncFormatter
 
     from ..reporting import plots
 
@@ -352,15 +359,14 @@ def ranking_figure(result):
             ax.text(j, i, "∞" if not np.isfinite(v) else f"{v:.2f}", ha="center", va="center",
                     fontsize=7, color="white" if dark else "black")  # fmt: skip
     ax.set_xticks(range(len(order)), order, rotation=30, ha="right", rotation_mode="anchor")
-    ax.set_yticks(range(len(fams)), fams)
+    ax.set_yticks(range(len(fams)), [plots.text(f) for f in fams])
     ax.set_xlabel("controller (ranked)")
     ax.set_ylabel("held-out family")
     ax.set_title("family score / best of the family [–]", fontsize=10)
     cb = fig.colorbar(im, ax=ax, shrink=0.8)
     cb.set_label("ratio [–] (log scale)")
-    # Plain numbers on the colour bar (matplotlib writes 2×10⁰ on a log axis).
-    cb.ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-    cb.ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if top < 5 else ""))
+    # Round, plain labels at 1, 2, 5, 10, ... (matplotlib labelled 1 and 10 only).
+    plots.log_ticks(cb.ax.yaxis, 1.0, top)
     y = np.arange(len(order))
     board = sc.overall
     for k, r in enumerate(board.itertuples(index=False)):
@@ -374,7 +380,8 @@ def ranking_figure(result):
                    "bootstrap interval)")  # fmt: skip
     ax2.set_title("overall (1 = best on every family)", fontsize=10)
     ax2.grid(True, axis="x", alpha=0.3)
-    fig.suptitle(ranking_title(result, len(order), len(fams)), fontsize=11)
+    # The suite's name is the user's text: drawn literally, never as mathtext.
+    fig.suptitle(plots.text(ranking_title(result, len(order), len(fams))), fontsize=11)
     return fig
 
 
