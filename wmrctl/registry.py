@@ -32,6 +32,7 @@ from pathlib import Path
 __all__ = [
     "ENTRY_POINT_GROUP",
     "PluginError",
+    "UserCodeError",
     "check_controller",
     "UnknownControllerError",
     "controller_names",
@@ -57,6 +58,62 @@ class UnknownControllerError(ValueError):
 
 class PluginError(ValueError):
     """A plug-in that cannot be loaded, or a controller that breaks the contract."""
+
+
+class UserCodeError(RuntimeError):
+    """A controller's own code failed while it ran: its law, update, setup or initial state.
+
+    Raised by the guarded calls of :mod:`wmrctl.controllers.step` (every engine calls the
+    controller through them) when the code raises (``SystemExit`` and a ``KeyboardInterrupt``
+    of its own included) or returns what the contract forbids, at any sample. The message is one
+    line naming the controller, the run(s), the sample time, what failed and where in the
+    user's file; ``traceback`` keeps the full traceback text for ``wmrctl --debug`` (text, so
+    that the error crosses a process boundary intact).
+
+    Parameters
+    ----------
+    controller : str
+        The controller's name.
+    what : str
+        Which function and what went wrong (``"law raised ZeroDivisionError: ..."``).
+    t : float, optional
+        Sample time [s] (None: not at a sample, e.g. ``setup``).
+    where : str, optional
+        ``file:line`` of the user's code, when known.
+    traceback : str, optional
+        The formatted traceback.
+    runs : str, optional
+        Which runs (``"run 0"``, ``"runs 0-999"``); set by the execution layer from the task.
+    raised : str, optional
+        Name of the exception the code raised; empty when it returned what the contract forbids.
+    """
+
+    def __init__(self, controller, what, t=None, where="", traceback="", runs="", raised=""):
+        self.controller, self.what, self.t = controller, what, t
+        self.where, self.traceback, self.runs = where, traceback, runs
+        self.raised = raised
+        super().__init__(self._message())
+
+    def _message(self):
+        head = f"controller {self.controller!r}"
+        if self.runs:
+            head += f", {self.runs}"
+        if self.t is not None:
+            head += f", t = {self.t:.6g} s"
+        tail = f" ({self.where})" if self.where else ""
+        return f"{head}: {self.what}{tail}"
+
+    def in_task(self, label):
+        """This error with the runs of the task ``label`` (``"<controller> runs 0-999"``)."""
+        prefix = f"{self.controller} "
+        if not self.runs and label.startswith(prefix):
+            self.runs = label[len(prefix) :]
+            self.args = (self._message(),)
+        return self
+
+    def __reduce__(self):
+        fields = (self.controller, self.what, self.t, self.where, self.traceback, self.runs)
+        return (type(self), (*fields, self.raised))
 
 
 def _ensure_loaded():
@@ -94,7 +151,13 @@ def _register_found(obj, where):
     elif isinstance(obj, list | tuple) and all(isinstance(c, Controller) for c in obj):
         found = list(obj)
     elif type(obj).__name__ == "module":
-        found = [v for v in vars(obj).values() if isinstance(v, Controller)]
+        # Its top-level controllers, and those of its top-level lists (CONTROLLERS = [...]).
+        found = []
+        for v in vars(obj).values():
+            if isinstance(v, list | tuple) and v and all(isinstance(c, Controller) for c in v):
+                found += [c for c in v if c not in found]
+            elif isinstance(v, Controller) and v not in found:
+                found.append(v)
         if not found:
             raise PluginError(f"{where}: defines no wmrctl.controllers.Controller")
     else:

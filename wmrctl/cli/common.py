@@ -4,7 +4,9 @@ Exit codes: 0 success; 2 bad input (a malformed scenario, a bad option, an unkno
 broken plug-in, an output folder that cannot be written); 3 a run that is not a result: it
 diverged, or the checks of :mod:`wmrctl.engines.checks` found its sampled loop unstable or its
 integration inaccurate (its files are still written, with ``status = diverged | unstable |
-inaccurate``); 130 / 143 interrupted by SIGINT / SIGTERM (nothing written); 141 the reader of
+inaccurate``); 4 a controller's own code failed while it ran (a plug-in's law raised or returned
+what the contract forbids; nothing written); 130 / 143 interrupted by SIGINT / SIGTERM (nothing
+written); 141 the reader of
 standard output closed it (``wmrctl compare ... | head -1``): wmrctl stops printing and exits
 quietly with the status a shell reports for a tool killed by SIGPIPE (128 + 13). Errors are one
 line on stderr, never a traceback.
@@ -26,6 +28,11 @@ import sys
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
+#: A controller's own code (a plug-in's law, update, setup or initial state) failed while it ran:
+#: it raised (``sys.exit`` included) or returned what the contract forbids. One line names the
+#: controller, the run, the sample time and the line of the user's file; ``--debug`` adds the
+#: traceback. Nothing is written (``compare --keep-going`` writes the controllers that ran).
+EXIT_USER_CODE = 4
 EXIT_SIGINT = 130
 EXIT_SIGTERM = 143
 #: Standard output was closed by its reader. 128 + SIGPIPE is what a shell reports for ``cat``,

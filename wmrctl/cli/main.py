@@ -46,8 +46,13 @@ def build_parser():
         description="Trajectory-tracking controllers of differential-drive robots as "
         "python-control blocks: the paper's controller, its baselines and your own (--plugin).",
         epilog="exit codes: 0 ok, 2 bad input, 3 a run diverged or is not trustworthy "
-        "(status unstable or inaccurate), 130/143 interrupted, 141 stdout closed by its reader",
+        "(status unstable or inaccurate), 4 a controller's own code failed (a plug-in's law), "
+        "130/143 interrupted, 141 stdout closed by its reader",
     )
+    parser.add_argument(
+        "--debug", action="store_true",
+        help="when a controller's own code fails, print its traceback after the one line",
+    )  # fmt: skip
     # Before the command name (`wmrctl --plugin my.py compare`) and after it: two destinations,
     # since a subparser's default would otherwise overwrite what was given before the name.
     common.add_plugin(parser, dest="plugins_before")
@@ -61,12 +66,26 @@ def build_parser():
     return parser, runners
 
 
-class _Terminated(KeyboardInterrupt):
+def _signal_interrupt():
+    from ..core.exceptions import SignalInterrupt
+
+    return SignalInterrupt
+
+
+class _Terminated(_signal_interrupt()):
     """SIGTERM, raised like Ctrl-C so that staged output folders are removed on the way out."""
+
+
+class _Interrupted(_signal_interrupt()):
+    """Ctrl-C, raised by our handler: a plain KeyboardInterrupt is then a plug-in's own."""
 
 
 def _on_sigterm(signum, frame):
     raise _Terminated
+
+
+def _on_sigint(signum, frame):
+    raise _Interrupted
 
 
 def _user_errors():
@@ -132,14 +151,21 @@ def _main(argv) -> int:
     import threading
     import warnings
 
+    from ..registry import UserCodeError
+
     parser, runners = build_parser()
     args = _parse(parser, argv)
     errors = _user_errors()
     # Python's default SIGTERM handling exits without unwinding, which would leave a staged
     # folder behind; signal handlers can only be set from the main thread.
-    previous = None
+    previous = previous_int = None
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        # Ctrl-C raised as our own KeyboardInterrupt, so that one a plug-in's law raises is a
+        # failure of that controller, not an interruption (wmrctl.controllers.step.guard). Left
+        # alone when ignored (a background job): no Ctrl-C can come.
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            previous_int = signal.signal(signal.SIGINT, _on_sigint)
     # A warning on the terminal is one line, like an error (Python's own format adds the file,
     # the line number and the source line of the library).
     shown = warnings.showwarning
@@ -154,6 +180,11 @@ def _main(argv) -> int:
         # The executor of --scheduler/--workers, for the commands that have them.
         with common.backend(args):
             code = runners[args.command](args)
+    except UserCodeError as exc:
+        common.warn(f"wmrctl: error: {exc}")
+        if args.debug and exc.traceback:
+            common.warn(exc.traceback.rstrip())
+        code = common.EXIT_USER_CODE
     except errors as exc:
         common.warn(f"wmrctl: error: {exc}")
         code = EXIT_BAD_INPUT
@@ -167,6 +198,8 @@ def _main(argv) -> int:
         warnings.showwarning = shown
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if previous_int is not None:
+            signal.signal(signal.SIGINT, previous_int)
     return code
 
 

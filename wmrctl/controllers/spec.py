@@ -47,9 +47,21 @@ from typing import Any
 
 import numpy as np
 
+from ..core.posture import posture_error
 from ..core.sensor import SENSOR_SIGNALS
-from ..registry import PluginError
-from .step import COMMON_SIGNALS
+from ..registry import PluginError, UserCodeError
+from .step import (
+    COMMON_SIGNALS,
+    DOCS,
+    call_initial_state,
+    call_law,
+    call_update,
+    is_signal,
+    lets_through,
+    read_only_gains,
+    saturate,
+    user_failure,
+)
 
 __all__ = ["Context", "Controller", "Linearization", "Tunable", "gain_keys"]
 
@@ -264,6 +276,7 @@ class Controller:
         if self.update is None:
             object.__setattr__(self, "update", _keep_state)
         object.__setattr__(self, "signals", tuple(self.signals))
+        object.__setattr__(self, "_signal_set", frozenset(self.signals))
         reserved = set(_RESERVED)
         clash = sorted(reserved & set(self.signals))
         if clash:
@@ -352,65 +365,70 @@ class Controller:
             # A setup that cannot be built for these settings (e.g. a gain design that fails) is
             # the scenario's problem, stated in one line.
             raise PluginError(f"controller {self.name!r}: setup failed: {exc}") from None
+        except BaseException as exc:
+            # Any other failure (SystemExit included) is the code's: UserCodeError.
+            if is_signal(exc) or lets_through(exc, self.setup):
+                raise
+            raise user_failure(self, "setup", exc, self.setup, None) from None
         if not self.__dict__.get("_checked"):
             self._check_contract(config, setup, reference)
             object.__setattr__(self, "_checked", True)
         return setup
 
     def _check_contract(self, config, setup, reference):
-        """Call the law and the update once, for one run and for two, and check what they return.
+        """Call the law and the update for one run and for a batch of two, and check them.
 
         Run at the first use of the controller, so that a plug-in that breaks the contract gets
-        one clear line naming what is wrong instead of wrong numbers or a deep traceback.
+        one clear line naming what is wrong instead of wrong numbers or a deep traceback. The
+        two runs of the batch have different gains and poses, and each must get exactly what
+        it gets alone: a law that mixes runs (run 0's gain for every run) would give a sweep
+        cell another cell's numbers. The inputs are read-only (:func:`call_law`), so a law
+        that writes into them fails here rather than making the engines disagree.
         """
         r0 = reference(0.0)
         r = np.array([r0.x, r0.y, r0.theta, r0.v, r0.w], dtype=float)
-        params = self.params(config)
-        for shape in ((), (2,)):
-            q = np.broadcast_to(r[0:3], shape + (3,)).copy()
-            e = np.zeros(shape + (3,))
-            g = {k: np.broadcast_to(v, shape).copy() if shape else v
-                 for k, v in self.gains(params).items()}  # fmt: skip
-            try:
-                z = np.asarray(self.initial_state(q, config), dtype=float)
-            except Exception as exc:
-                raise PluginError(
-                    f"controller {self.name!r}: initial_state failed: {exc!r}"
-                ) from None
-            if z.shape != shape + (len(self.states),):
-                raise PluginError(
-                    f"controller {self.name!r}: initial_state returned shape {z.shape} for poses "
-                    f"of shape {q.shape}, expected {shape + (len(self.states),)}"
-                )
-            try:
-                out = self.law(0.0, e, r, q, z, g, setup)
-            except Exception as exc:
-                raise PluginError(f"controller {self.name!r}: law failed: {exc!r}") from None
-            if not (isinstance(out, tuple) and len(out) == 3 and isinstance(out[2], Mapping)):
-                raise PluginError(
-                    f"controller {self.name!r}: law must return (v_cmd, w_cmd, logged dict)"
-                )
-            v, w, logged = out
-            if set(logged) != set(self.signals):
-                raise PluginError(
-                    f"controller {self.name!r}: law logged {sorted(logged)}, but the controller "
-                    f"declares signals {list(self.signals)}"
-                )
-            for what, value in (("v_cmd", v), ("w_cmd", w), *logged.items()):
-                if np.shape(value) not in ((), shape):
+        base = {k: float(v) for k, v in self.gains(self.params(config)).items()}
+        # An error that is not zero, so that every feedback gain shows in the command.
+        q2 = r[0:3] + np.array([[0.05, -0.04, 0.03], [-0.03, 0.06, -0.05]])
+        g2 = {k: np.array([v, v * 1.25 + 0.1 if math.isfinite(v) else v]) for k, v in base.items()}
+        batch = self._sample(config, setup, r, q2, g2)
+        for i in range(2):
+            alone = self._sample(config, setup, r, q2[i], {k: float(v[i]) for k, v in g2.items()})
+            for name, got in batch.items():
+                got_i = np.broadcast_to(got, (2,) + np.shape(alone[name]))[i]
+                if not np.allclose(got_i, alone[name], rtol=1e-9, atol=1e-12, equal_nan=True):
                     raise PluginError(
-                        f"controller {self.name!r}: {what} has shape {np.shape(value)} for "
-                        f"{shape or 'one run'}, expected {shape or '()'}"
+                        f"controller {self.name!r}: run {i} of a batch of two runs (different "
+                        f"gains and poses) gets {name} = {np.ravel(got_i)[:3].tolist()}, but "
+                        f"{np.ravel(alone[name])[:3].tolist()} alone: each run must use only "
+                        f"its own gains and inputs, e.g. not np.ravel(g[key])[0] (see {DOCS})"
                     )
-            try:
-                z1 = np.asarray(self.update(0.0, e, r, q, z, (v, w), logged, g, setup))
-            except Exception as exc:
-                raise PluginError(f"controller {self.name!r}: update failed: {exc!r}") from None
-            if z1.shape != z.shape:
-                raise PluginError(
-                    f"controller {self.name!r}: update returned shape {z1.shape}, expected "
-                    f"{z.shape}"
-                )
+
+    def _sample(self, config, setup, r, q, g):
+        """One sample of the law and the update for poses ``q`` (3,) or (2, 3): the contract's
+        shape checks; the values by name (``v_cmd``, ``w_cmd``, the signals, ``z_next``)."""
+        shape = q.shape[:-1]
+        z = call_initial_state(self, q, config)
+        if z.shape != shape + (len(self.states),):
+            raise PluginError(
+                f"controller {self.name!r}: initial_state returned shape {z.shape} for poses "
+                f"of shape {q.shape}, expected {shape + (len(self.states),)}"
+            )
+        e = posture_error(r[0:3], q)
+        gains = read_only_gains({k: np.asarray(v) for k, v in g.items()} if shape else g)
+        try:
+            v, w, logged = call_law(self, 0.0, e, r, q, z, gains, setup)
+            z1 = call_update(self, 0.0, e, r, q, z, saturate(v, w), logged, gains, setup)
+        except UserCodeError as exc:
+            if exc.raised:
+                # Its code failed: the user-code failure, said to be the first-use check's.
+                runs = f"a batch of {shape[0]} runs" if shape else "one run"
+                exc.what = f"{exc.what} (first-use check of the contract, on {runs})"
+                exc.args = (exc._message(),)
+                raise
+            # It returned what the contract forbids: the plug-in is refused.
+            raise PluginError(f"controller {self.name!r}: {exc.what}") from None
+        return {"v_cmd": v, "w_cmd": w, **logged, "z_next": np.asarray(z1)}
 
     def __repr__(self):
         return f"<Controller {self.name!r} ({self.label})>"

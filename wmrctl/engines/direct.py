@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controllers import params as P
-from ..controllers.step import control_step, loop_signals
+from ..controllers.step import call_initial_state, control_step, loop_signals, read_only_gains
 from ..core import layout
 from ..core.disturbance import make_disturbance
 from ..core.plant import stage_times, unicycle_step
@@ -113,7 +113,7 @@ def run_loop(
     p = P.scenario_params(scenario, spec)
     p.update(P.check_overrides(params, spec, p))
     p = {k: np.asarray(v, dtype=float) for k, v in p.items()}
-    g = spec.gains(p)
+    g = read_only_gains(spec.gains(p))  # the law may not write into them (nor into q, z)
     q = np.asarray(sim.initial_pose if initial_pose is None else initial_pose, dtype=float)
     source = make_disturbance(scenario.disturbance) if disturbance is None else disturbance
     times = scenario.times
@@ -150,7 +150,7 @@ def run_loop(
 
     config = scenario.controller_config(spec)
     # The controller only ever sees measured poses, its first one included.
-    z0 = np.asarray(spec.initial_state(q if noise is None else q + noise.at(0), config), float)
+    z0 = call_initial_state(spec, q if noise is None else q + noise.at(0), config)
     z = layout.empty(run_shape, len(spec.states))
     z[...] = z0
     v_max, w_max = p["limiter_v_max"], p["limiter_w_max"]

@@ -167,8 +167,12 @@ def _call(fn, args, label):
     A failure is a value, not a raise, so that Dask does not log a remote traceback for it;
     the caller raises it (:func:`_unwrap`).
     """
+    from ..registry import UserCodeError
+
     try:
         return ("ok", fn(*args))
+    except UserCodeError as exc:  # a plug-in's code failed: its own line, with the task's runs
+        return ("error", exc.in_task(label))
     except _user_errors() as exc:
         return ("error", exc)
     except Exception as exc:  # noqa: BLE001 - reported as one line naming the task

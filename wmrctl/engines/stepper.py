@@ -38,7 +38,7 @@ import math
 import numpy as np
 
 from ..controllers import params as P
-from ..controllers.step import control_step, loop_signals
+from ..controllers.step import call_initial_state, control_step, loop_signals, read_only_gains
 from ..core.exceptions import DivergedError
 from ..core.trajectory import make_reference
 from ..registry import get_controller
@@ -79,7 +79,7 @@ class SteppedController:
             if np.ndim(v) != 0:
                 raise ValueError(f"block parameter {k} must be a scalar (one robot), got {v!r}")
         self.params = p
-        self._gains = self.spec.gains(p)
+        self._gains = read_only_gains(self.spec.gains(p))
         self._reference = make_reference(scenario.reference, scenario.simulation.duration)
         self._setup = self.spec.make_setup(scenario, self._reference)
         self._config = scenario.controller_config(self.spec)
@@ -135,7 +135,7 @@ class SteppedController:
             raise ValueError(f"pose must be three finite numbers (x, y, theta), got {pose!r}")
         p = self.params
         if self._state is None:
-            self._state = np.asarray(self.spec.initial_state(q, self._config), dtype=float)
+            self._state = call_initial_state(self.spec, q, self._config)
         ref = self._reference(t).stacked()
         step = control_step(
             self.spec, t, ref, q, self._state, self._gains, self._setup,

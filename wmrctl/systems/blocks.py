@@ -19,7 +19,7 @@ import control as ct
 import numpy as np
 
 from ..controllers import params as P
-from ..controllers.step import saturate
+from ..controllers.step import call_law, call_update, read_only_gains, saturate
 from ..core.cache import LastValue
 from ..core.disturbance import SIGNALS as DISTURBANCE_SIGNALS
 from ..core.exceptions import DivergedError
@@ -212,7 +212,8 @@ def controller_block(spec, params, setup, dt, name=None):
     n_in = len(CONTROLLER_INPUTS) - 2  # v, w only enter the update
 
     def out(t, x, u, p):
-        v_cmd, w_cmd, logged = spec.law(t, u[0:3], u[3:8], u[8:11], x, spec.gains(p), setup)
+        g = read_only_gains(spec.gains(p))
+        v_cmd, w_cmd, logged = call_law(spec, t, u[0:3], u[3:8], u[8:11], x, g, setup)
         return np.array([v_cmd, w_cmd, *(logged[s] for s in spec.signals)], dtype=float)
 
     out = LastValue(out, spec.param_names, n_used=n_in)
@@ -220,7 +221,8 @@ def controller_block(spec, params, setup, dt, name=None):
     def update(t, x, u, p):
         y = out(t, x, u, p)
         logged = dict(zip(spec.signals, y[2:], strict=True))
-        z = spec.update(t, u[0:3], u[3:8], u[8:11], x, (u[11], u[12]), logged, spec.gains(p), setup)
+        g = read_only_gains(spec.gains(p))
+        z = call_update(spec, t, u[0:3], u[3:8], u[8:11], x, (u[11], u[12]), logged, g, setup)
         return np.asarray(z, dtype=float).reshape(-1)
 
     states = list(spec.states) if dt else []

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..controllers import params as P
 from ..controllers.params import scenario_params
-from ..controllers.step import loop_signals
+from ..controllers.step import call_initial_state, loop_signals
 from ..core.disturbance import make_disturbance
 from ..core.sensor import SENSOR_SIGNALS, make_sensor
 from ..core.trajectory import make_reference
@@ -106,7 +106,7 @@ def loop_blocks(scenario, controller, params=None):
     initial = {"plant": plant_x0}
     setup = spec.make_setup(scenario, reference)
     ctrl_blocks = controller_blocks(spec, base, setup, dt)
-    z0 = np.asarray(spec.initial_state(q0, scenario.controller_config(spec)), dtype=float)
+    z0 = call_initial_state(spec, q0, scenario.controller_config(spec))
     index = {name: i for i, name in enumerate(spec.states)}
     for b in ctrl_blocks:
         if b.nstates:
