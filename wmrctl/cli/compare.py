@@ -7,6 +7,10 @@
   row per controller in ``metrics.csv``. On the MuJoCo plant (``--plant mujoco``) the kinematic
   plant is run too and shown beside it (``plants.csv``, ``plants.png``).
 
+A controller whose own code fails (:class:`wmrctl.registry.UserCodeError`) is one line each and
+exit code 4 (:data:`~wmrctl.cli.common.EXIT_USER_CODE`); nothing is written, unless
+``--keep-going`` asks for the controllers that ran (``compare``).
+
 Exit codes are :mod:`wmrctl.cli.common`'s.
 """
 
@@ -51,6 +55,11 @@ def cmd_compare(sub):
         help="override the scenario's [plant] model; with mujoco the kinematic plant is run too "
         "and shown side by side (plants.csv, plants.png)",
     )  # fmt: skip
+    p.add_argument(
+        "--keep-going", action="store_true",
+        help="when a controller's own code fails (exit 4), still write the controllers that ran "
+        "(default: write nothing)",
+    )  # fmt: skip
 
     def run(args):
         from ..output import staged_folder
@@ -63,15 +72,52 @@ def cmd_compare(sub):
             scenario = with_overrides(scenario, {"plant.model": args.plant}, source="--plant")
         if scenario.plant.model == "mujoco":
             return _compare_plants(args, scenario, names)
-        results = common.run_controllers(scenario, names, args.engine)
+        results, failed = _run_kept(scenario, names, args.engine)
+        if failed and not (args.keep_going and results):
+            return _failed(failed, False, getattr(args, "debug", False))
         with staged_folder(args.out, args.force) as stage:
             table = common.write_run_files(stage, scenario, results, suffix_by_controller=True)
         print(f"scenario: {scenario.name}")
         print(common.summary(table))
         print(f"wrote {args.out}/")
-        return common.finish(results)
+        code = common.finish(results)
+        return _failed(failed, True, getattr(args, "debug", False)) if failed else code
 
     return run
+
+
+def _simulate_kept(scenario, controller, engine):
+    """One controller's simulation, or the :class:`UserCodeError` of its code (a value, so that
+    one controller's failure does not throw away the others' runs)."""
+    from ..registry import UserCodeError
+
+    try:
+        return common._simulate_one(scenario, controller, engine)
+    except UserCodeError as exc:
+        return exc.in_task(f"{controller} run 0")
+
+
+def _run_kept(scenario, names, engine):
+    """The results of the controllers that ran, and the failures of the others' code."""
+    from ..engines.execution import Task, current_executor
+    from ..registry import UserCodeError
+
+    tasks = [Task(_simulate_kept, (scenario, c, engine), runs=1, label=f"{c} run 0") for c in names]
+    # min_cost 0: one simulation through python-control costs far more than starting a worker.
+    outcomes = current_executor().run(tasks, min_cost=0.0)
+    failed = [o for o in outcomes if isinstance(o, UserCodeError)]
+    return [o for o in outcomes if not isinstance(o, UserCodeError)], failed
+
+
+def _failed(failed, kept, debug):
+    """One line per controller whose code failed (``--debug``: with its traceback); exit 4."""
+    for exc in failed:
+        common.warn(f"wmrctl: error: {exc}")
+        if debug and exc.traceback:
+            common.warn(exc.traceback.rstrip())
+    if not kept:
+        common.warn("wmrctl: nothing written (--keep-going writes the controllers that ran)")
+    return common.EXIT_USER_CODE
 
 
 def _compare_plants(args, scenario, names):
