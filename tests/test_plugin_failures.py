@@ -189,3 +189,122 @@ def test_user_code_error_survives_pickling():
 def test_plugin_error_is_still_bad_input():
     """A contract breach found before any run stays a PluginError (exit 2), not exit 4."""
     assert issubclass(PluginError, ValueError) and not issubclass(UserCodeError, ValueError)
+
+
+# ----------------------------------------------------------------------------------------------
+# Names, sections, signs and plug-in imports
+
+
+def test_a_section_of_a_plugin_not_loaded_says_so(capsys, tmp_path):
+    """`unknown section [prop]` (a plug-in's section, --plugin forgotten) hints that a plug-in
+    may define it; a typo of a known section gets "did you mean" instead."""
+    path = tmp_path / "s.toml"
+    path.write_text("[prop]\nk = 1\n", encoding="utf-8")
+    assert main(["simulate", str(path), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    one_line_error(capsys, "unknown section [prop]", "plug-in", "--plugin")
+    path.write_text("[fuzy]\nkv = 1\n", encoding="utf-8")
+    assert main(["simulate", str(path), "--out", str(tmp_path / "o")]) == EXIT_BAD_INPUT
+    one_line_error(capsys, "unknown section [fuzy]", "did you mean 'fuzzy'?")
+
+
+@pytest.mark.parametrize(
+    "argv, needle",
+    [
+        (["simulate", "--controller", "fuzy"], "did you mean 'fuzzy'?"),
+        (["simulate", "--controller", "Fuzzy"], "did you mean 'fuzzy'?"),
+        (["compare", "--controllers", "fuzzy,backsteping"], "did you mean 'backstepping'?"),
+        (["scenario", "--reference", "Circle"], "did you mean 'circle'?"),
+    ],
+)
+def test_did_you_mean_for_names_and_kinds(capsys, tmp_path, argv, needle):
+    """A misspelt or wrongly-cased controller name or kind: one line with the closest name."""
+    if argv[0] != "scenario":
+        argv = [*argv, "--out", str(tmp_path / "o")]
+    assert main(argv) == EXIT_BAD_INPUT
+    one_line_error(capsys, needle)
+
+
+def test_did_you_mean_for_keys_and_kinds_in_a_file(paper):
+    """A misspelt key or kind in a scenario names the closest one; a far one gets no guess."""
+    with pytest.raises(wmrctl.ScenarioError, match=r"kvv: unknown key .*did you mean 'kv'\?"):
+        wmrctl.parse_scenario("[fuzzy]\nkvv = 1.0\n")
+    with pytest.raises(wmrctl.ScenarioError, match=r"did you mean 'circle'\?"):
+        wmrctl.parse_scenario('[reference]\nkind = "circel"\n')
+    with pytest.raises(wmrctl.ScenarioError) as err:
+        wmrctl.parse_scenario("[fuzzy]\nzzzzzz = 1.0\n")
+    assert "did you mean" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "override", [{"fuzzy.kv": -1.0}, {"fuzzy.kw": -0.5}, {"fuzzy.gamma": [0.5, -0.1]}]
+)
+def test_fuzzy_gains_have_a_physical_sign(paper, override):
+    """[fuzzy] kv, kw and gamma are refused below 0 (a negative output gain is positive
+    feedback); every other built-in gain was already bounded (was: accepted silently)."""
+    (dotted,) = override
+    with pytest.raises(wmrctl.ScenarioError, match=rf"\[fuzzy\] {dotted.split('.')[1]}: .*>= 0"):
+        with_overrides(paper, override)
+
+
+def test_every_builtin_gain_has_a_lower_bound():
+    """No built-in controller key that is a gain accepts every real number: each has a bound
+    (its sign), so a negative gain is one line, not a run of positive feedback."""
+    import dataclasses
+
+    from wmrctl.registry import controllers
+
+    for spec in controllers():
+        if not spec.config.__module__.startswith("wmrctl."):
+            continue
+        for f in dataclasses.fields(spec.config):
+            if f.name in {k for k, _ in spec._gains.values()}:
+                value = getattr(spec.config(), f.name)
+                bad = tuple(-1.0 for _ in value) if isinstance(value, tuple) else -1.0
+                with pytest.raises(wmrctl.ScenarioError, match=f.name):
+                    spec.config(**{f.name: bad})
+
+
+def test_a_controller_named_all_is_refused():
+    """`--controllers all` selects every controller, so no controller may be named `all`."""
+    from wmrctl.controllers import Controller, get_controller
+
+    b = get_controller("backstepping")
+    with pytest.raises(PluginError, match="reserved"):
+        Controller(name="all", label="x", config=b.config, law=b.law)
+
+
+def test_replacing_a_builtin_warns():
+    """register_controller(..., replace=True) over a built-in is allowed, never silent."""
+    from wmrctl.controllers import Controller, get_controller
+    from wmrctl.registry import register_controller
+
+    original = get_controller("backstepping")
+    clone = Controller(name="backstepping", label="mine", config=original.config, law=original.law)
+    try:
+        with pytest.warns(UserWarning, match="replaces the built-in"):
+            register_controller(clone, replace=True)
+    finally:
+        register_controller(original, replace=True)
+    assert get_controller("backstepping") is original
+
+
+def test_a_plugin_that_prints_at_import_keeps_stdout_clean(capsys, tmp_path):
+    """A plug-in's import-time print goes to stderr: `wmrctl --plugin p.py scenario > f.toml`
+    writes valid TOML (was: the print landed in the file)."""
+    import tomllib
+
+    plugin = tmp_path / "noisy_plugin.py"
+    plugin.write_text(
+        "print('hello from the plug-in')\n"
+        "from wmrctl.controllers import Controller, get_controller\n"
+        "b = get_controller('backstepping')\n"
+        "CONTROLLER = Controller(name='noisy_test', label='n', config=b.config, law=b.law)\n",
+        encoding="utf-8",
+    )
+    try:
+        assert main(["--plugin", str(plugin), "scenario"]) == 0
+        out, err = capsys.readouterr()
+        assert "hello" in err and "hello" not in out
+        assert "noisy_test" in tomllib.loads(out)
+    finally:
+        unregister_controller("noisy_test")

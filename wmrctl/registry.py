@@ -42,6 +42,7 @@ __all__ = [
     "get_controller",
     "load_plugin",
     "register_controller",
+    "suggest",
     "unregister_controller",
 ]
 
@@ -50,6 +51,7 @@ ENTRY_POINT_GROUP = "wmrctl.controllers"
 
 _REGISTRY: dict = {}
 _STATE = {"builtins": False, "entry_points": False}
+_BUILTINS: dict = {}  # name -> the built-in controller object (a replacement warns)
 
 
 class UnknownControllerError(ValueError):
@@ -123,6 +125,7 @@ def _ensure_loaded():
     if not _STATE["builtins"]:
         _STATE["builtins"] = True
         importlib.import_module("wmrctl.controllers.builtin")
+        _BUILTINS.update(_REGISTRY)
     if not _STATE["entry_points"]:
         _STATE["entry_points"] = True
         _load_entry_points()
@@ -133,13 +136,22 @@ def _load_entry_points():
 
     for ep in entry_points(group=ENTRY_POINT_GROUP):
         try:
-            obj = ep.load()
+            with _prints_to_stderr():
+                obj = ep.load()
         except Exception as exc:  # a broken third-party package must not take wmrctl down
             raise PluginError(
                 f"entry point {ep.name!r} ({ep.value}) of group {ENTRY_POINT_GROUP}: "
                 f"cannot load: {type(exc).__name__}: {exc}"
             ) from None
         _register_found(obj, f"entry point {ep.name!r}")
+
+
+def _prints_to_stderr():
+    """While a plug-in is imported, what it prints goes to stderr: standard output is the
+    command's (``wmrctl scenario > f.toml`` must stay TOML)."""
+    import contextlib
+
+    return contextlib.redirect_stdout(sys.stderr)
 
 
 def _register_found(obj, where):
@@ -201,6 +213,16 @@ def register_controller(spec, *, replace=False):
         raise PluginError(f"expected a wmrctl.controllers.Controller, got {type(spec).__name__}")
     if spec.name in _REGISTRY and not replace and _REGISTRY[spec.name] is not spec:
         raise PluginError(f"controller {spec.name!r} is already registered (pass replace=True)")
+    old = _REGISTRY.get(spec.name)
+    if old is not None and old is not spec and _BUILTINS.get(spec.name) is old:
+        # Allowed (replace=True), but never silent: every result of that name changes meaning.
+        import warnings
+
+        warnings.warn(
+            f"controller {spec.name!r} replaces the built-in controller of that name "
+            f"({old.label}); results named {spec.name!r} are now the plug-in's",
+            stacklevel=2,
+        )
     if spec.section in STATIC_SECTIONS or spec.section == "name":
         raise PluginError(
             f"controller {spec.name!r}: section [{spec.section}] is a built-in scenario section"
@@ -230,9 +252,26 @@ def unregister_controller(name):
     del _REGISTRY[name]
 
 
+def suggest(name, choices):
+    """``"; did you mean 'x'?"`` for the choice closest to ``name`` (case and typos), or "".
+
+    For every "unknown name" message: controllers, sections, keys, kinds.
+    """
+    import difflib
+
+    choices = [str(c) for c in choices]
+    text = str(name)
+    same_case = [c for c in choices if c.lower() == text.lower()]
+    if same_case:
+        return f"; did you mean {same_case[0]!r}?"
+    lowered = {c.lower(): c for c in choices}
+    close = difflib.get_close_matches(text.lower(), list(lowered), n=1, cutoff=0.7)
+    return f"; did you mean {lowered[close[0]]!r}?" if close else ""
+
+
 def _unknown(name):
     known = ", ".join(_REGISTRY) or "none"
-    return f"unknown controller {name!r} (registered: {known})"
+    return f"unknown controller {name!r} (registered: {known}){suggest(name, _REGISTRY)}"
 
 
 def get_controller(name):
@@ -351,7 +390,8 @@ def load_plugin(target):
             module = importlib.util.module_from_spec(spec)
             sys.modules[mod_name] = module
             try:
-                spec.loader.exec_module(module)
+                with _prints_to_stderr():
+                    spec.loader.exec_module(module)
             except PluginError:
                 del sys.modules[mod_name]
                 raise
@@ -362,7 +402,8 @@ def load_plugin(target):
                 ) from None
     else:
         try:
-            module = importlib.import_module(target)
+            with _prints_to_stderr():
+                module = importlib.import_module(target)
         except ImportError as exc:
             raise PluginError(f"--plugin {target}: cannot import module: {exc}") from None
         except PluginError:

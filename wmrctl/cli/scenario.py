@@ -67,8 +67,13 @@ def overrides(args):
         if value is None:
             continue
         if value not in kinds[option]:
+            from ..registry import suggest
+
             valid = ", ".join(kinds[option])
-            raise common.CommandError(f"--{option}: unknown {what} {value!r} ({what}s: {valid})")
+            raise common.CommandError(
+                f"--{option}: unknown {what} {value!r} ({what}s: {valid})"
+                f"{suggest(value, kinds[option])}"
+            )
         out[dotted] = value
     return out
 

@@ -174,11 +174,14 @@ def integral_update(int_ex, e_x, dt, limit):
 class FuzzyConfig(Section):
     """Feed-forward (eq. 9) plus the two fuzzy feedback controllers (Tables I and II)."""
 
+    # Signs: a negative output gain turns the feedback into positive feedback, a negative
+    # feed-forward weight the recursion of eq. (9) away from v_r; neither is a controller.
     gamma: Pair = key(
-        (0.5, 0.5), "", "feed-forward weights [gamma_v, gamma_w] of eq. (9)", components=("v", "w")
-    )
-    kv: float = key(1.0, "m/s", "output gain of FLC 1, v_fb")
-    kw: float = key(3.0, "rad/s", "output gain of FLC 2, w_fb")
+        (0.5, 0.5), "", "feed-forward weights [gamma_v, gamma_w] of eq. (9)", _ge(0),
+        components=("v", "w"),
+    )  # fmt: skip
+    kv: float = key(1.0, "m/s", "output gain of FLC 1, v_fb", _ge(0))
+    kw: float = key(3.0, "rad/s", "output gain of FLC 2, w_fb", _ge(0))
     velocity_error: str = key(
         "measured",
         "",

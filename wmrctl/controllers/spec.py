@@ -67,6 +67,9 @@ __all__ = ["Context", "Controller", "Linearization", "Tunable", "gain_keys"]
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
+#: Names no controller may take: words of the command line's controller lists.
+RESERVED_NAMES = frozenset({"all"})
+
 
 @dataclass(frozen=True)
 class Tunable:
@@ -249,6 +252,12 @@ class Controller:
             raise PluginError(
                 f"controller name must be lower-case letters, digits and _ (a Python "
                 f"identifier), got {self.name!r}"
+            )
+        if self.name in RESERVED_NAMES:
+            # `--controllers all` selects every controller: one named so could not be chosen.
+            raise PluginError(
+                f"controller name {self.name!r} is reserved (--controllers {self.name} selects "
+                f"every registered controller)"
             )
         if not isinstance(self.config, type) or not (
             dataclasses.is_dataclass(self.config) and issubclass(self.config, Section)

@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from ..registry import suggest
 from .model import SECTIONS, STATIC_SECTIONS, Scenario, _SectionSpec
 from .schema import ScenarioError, _choices, _got, _toml_value
 
@@ -29,7 +30,8 @@ def _build_section(name: str, spec: _SectionSpec, table: Any) -> Any:
             raise ScenarioError(f"expected a string, {_got(kind)}", section=name, key="kind")
         if kind not in spec.kinds:
             raise ScenarioError(
-                f"unknown kind {kind!r} (expected one of: {', '.join(sorted(spec.kinds))})",
+                f"unknown kind {kind!r} (expected one of: {', '.join(sorted(spec.kinds))})"
+                f"{suggest(kind, spec.kinds)}",
                 section=name,
                 key="kind",
             )
@@ -42,6 +44,7 @@ def _build_section(name: str, spec: _SectionSpec, table: Any) -> Any:
                 problem = f"not a key of kind {table['kind']!r} (keys: {listed})"
             else:
                 problem = f"unknown key (keys: {listed})"
+            problem += suggest(k, keys)
             raise ScenarioError(problem, section=name, key=str(k))
     try:
         return cls(**table)
@@ -82,7 +85,13 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
             if k != "name" and k not in SECTIONS:
                 expected = ", ".join(SECTIONS)
                 if isinstance(v, Mapping):
-                    raise ScenarioError(f"unknown section [{k}] (expected one of: {expected})")
+                    # A controller's section exists only once its plug-in is loaded.
+                    hint = suggest(k, SECTIONS) or (
+                        "; a plug-in controller may define it: load it with --plugin FILE.py"
+                    )
+                    raise ScenarioError(
+                        f"unknown section [{k}] (expected one of: {expected}){hint}"
+                    )
                 raise ScenarioError(
                     f"unknown top-level key (expected 'name' or a section: {expected})", key=str(k)
                 )
@@ -330,7 +339,7 @@ def with_overrides(
             expected = ", ".join(SECTIONS)
             raise ScenarioError(
                 f"override key must be 'name', '<section>' or '<section>.<key>' with a section "
-                f"of: {expected}",
+                f"of: {expected}{suggest(parts[0], SECTIONS)}",
                 source=source,
                 key=str(dotted),
             )
