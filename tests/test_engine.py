@@ -202,11 +202,11 @@ def test_every_batch_run_equals_its_interconnected_simulation(short, any_control
 
 @pytest.mark.parametrize(
     ("controller", "key", "bad"),
-    [("fuzzy", "fuzzy.kv", -50.0), ("backstepping", "plant.uncertainty", 300.0)],
+    # [fuzzy] kv < 0 (positive feedback) is refused at load now: a plant too fast instead.
+    [("fuzzy", "plant.uncertainty", 300.0), ("backstepping", "plant.uncertainty", 300.0)],
 )
 def test_a_diverging_run_is_marked_and_spoils_no_other(short, controller, key, bad):
-    """One run of a batch is made unstable (positive feedback, or a plant 301 times faster
-    than modelled): it alone is ``diverged`` with NaN metrics and NaN samples from its
+    """One run of a batch is made unstable (a plant 301 times faster than modelled): it alone is ``diverged`` with NaN metrics and NaN samples from its
     divergence on, and the other runs equal both a batch without it and their own
     interconnected simulations."""
     good = {"fuzzy.kv": 1.0, "plant.uncertainty": 0.1}[key]

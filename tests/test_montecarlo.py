@@ -194,10 +194,13 @@ def test_bad_options_write_nothing(tiny_file, tmp_path, capsys):
 
 
 def test_diverging_runs_are_reported_and_written(tiny, tmp_path, capsys):
-    """With positive fuzzy feedback every fuzzy case diverges: the files are still written with
-    status diverged and empty metrics, backstepping's runs are fine, and the exit code is 3."""
+    """With the feed-forward weights far above 1/Δ (γΔ = 5: eq. (9)'s recursion grows) every
+    fuzzy case diverges: the files are still written with status diverged and empty metrics,
+    backstepping's runs are fine, and the exit code is 3. ([fuzzy] kv < 0, positive feedback,
+    is refused at load.)"""
     path = tmp_path / "unstable.toml"
-    path.write_text(scenario_to_toml(with_overrides(tiny, {"fuzzy.kv": -50.0})), encoding="utf-8")
+    unstable = with_overrides(tiny, {"fuzzy.gamma": [50.0, 50.0]})
+    path.write_text(scenario_to_toml(unstable), encoding="utf-8")
     out = tmp_path / "mc"
     code, _, stderr = run_cli(["montecarlo", str(path), "--runs", "2", "--out", str(out)], capsys)
     assert code == cli.EXIT_DIVERGED

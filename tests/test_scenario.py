@@ -153,7 +153,8 @@ _finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 
 @settings(max_examples=60, deadline=None)
 @given(
-    kv=_finite,
+    # [fuzzy] kv >= 0 (a physical sign): the float's magnitude; -0.0 (>= 0) keeps its sign.
+    kv=_finite.map(lambda x: x if x >= 0 else -x),
     unc=st.floats(min_value=-0.999999, max_value=1e12, allow_nan=False),
     center=st.tuples(_finite, _finite),
     points=st.lists(st.tuples(_finite, _finite), min_size=3, max_size=8, unique=True),

@@ -122,13 +122,15 @@ def _user_frame(tb, fn):
     """``file:line`` of the innermost frame of ``tb`` in the user's code (not wmrctl's, not a
     library's); else where ``fn`` is defined."""
     where = ""
+    code = getattr(fn, "__code__", None)
+    # The function's own file counts even when installed among the libraries (a package).
+    own_file = os.path.abspath(code.co_filename) if code is not None else None
     for frame, line in traceback.walk_tb(tb):
         path = os.path.abspath(frame.f_code.co_filename)
-        if path.startswith(_OWN + os.sep) or path.startswith(_LIBRARY):
+        if path != own_file and (path.startswith(_OWN + os.sep) or path.startswith(_LIBRARY)):
             continue
         where = f"{_shown(path)}:{line}"
     if not where:
-        code = getattr(fn, "__code__", None)
         if code is not None and not os.path.abspath(code.co_filename).startswith(_OWN + os.sep):
             where = f"{_shown(code.co_filename)}:{code.co_firstlineno}"
     return where
