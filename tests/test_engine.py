@@ -206,9 +206,9 @@ def test_every_batch_run_equals_its_interconnected_simulation(short, any_control
     [("fuzzy", "plant.uncertainty", 300.0), ("backstepping", "plant.uncertainty", 300.0)],
 )
 def test_a_diverging_run_is_marked_and_spoils_no_other(short, controller, key, bad):
-    """One run of a batch is made unstable (a plant 301 times faster than modelled): it alone is ``diverged`` with NaN metrics and NaN samples from its
-    divergence on, and the other runs equal both a batch without it and their own
-    interconnected simulations."""
+    """One run of a batch is made unstable (a plant 301 times faster than modelled): it alone
+    is ``diverged`` with NaN metrics and NaN samples from its divergence on, and the other runs
+    equal both a batch without it and their own interconnected simulations."""
     good = {"fuzzy.kv": 1.0, "plant.uncertainty": 0.1}[key]
     cases = {key: [good, bad, 0.5 * good]}
     batch = run_batch(short, controller, cases, record="all")
