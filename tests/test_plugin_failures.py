@@ -82,6 +82,15 @@ def test_a_law_that_fails_after_the_first_sample_is_one_line(
     assert not out.exists()
 
 
+def test_animate_fails_in_one_line_too(capsys, tmp_path, scenario_file):
+    """animate (as linearize and report: the same simulations) gives the same line, exit 4,
+    and no GIF."""
+    argv = ["--plugin", str(PLUGIN), "animate", scenario_file, "--controllers", "none_late"]
+    assert main([*argv, "--out", str(tmp_path / "a.gif")]) == EXIT_USER_CODE
+    one_line_error(capsys, "'none_late'", "t = 0.2 s", "NoneType")
+    assert not (tmp_path / "a.gif").exists()
+
+
 def test_the_line_names_the_users_file_and_line_and_debug_adds_the_traceback(
     capsys, tmp_path, scenario_file
 ):

@@ -38,6 +38,7 @@ _EXPORTS = {
     "Tunable": ".controllers.spec",
     "PluginError": ".registry",
     "UnknownControllerError": ".registry",
+    "UserCodeError": ".registry",
     "controller_names": ".registry",
     "default_controllers": ".registry",
     "get_controller": ".registry",

@@ -94,10 +94,12 @@ def saturate(v, w, v_max=np.inf, w_max=np.inf):
 DOCS = "docs/adding-a-controller.md"
 
 _OWN = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+# Frames in these are not the user's code (the standard library, installed packages: NumPy).
 _LIBRARY = tuple(
-    {os.path.abspath(p) for k, p in sysconfig.get_paths().items() if k in ("stdlib", "platstdlib",
-                                                                           "purelib", "platlib")}
-)  # fmt: skip
+    os.path.abspath(p)
+    for k, p in sysconfig.get_paths().items()
+    if k in ("stdlib", "platstdlib", "purelib", "platlib")
+)
 
 
 def read_only(a):
