@@ -40,6 +40,13 @@ def misbehaving():
 
 
 @pytest.fixture(scope="module")
+def paper(misbehaving):
+    """The built-in scenario, with the misbehaving controllers' sections: this module's own (the
+    session's ``paper`` must not hold sections of controllers unregistered after it)."""
+    return wmrctl.load_scenario()
+
+
+@pytest.fixture(scope="module")
 def tiny(paper):
     """The paper scenario cut to 0.5 s: the late controllers misbehave from 0.2 s."""
     return with_overrides(paper, {"simulation.duration": 0.5})

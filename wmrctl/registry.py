@@ -65,7 +65,7 @@ class PluginError(ValueError):
 class UserCodeError(RuntimeError):
     """A controller's own code failed while it ran: its law, update, setup or initial state.
 
-    Raised by the guarded calls of :mod:`wmrctl.controllers.step` (every engine calls the
+    Raised by the guarded calls of :mod:`wmrctl.controllers.guarded` (every engine calls the
     controller through them) when the code raises (``SystemExit`` and a ``KeyboardInterrupt``
     of its own included) or returns what the contract forbids, at any sample. The message is one
     line naming the controller, the run(s), the sample time, what failed and where in the

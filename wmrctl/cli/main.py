@@ -162,7 +162,7 @@ def _main(argv) -> int:
     if threading.current_thread() is threading.main_thread():
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
         # Ctrl-C raised as our own KeyboardInterrupt, so that one a plug-in's law raises is a
-        # failure of that controller, not an interruption (wmrctl.controllers.step.guard). Left
+        # failure of that controller, not an interruption (wmrctl.controllers.guarded.guard). Left
         # alone when ignored (a background job): no Ctrl-C can come.
         if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
             previous_int = signal.signal(signal.SIGINT, _on_sigint)

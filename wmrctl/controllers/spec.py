@@ -50,8 +50,7 @@ import numpy as np
 from ..core.posture import posture_error
 from ..core.sensor import SENSOR_SIGNALS
 from ..registry import PluginError, UserCodeError
-from .step import (
-    COMMON_SIGNALS,
+from .guarded import (
     DOCS,
     call_initial_state,
     call_law,
@@ -59,9 +58,9 @@ from .step import (
     is_signal,
     lets_through,
     read_only_gains,
-    saturate,
     user_failure,
 )
+from .step import COMMON_SIGNALS, saturate
 
 __all__ = ["Context", "Controller", "Linearization", "Tunable", "gain_keys"]
 

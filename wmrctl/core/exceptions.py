@@ -14,5 +14,5 @@ class SignalInterrupt(KeyboardInterrupt):
 
     A plain ``KeyboardInterrupt`` raised where these handlers are in place is then the user's
     code's own (a plug-in's law), a failure of that controller rather than an interruption
-    (:func:`wmrctl.controllers.step.guard`).
+    (:func:`wmrctl.controllers.guarded.guard`).
     """

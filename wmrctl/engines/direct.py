@@ -22,7 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controllers import params as P
-from ..controllers.step import call_initial_state, control_step, loop_signals, read_only_gains
+from ..controllers.guarded import call_initial_state, read_only_gains
+from ..controllers.step import control_step, loop_signals
 from ..core import layout
 from ..core.disturbance import make_disturbance
 from ..core.plant import stage_times, unicycle_step

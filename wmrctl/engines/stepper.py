@@ -38,7 +38,8 @@ import math
 import numpy as np
 
 from ..controllers import params as P
-from ..controllers.step import call_initial_state, control_step, loop_signals, read_only_gains
+from ..controllers.guarded import call_initial_state, read_only_gains
+from ..controllers.step import control_step, loop_signals
 from ..core.exceptions import DivergedError
 from ..core.trajectory import make_reference
 from ..registry import get_controller

@@ -19,7 +19,8 @@ import control as ct
 import numpy as np
 
 from ..controllers import params as P
-from ..controllers.step import call_law, call_update, read_only_gains, saturate
+from ..controllers.guarded import call_law, call_update, read_only_gains
+from ..controllers.step import saturate
 from ..core.cache import LastValue
 from ..core.disturbance import SIGNALS as DISTURBANCE_SIGNALS
 from ..core.exceptions import DivergedError

@@ -30,8 +30,9 @@ import control as ct
 import numpy as np
 
 from ..controllers import params as P
+from ..controllers.guarded import call_initial_state
 from ..controllers.params import scenario_params
-from ..controllers.step import call_initial_state, loop_signals
+from ..controllers.step import loop_signals
 from ..core.disturbance import make_disturbance
 from ..core.sensor import SENSOR_SIGNALS, make_sensor
 from ..core.trajectory import make_reference
