@@ -4,7 +4,9 @@ Exit codes: 0 success; 2 bad input (a malformed scenario, a bad option, an unkno
 broken plug-in, an output folder that cannot be written); 3 a run that is not a result: it
 diverged, or the checks of :mod:`wmrctl.engines.checks` found its sampled loop unstable or its
 integration inaccurate (its files are still written, with ``status = diverged | unstable |
-inaccurate``); 130 / 143 interrupted by SIGINT / SIGTERM (nothing written); 141 the reader of
+inaccurate``); 4 a controller's own code failed while it ran (a plug-in's law raised or returned
+what the contract forbids; nothing written); 130 / 143 interrupted by SIGINT / SIGTERM (nothing
+written); 141 the reader of
 standard output closed it (``wmrctl compare ... | head -1``): wmrctl stops printing and exits
 quietly with the status a shell reports for a tool killed by SIGPIPE (128 + 13). Errors are one
 line on stderr, never a traceback.
@@ -31,6 +33,11 @@ STARTED = time.monotonic()
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
 EXIT_DIVERGED = 3
+#: A controller's own code (a plug-in's law, update, setup or initial state) failed while it ran:
+#: it raised (``sys.exit`` included) or returned what the contract forbids. One line names the
+#: controller, the run, the sample time and the line of the user's file; ``--debug`` adds the
+#: traceback. Nothing is written (``compare --keep-going`` writes the controllers that ran).
+EXIT_USER_CODE = 4
 #: A worker process died on the same chunk twice (killed, crashed, or ended by a plug-in's
 #: ``os._exit``): one line naming the chunk, nothing written.
 EXIT_WORKER_LOST = 5
@@ -462,6 +469,7 @@ def run_controllers(
     workers=None,
     start_method=None,
     progress=None,
+    simulate=None,
 ):
     """Simulate each of ``controllers`` on ``scenario``; the results in the order given.
 
@@ -485,6 +493,10 @@ def run_controllers(
         Of local worker processes (default: multiprocessing's default for the platform).
     progress : Progress, optional
         Says when the runs start and as each finishes (:func:`progress`).
+    simulate : callable, optional
+        ``simulate(scenario, controller, engine)``, the task of one run (default: the
+        simulation itself; ``compare --keep-going`` passes one that returns a controller's
+        :class:`~wmrctl.registry.UserCodeError` as a value).
 
     Returns
     -------
@@ -492,9 +504,8 @@ def run_controllers(
     """
     from ..engines.execution import LocalExecutor, Task, current_executor
 
-    tasks = [
-        Task(_simulate_one, (scenario, c, engine), runs=1, label=f"{c} run 0") for c in controllers
-    ]
+    simulate = _simulate_one if simulate is None else simulate
+    tasks = [Task(simulate, (scenario, c, engine), runs=1, label=f"{c} run 0") for c in controllers]
     executor = current_executor(workers, start_method) if parallel else LocalExecutor(1)
     step = None
     if progress is not None:

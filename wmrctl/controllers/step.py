@@ -5,6 +5,8 @@ Every engine calls :func:`control_step` for each sample — the direct loop and 
 loop — so a controller's sample is sequenced in exactly one place. The python-control blocks of
 :mod:`wmrctl.systems` call the same ``law``/``update`` functions of the controller, split into
 blocks as ``control.interconnect`` needs them; tests pin every engine to the others to 1e-9.
+Both call the controller's code through :mod:`wmrctl.controllers.guarded` (read-only inputs,
+the output checked at every sample, a failure one line).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.posture import posture_error
+from .guarded import _law, _update, _views
 
 __all__ = ["COMMON_SIGNALS", "StepResult", "control_step", "loop_signals", "saturate"]
 
@@ -87,7 +90,9 @@ def control_step(spec, t, r, q, z, g, s, v_max=np.inf, w_max=np.inf):
     StepResult
     """
     e = posture_error(r[0:3], q)
-    v_cmd, w_cmd, logged = spec.law(t, e, r, q, z, g, s)
+    # Read-only views, made once for the law and the update: the inputs are the engine's own.
+    e, r, q, z = _views(e, r, q, z)
+    v_cmd, w_cmd, logged = _law(spec, t, e, r, q, z, g, s)
     v, w = saturate(v_cmd, w_cmd, v_max, w_max)
-    z_next = spec.update(t, e, r, q, z, (v, w), logged, g, s)
+    z_next = _update(spec, t, e, r, q, z, (v, w), logged, g, s)
     return StepResult(e, v_cmd, w_cmd, v, w, logged, z_next)
