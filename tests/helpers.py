@@ -18,3 +18,18 @@ def default_sigint():
     background of a non-interactive shell ignores SIGINT, its children inherit that, and Python
     then installs no KeyboardInterrupt handler: the signal would be lost, not tested."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def assert_metrics_close(actual, expected, rel, what=""):
+    """Two metric dicts (``result.metrics``): the same keys, the text and integer entries equal,
+    the float entries within ``rel`` (relative; NaN equals NaN, inf equals inf of its sign).
+    For two code paths that should agree to rounding, not bit for bit."""
+    import pytest
+
+    assert actual.keys() == expected.keys(), what
+    floats = {k for k, v in expected.items() if isinstance(v, float)}
+    assert {k: actual[k] for k in expected.keys() - floats} == {
+        k: expected[k] for k in expected.keys() - floats
+    }, what
+    got = {k: actual[k] for k in floats}
+    assert got == pytest.approx({k: expected[k] for k in floats}, rel=rel, nan_ok=True), what

@@ -44,7 +44,8 @@ def test_law_matches_a_hand_computation_and_broadcasts_over_runs(paper, spec):
     (0.48, 0.01), k_v = 2: the point is 2.2 cm away, inside L_min = 5 cm, so κ =
     2·(−0.01)/L_min² = −8 1/m, v = 0.5 + 2·(−0.48) = −0.46 m/s, w = v κ = 3.68 rad/s. Run 2
     stands on the point facing +y (L_d = 0): a finite, zero curvature, not 0/0. The three runs
-    at once equal each run alone, and a per-run look-ahead array equals the scalar one.
+    at once equal each run alone (to rounding), and a per-run look-ahead array equals the
+    scalar one.
     """
     sc = with_overrides(paper, {"reference": LINE, "simulation.duration": 2.0})
     q = np.array([[0.0, -0.5, 0.0], [0.48, 0.01, 0.0], [0.5, 0.0, math.pi / 2]])
@@ -57,7 +58,9 @@ def test_law_matches_a_hand_computation_and_broadcasts_over_runs(paper, spec):
     np.testing.assert_allclose(logged["l_d"], [math.sqrt(0.5), math.hypot(0.02, 0.01), 0.0])
     for i in range(3):
         vi, wi, _ = _law(spec, sc, 0.0, q[i], kv=kv[i])
-        assert (vi, wi) == (v[i], w[i])
+        # Two code paths: a batch's strided columns and one run's scalars may take different
+        # NumPy loops (SIMD or libm) for hypot/arctan2/sin; 1e-12 relative.
+        assert (vi, wi) == pytest.approx((v[i], w[i]), rel=1e-12, abs=1e-15)
     va, wa, _ = _law(spec, sc, 0.0, q, kv=kv, lookahead=np.ones(3))
     np.testing.assert_allclose(va, v, rtol=0, atol=1e-15)
     np.testing.assert_allclose(wa, w, rtol=0, atol=1e-14)

@@ -123,6 +123,7 @@ def test_two_copies_of_one_controller_are_indistinguishable(tmp_path, copies):
     runs = result.runs
     a = runs[runs["controller"] == "backstepping"]["cost"].to_numpy()
     b = runs[runs["controller"] == "bs_copy"]["cost"].to_numpy()
+    # The same law function on the same cases and seeds (only the name differs): bit-exact.
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(
         result.tuned["backstepping"].values, result.tuned["bs_copy"].values
@@ -228,6 +229,7 @@ def test_same_seed_same_bytes_in_process_pool_and_dask(tmp_path, cluster, copies
         assert main(argv) == 0, label
         outs[label] = _files(out)
     assert "ranking.png" in outs["one"] and "tuned/bs_copy.toml" in outs["one"]
+    # The same code on the same inputs in every process: byte-identical by design.
     assert outs["two"] == outs["one"]
     assert outs["dask"] == outs["one"]
     runs = pd.read_csv(tmp_path / "one" / "runs.csv")

@@ -345,6 +345,7 @@ def test_the_allocator_is_tuned_only_when_asked(short, monkeypatch):
     assert calls == []
     tuned = run_batch(short, "backstepping", CASES, workers=1, tune_memory=True)
     assert calls == [1]
+    # Same path, same inputs (only the allocator differs): must be bit-exact.
     np.testing.assert_array_equal(
         plain.metrics[list(METRIC_COLUMNS)].to_numpy(), tuned.metrics[list(METRIC_COLUMNS)]
     )

@@ -190,17 +190,22 @@ def test_monotonic_decrease_along_diagonal(flc):
 
 
 def test_clipping(flc):
-    """Inputs beyond ±1 (up to ±inf) give exactly the output at ±1."""
+    """Inputs beyond ±1 (up to ±inf) give exactly the output at ±1 (bit-exact on one path:
+    the clipped input is the same number); the array path agrees with the scalar one to
+    rounding."""
     big = [1.0001, 2.0, 1e6, math.inf]
     for x in big:
         for other in (-0.7, 0.0, 0.4):
+            # Same (scalar) path, same clipped input: must be bit-exact.
             assert flc.evaluate(x, other) == flc.evaluate(1.0, other)
             assert flc.evaluate(-x, other) == flc.evaluate(-1.0, other)
             assert flc.evaluate(other, x) == flc.evaluate(other, 1.0)
             assert flc.evaluate(other, -x) == flc.evaluate(other, -1.0)
     arr = np.array(big + [-v for v in big])
     want = np.where(arr > 0, flc.evaluate(1.0, 0.3), flc.evaluate(-1.0, 0.3))
-    np.testing.assert_array_equal(flc.evaluate(arr, 0.3), want)
+    # Two code paths: arrays take NumPy's exp (SIMD loops), two scalars plain Python's
+    # math.exp, which may differ in the last bit; 1e-14 absolute on outputs in [-1, 1].
+    np.testing.assert_allclose(flc.evaluate(arr, 0.3), want, rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize(
@@ -242,6 +247,7 @@ def test_firing(flc):
     assert w.sum() == pytest.approx(1.0)
     assert np.sum(w * flc.U) == pytest.approx(flc.evaluate(0.3, -0.55), abs=1e-14)
     assert np.unravel_index(np.argmax(flc.firing(CENTRES[5], CENTRES[1])), (7, 7)) == (5, 1)
+    # Same path, same clipped input: must be bit-exact.
     np.testing.assert_array_equal(flc.firing(5.0, -5.0), flc.firing(1.0, -1.0))
     with pytest.raises(ValueError, match="NaN"):
         flc.firing(math.nan, 0.0)

@@ -138,6 +138,7 @@ def test_the_sampled_loop_map_ignores_model_error_and_disturbance(paper):
     assert paper.plant.uncertainty != 0
     clean = with_overrides(paper, {"plant.uncertainty": 0.0, "disturbance": {"kind": "none"}})
     for c in ("fuzzy", "backstepping"):
+        # Δ and d(t) never enter the map's arithmetic (the same path): bit-exact.
         np.testing.assert_array_equal(
             S.sampled_error_map(paper, c, 300), S.sampled_error_map(clean, c, 300)
         )

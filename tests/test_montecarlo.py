@@ -174,6 +174,7 @@ def test_same_seed_same_files_byte_for_byte(tiny_file, tmp_path, capsys):
     for name in ("a", "b"):
         code, _, err = run_cli([*args, "--out", str(tmp_path / name)], capsys)
         assert code == 0, err
+    # The same code on the same inputs: byte-identical by design.
     for f in FILES:
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
 
@@ -264,6 +265,7 @@ def test_a_study_runs_any_registered_controllers_on_the_same_cases(tiny, proport
     mine = table[table["controller"] == proportional.name]
     assert np.array_equal(mine["plant.uncertainty"].to_numpy(), study.cases["plant.uncertainty"])
     alone = run_batch(study.scenario, proportional.name, study.cases)
+    # The same batch engine on the same cases (same shapes): bit-exact.
     np.testing.assert_array_equal(
         mine[list(METRIC_COLUMNS)].to_numpy(float), alone.metrics[list(METRIC_COLUMNS)]
     )

@@ -113,6 +113,8 @@ def test_same_seed_and_scenario_give_the_same_time_series(mujoco, paper, control
     first = wmrctl.simulate(sc, controller, engine="direct").timeseries
     again = wmrctl.simulate(sc, controller, engine="direct").timeseries
     python_control = wmrctl.simulate(sc, controller, engine="interconnect").timeseries
+    # Bit-exact by design: both engines call the same update functions, and python-control's
+    # interconnection only routes signals (0/1 connection matrices: exact for finite values).
     pd.testing.assert_frame_equal(first, again, check_exact=True)
     pd.testing.assert_frame_equal(first, python_control, check_exact=True)
     other = with_overrides(sc, {"disturbance.seed": 4})
@@ -372,6 +374,7 @@ def test_a_plugin_controller_runs_on_the_mujoco_plant_in_both_engines(mujoco, pa
     direct = wmrctl.simulate(sc, integral_law.name, engine="direct", checks=False)
     python_control = wmrctl.simulate(sc, integral_law.name, engine="interconnect", checks=False)
     assert direct.status == python_control.status == "ok"
+    # Bit-exact by design: the same update functions, the interconnection only routes signals.
     pd.testing.assert_frame_equal(direct.timeseries, python_control.timeseries, check_exact=True)
     loop = mujoco_engine.run_loop(sc, integral_law.name)
     assert set(loop.signals) >= {"int_e_y", "v_cmd", "d_theta"}

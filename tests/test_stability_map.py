@@ -11,6 +11,8 @@ import pytest
 from wmrctl import simulate, with_overrides
 from wmrctl.analysis import linearize as L
 
+from .helpers import assert_metrics_close
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -49,14 +51,17 @@ def result(smap, tiny):
 
 def test_twin_at_gain_factor_one_is_the_controller(smap, tiny):
     """With g = 1 the twin's command u_r + g (u - u_r) is the original law's: the same run to
-    the last digit, for a stateless law and for one with states (the paper controller)."""
+    rounding (1e-12 relative), for a stateless law and for one with states (the paper
+    controller)."""
     twins = smap.load_twins()
     sc = twins.with_twins(tiny)
     for c in ("backstepping", "fuzzy"):
         a = dict(simulate(sc, c, engine="direct").metrics)
         b = dict(simulate(sc, twins.twin_name(c), engine="direct").metrics)
         assert b.pop("controller") == twins.twin_name(a.pop("controller"))
-        assert a == b, c
+        # Two code paths: u_r + 1 (u - u_r) rounds differently from u in the last bit (seen
+        # with numpy 2.4, scipy 1.17), so not bit-exact; 1e-12 relative, NaN equal to NaN.
+        assert_metrics_close(b, a, rel=1e-12, what=c)
 
 
 def test_twin_linearisation_is_linearize_gain_scale(smap, tiny):

@@ -238,6 +238,7 @@ def test_cli_end_to_end_and_byte_identical_on_two_workers(tiny_file, tmp_path, c
     assert "2 batch(es)" in out
     code, _, err = run_cli([*args, "--out", str(tmp_path / "b"), "--workers", "2"], capsys)
     assert code == 0, err
+    # The same code on the same inputs in every process: byte-identical by design.
     for f in FILES:
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
     points = pd.read_csv(tmp_path / "a" / "points.csv")
@@ -304,5 +305,6 @@ def test_cli_files_byte_identical_on_a_dask_cluster(tiny_file, tmp_path, capsys)
         [*args, "--out", str(tmp_path / "d"), "--scheduler", "dask", "--workers", "2"], capsys
     )
     assert code == 0, err
+    # The same code on the same inputs in every process: byte-identical by design.
     for f in FILES:
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "d" / f).read_bytes(), f

@@ -148,6 +148,7 @@ def test_same_seed_gives_the_same_files(tmp_path, scenario_file, capsys):
     outs = [tmp_path / "a", tmp_path / "b", tmp_path / "c"]
     for out, seed in zip(outs, (1, 1, 2), strict=True):
         assert _tune_cli(out, seed, scenario_file) == 0
+    # The same code on the same inputs and seed: byte-identical by design.
     for name in ("history.csv", "tuned.toml"):
         assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes()
     assert (outs[0] / "history.csv").read_bytes() != (outs[2] / "history.csv").read_bytes()
