@@ -24,9 +24,13 @@ PER_SIGNAL = ("iae", "ise", "itae", "rmse", "maxabs", "rmse_ss", "settle")
 COLUMNS = tuple(f"{m}_{s}" for s in ERROR_SIGNALS for m in PER_SIGNAL) + ("effort_v", "effort_w")
 
 
+# NumPy 2.0 renamed trapz (same code) to trapezoid; the lowest supported NumPy has only trapz.
+_trapezoid = getattr(np, "trapezoid", None) or np.trapz  # noqa: NPY201
+
+
 def trapezoid(y, t):
     """∫ y dt over the samples along the first axis (trapezoidal rule)."""
-    return np.trapezoid(y, t, axis=0)
+    return _trapezoid(y, t, axis=0)
 
 
 def settling_time(s, t, band):
