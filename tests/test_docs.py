@@ -2,8 +2,9 @@
 
 The manual itself is built by ``sphinx-build -W`` in CI; these tests check what must hold
 whatever the build does: every scenario key can be documented (a description, and a unit
-where one is needed), the README is short and its links and code run, every relative link of
-the Markdown pages exists, the docstring examples pass and every example script runs.
+where one is needed), the README is short and its links and code run (every relative link
+resolving in the repository as committed: tests/test_links.py), the docstring examples pass and
+every example script runs.
 """
 
 import dataclasses
@@ -120,19 +121,6 @@ def test_readme_is_short_and_keeps_the_ci_commands():
     lines = text.splitlines()
     assert RUN_COMMAND in lines
     assert TEST_COMMAND in lines
-
-
-@pytest.mark.parametrize(
-    "page",
-    ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs").glob("*.md"))],
-)
-def test_relative_links_exist(page):
-    """Every relative link of the README and of the manual's Markdown pages points to a file or
-    folder of the repository (the generated reference is written by the build first)."""
-    path = ROOT / page
-    ref.write_pages(ROOT / "docs")
-    missing = [t for t in _relative_links(path) if not (path.parent / t).exists()]
-    assert missing == []
 
 
 def test_readme_links_the_manual_pages():

@@ -2,10 +2,13 @@
 
 The pages are generated at every build (``builder-inited``) from the scenario schema
 (:data:`wmrctl.scenario.model.SECTIONS`, the ``key(...)`` metadata: unit, description, checks,
-choices) and from the controller registry, so they cannot drift from the code. A controller
-registered by a plug-in before the build (``WMRCTL_DOCS_PLUGINS``, a path list) gets its section
-and its page too. :func:`missing_documentation` is the check ``tests/test_docs.py`` runs: a key
-without a description, or a real-valued key without a unit that is not declared dimensionless.
+choices) and from the controller registry, so they cannot drift from the code. They are committed
+too (``docs/generated/``), so that the manual's links resolve on GitHub; ``tests/test_links.py``
+checks that the committed pages are current, and ``python docs/_ext/wmrctl_reference.py``
+rewrites them. A controller registered by a plug-in before the build (``WMRCTL_DOCS_PLUGINS``, a
+path list) gets its section and its page too (a local build then changes the committed pages).
+:func:`missing_documentation` is the check ``tests/test_docs.py`` runs: a key without a
+description, or a real-valued key without a unit that is not declared dimensionless.
 """
 
 from __future__ import annotations
@@ -144,7 +147,7 @@ def scenario_reference() -> str:
             if ctrl is not None:
                 lines += [
                     f"Gains of the controller `{ctrl.name}` ({ctrl.label}); block parameters "
-                    f"`{ctrl.prefix}_<key>`. See {{doc}}`/controllers`.",
+                    f"`{ctrl.prefix}_<key>`. See [the controllers](../controllers.md).",
                     "",
                 ]
             last = name
@@ -239,3 +242,9 @@ def setup(app: Any) -> dict[str, Any]:
     # Priority below numpydoc's (500): escape before numpydoc turns sections into reST tables.
     app.connect("autodoc-process-docstring", _on_docstring, priority=400)
     return {"parallel_read_safe": True, "parallel_write_safe": True}
+
+
+if __name__ == "__main__":
+    # Rewrite the committed pages (the built-in controllers only, as tests/test_links.py checks).
+    for page in write_pages(Path(__file__).resolve().parents[1]):
+        print(f"wrote {page}")
