@@ -312,9 +312,14 @@ def save(fig, path, dpi=120):
     figures does not accumulate in pyplot's figure manager.
     """
     import sys
+    import warnings
 
     fig.savefig(path, dpi=dpi)
     pyplot = sys.modules.get("matplotlib.pyplot")
     if pyplot is not None:
         pyplot.close(fig)
-    fig.clear()
+    with warnings.catch_warnings():
+        # Matplotlib < 3.11.2 resets a shared log axis to (0, 1) while clearing it and warns
+        # about its own non-positive limit; the figure is already written and discarded.
+        warnings.filterwarnings("ignore", "Attempt to set non-positive", UserWarning)
+        fig.clear()
