@@ -17,6 +17,7 @@ from PIL import Image
 
 from wmrctl.cli.main import main
 from wmrctl.controllers import Controller
+from wmrctl.core.metrics import trapezoid
 from wmrctl.engines.simulate import SimulationResult, simulate
 from wmrctl.registry import (
     UnknownControllerError,
@@ -105,8 +106,8 @@ def _fake(controller, err_x, err_y, settle):
     t = np.linspace(0.0, 10.0, err_x.size)
     ts = pd.DataFrame({"time": t, "err_x": err_x, "err_y": err_y})
     metrics = {
-        "iae_err_x": float(np.trapezoid(np.abs(err_x), t)),
-        "iae_err_y": float(np.trapezoid(np.abs(err_y), t)),
+        "iae_err_x": float(trapezoid(np.abs(err_x), t)),  # np.trapz on NumPy < 2.0
+        "iae_err_y": float(trapezoid(np.abs(err_y), t)),
         "settle_err_x": settle, "settle_err_y": settle,
         "rmse_ss_err_x": 0.0, "rmse_ss_err_y": 0.0,
     }  # fmt: skip
