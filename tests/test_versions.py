@@ -75,3 +75,14 @@ def test_saving_a_figure_with_shared_log_axes_raises_no_warning(tmp_path):
         plots.save(fig, tmp_path / "f.png")
     assert (tmp_path / "f.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not fig.axes
+
+
+def test_ci_runs_the_suite_under_the_lowest_pins():
+    """.ci/run builds a second fresh environment from constraints/lowest.txt and runs pytest on
+    test files that exist (a renamed file would otherwise silently drop out of that run)."""
+    text = (ROOT / ".ci" / "run").read_text(encoding="utf-8")
+    assert 'pip install -e ".[test,mujoco]" -c constraints/lowest.txt' in text
+    (listing,) = re.findall(r"^LOWEST=\((.*?)\)", text, flags=re.S | re.M)
+    files = listing.split()
+    assert files and all((ROOT / f).is_file() for f in files), files
+    assert 'python -m pytest -q -x "${LOWEST[@]}"' in text
