@@ -25,6 +25,7 @@ what was simulated) but are not ``ok``: the command line exits with code 3 and s
 from __future__ import annotations
 
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -112,9 +113,29 @@ def preflight(scenario, source=None) -> None:
 
 def _hard_samples(timeseries, n):
     """Indices k < N of the samples where the held-command step is hardest, plus a spread."""
-    v = np.abs(timeseries["v"].to_numpy()[:-1])
-    w = np.abs(timeseries["w"].to_numpy()[:-1])
-    pose = timeseries[["x", "y", "theta"]].to_numpy()
+    return hard_samples(
+        timeseries["v"].to_numpy(),
+        timeseries["w"].to_numpy(),
+        timeseries[["x", "y", "theta"]].to_numpy(),
+        n,
+    )
+
+
+def hard_samples(v, w, pose, n=INTEGRATION_SAMPLES):
+    """Indices k < N of the samples where the held-command step is hardest, plus a spread.
+
+    Parameters
+    ----------
+    v, w : numpy.ndarray, shape (N + 1,)
+        The held commands of one run.
+    pose : numpy.ndarray, shape (N + 1, 3)
+        Its poses.
+    n : int
+        About how many samples: a third by largest |w|, a third by largest |v|, a third spread.
+    """
+    v = np.abs(np.asarray(v, dtype=float)[:-1])
+    w = np.abs(np.asarray(w, dtype=float)[:-1])
+    pose = np.asarray(pose, dtype=float)
     ok = (
         np.isfinite(v)
         & np.isfinite(w)
@@ -161,19 +182,52 @@ def integration_error(scenario, timeseries, params=None, n=INTEGRATION_SAMPLES):
     time : float
         t_k [s] of that sample (NaN if none).
     """
-    from scipy.integrate import solve_ivp
-
     p = P.common_params(scenario)
     p.update({k: v for k, v in (params or {}).items() if k in P.COMMON})
-    gain = float(p["plant_uncertainty"])
-    source = make_disturbance(scenario.disturbance)
-    dt = scenario.simulation.dt
-    t = timeseries["time"].to_numpy()
-    pose = timeseries[["x", "y", "theta"]].to_numpy()
-    u = timeseries[["v", "w"]].to_numpy()
-    start = getattr(scenario.disturbance, "start_time", None)
+    return plant_step_error(
+        timeseries["time"].to_numpy(),
+        timeseries[["x", "y", "theta"]].to_numpy(),
+        timeseries[["v", "w"]].to_numpy(),
+        scenario.simulation.dt,
+        float(p["plant_uncertainty"]),
+        make_disturbance(scenario.disturbance),
+        getattr(scenario.disturbance, "start_time", None),
+        n,
+    )
+
+
+def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRATION_SAMPLES):
+    """:func:`integration_error` of one run given as arrays (the batch engine's per-run check).
+
+    Parameters
+    ----------
+    t : numpy.ndarray, shape (N + 1,)
+        Sample times [s].
+    pose : numpy.ndarray, shape (N + 1, 3)
+        The logged poses.
+    u : numpy.ndarray, shape (N + 1, 2)
+        The logged held commands (v, w).
+    dt : float
+        Sample time [s].
+    uncertainty : float
+        The run's Δ.
+    source : callable
+        The run's disturbance d(t) -> (3,).
+    start : float, optional
+        Switch-on time of a step disturbance (that sample is skipped).
+    n : int
+        About how many samples to check (:func:`hard_samples`).
+
+    Returns
+    -------
+    error, time : float
+        As :func:`integration_error`.
+    """
+    from scipy.integrate import solve_ivp
+
+    gain = float(uncertainty)
     worst, at = 0.0, float("nan")
-    for k in _hard_samples(timeseries, n):
+    for k in hard_samples(u[:, 0], u[:, 1], pose, n):
         if start is not None and t[k] < start < t[k] + dt:
             continue
 
@@ -201,6 +255,181 @@ def integration_error(scenario, timeseries, params=None, n=INTEGRATION_SAMPLES):
     return worst, at
 
 
+def disturbance_rates(config):
+    """Size and speed of a disturbance section, for :func:`integration_bound`.
+
+    Parameters
+    ----------
+    config
+        A ``[disturbance]`` section (or the batch engine's per-run namespace of it: amplitudes
+        of shape (R, 3) allowed).
+
+    Returns
+    -------
+    speed : float or numpy.ndarray, shape (R,)
+        An upper bound of |d_x| + |d_y| + |d_theta| [m/s + rad/s] at any time.
+    turn : float or numpy.ndarray
+        An upper bound of |d_theta| [rad/s].
+    omega : float or numpy.ndarray
+        Its highest angular frequency [rad/s] (0 for none and a step: constant between jumps,
+        and the jump's sample is not checked).
+    """
+    kind = config.kind
+    if kind == "none":
+        return 0.0, 0.0, 0.0
+    a = np.abs(np.asarray(config.amplitude, dtype=float))
+    if kind == "noise":
+        # K components of amplitude rms·sqrt(2/K): |d| <= rms·sqrt(2K).
+        a = a * np.sqrt(2.0 * int(config.components))
+        omega = 2.0 * np.pi * float(config.bandwidth)
+    elif kind == "sinusoid":
+        f = np.abs(np.asarray(config.frequency, dtype=float))
+        omega = 2.0 * np.pi * np.max(np.where(a > 0, f, 0.0), axis=-1)
+    else:  # step
+        omega = 0.0
+    return a.sum(axis=-1), a[..., 2], omega
+
+
+def integration_bound(v, w, dt, substeps, uncertainty=0.0, disturbance=(0.0, 0.0, 0.0)):
+    """An upper bound of the per-sample plant integration error, from the run's peak rates.
+
+    RK4 with h = dt / substeps makes a local error of order h^5 times the fifth-order
+    derivatives of eq. (1) along the step. With the speed bound M (robot plus disturbance) and
+    the rate bound Λ = |(1 + Δ) w| + |d_θ| + ω (ω the disturbance's highest angular frequency)
+    every such derivative is at most M·Λ^4 (eq. (1) depends on the state through θ only; for a
+    held command it is exactly v·Λ^4 for cos(Λt), whose Simpson error is h^5/2880 of that), so
+    ``substeps · M · Λ^4 · h^5`` bounds a sample's error with a margin of more than ten; and
+    no step can be off by more than the distance both integrators may travel, ``2·M·dt``.
+    ``tests/test_batch_checks.py`` checks the bound against :func:`integration_error`.
+
+    Parameters
+    ----------
+    v, w : array_like, shape (N + 1, ...)
+        Held commands over the run (time first; NaN samples, after a divergence, are ignored).
+    dt : float
+    substeps : int
+    uncertainty : float or array_like, shape (...)
+        Δ per run.
+    disturbance : tuple
+        ``(speed, turn, omega)`` of :func:`disturbance_rates`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        The bound [m, rad] per run.
+    """
+    gain = np.abs(1.0 + np.asarray(uncertainty, dtype=float))
+    with np.errstate(invalid="ignore", over="ignore"):
+        v_peak = np.nanmax(np.abs(np.asarray(v, dtype=float)), axis=0, initial=0.0)
+        w_peak = np.nanmax(np.abs(np.asarray(w, dtype=float)), axis=0, initial=0.0)
+        speed, turn, omega = disturbance
+        m = gain * v_peak + speed
+        rate = gain * w_peak + turn + omega
+        h = dt / substeps
+        local = substeps * m * rate**4 * h**5
+        return np.minimum(local, 2.0 * m * dt)
+
+
+def instability_message(stability, scenario, controller, params=None):
+    """Why the sampled loop is locally unstable, in one line (``stability`` is unstable).
+
+    The dt advice is given only when it is right: the map is finite and, linearised at a ten
+    times smaller dt at the same instants, stable (the continuous loop decays: sampling makes
+    it unstable). A non-finite map (the loop overflows or returns NaN one sample from perfect
+    tracking) and a loop that is unstable at the smaller dt too (a gain of the wrong sign, a
+    law that pushes errors up) say so instead.
+    """
+    from ..analysis.stability import OPERATING_POINT, RHO_TOLERANCE, max_rho
+
+    rho = np.asarray(stability.rho, dtype=float)
+    if not np.isfinite(rho).all():
+        k = int(np.flatnonzero(~np.isfinite(rho))[0])
+        return (
+            f"the linearised one-sample error map of the {OPERATING_POINT} is not finite at "
+            f"t = {float(stability.times[k]):.4g} s: one sample from perfect tracking the loop's "
+            "command or state is already inf or NaN, whatever dt (check the gains and the "
+            "controller's law)"
+        )
+    small = stability.dt / 10.0
+    times = stability.times[rho > 1.0 + RHO_TOLERANCE][:4]
+    try:
+        with np.errstate(all="ignore"):
+            rho_small = max_rho(scenario, controller, small, times, params)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        rho_small = float("nan")
+    what = stability.describe()
+    if np.isfinite(rho_small) and rho_small <= 1.0 + RHO_TOLERANCE * small / stability.dt:
+        return (
+            f"{what}: dt is too large for the gains (at dt = {small:g} s the same map has "
+            f"spectral radius {rho_small:.4g}), so small errors grow (or sit on a limit cycle) "
+            "instead of decaying"
+        )
+    return (
+        f"{what}; at dt = {small:g} s it is unstable too (spectral radius {rho_small:.4g}): "
+        "the gains or the controller's law, not dt alone, make the loop unstable (a gain of "
+        "the wrong sign, or far too large)"
+    )
+
+
+def inaccurate_message(err, at, substeps):
+    """Why a run's plant integration is not trustworthy: error ``err`` at ``at`` [s]."""
+    if np.isinf(err):
+        return (
+            f"the plant step at t = {at:.4g} s could not be checked: solve_ivp needed more than "
+            f"{MAX_RHS_CALLS} evaluations of eq. (1) (the command changes too fast for dt); "
+            "the run's integration is not trustworthy"
+        )
+    return (
+        f"plant integration error {err:.3g} per sample at t = {at:.4g} s exceeds "
+        f"{INTEGRATION_TOLERANCE:g} (RK4 with {substeps} substeps against "
+        "solve_ivp): raise [simulation] substeps or lower dt"
+    )
+
+
+@dataclass(frozen=True)
+class StabilityVerdict:
+    """The sampled-stability check of one loop (:func:`stability_verdict`).
+
+    Attributes
+    ----------
+    rho_max, rho_time : float
+        The worst spectral radius and its time [s] (NaN when not checked: not the kinematic
+        plant, or fewer than two samples).
+    unstable : bool
+    reason : str
+        :func:`instability_message` when unstable, else empty.
+    """
+
+    rho_max: float = float("nan")
+    rho_time: float = float("nan")
+    unstable: bool = False
+    reason: str = ""
+
+
+def stability_verdict(scenario, controller, params=None) -> StabilityVerdict:
+    """Run the sampled-stability check of ``controller`` on ``scenario`` (:func:`verify_run`'s).
+
+    It depends on the nominal loop only (:func:`wmrctl.analysis.stability.nominal`): the
+    reference, dt, substeps, the controller's settings and gains and the actuator limits, not
+    on Δ, the disturbance, the sensor noise or the initial pose; the batch engine runs it once
+    per class of runs that share those (:mod:`wmrctl.engines.batch_checks`).
+    """
+    with np.errstate(all="ignore"):
+        # Imported here: the stability check builds python-control systems, and preflight (the
+        # check before any run, also used by `wmrctl scenario`) must not import python-control.
+        from ..analysis.stability import sampled_stability
+
+        stability = sampled_stability(scenario, controller, params)
+    if stability is None:
+        return StabilityVerdict()
+    t, rho = stability.worst
+    if stability.stable:
+        return StabilityVerdict(rho, t)
+    return StabilityVerdict(
+        rho, t, True, instability_message(stability, scenario, controller, params)
+    )
+
+
 def verify_run(scenario, controller, timeseries, params=None, status="ok", message=""):
     """Apply the after-run checks to a simulated run.
 
@@ -223,19 +452,12 @@ def verify_run(scenario, controller, timeseries, params=None, status="ok", messa
         ``rho_max`` and ``rho_time`` (NaN when not checked), ``integration_error`` [m, rad per
         sample] and ``integration_time``.
     """
-    checks = {"rho_max": np.nan, "rho_time": np.nan}
-    with np.errstate(all="ignore"):
-        # Imported here: the stability check builds python-control systems, and preflight (the
-        # check before any run, also used by `wmrctl scenario`) must not import python-control.
-        from ..analysis.stability import sampled_stability
-
-        stability = sampled_stability(scenario, controller, params)
-    if stability is not None:
-        checks["rho_time"], checks["rho_max"] = stability.worst
-    unstable = stability is not None and not stability.stable
+    verdict = stability_verdict(scenario, controller, params)
+    checks = {"rho_max": verdict.rho_max, "rho_time": verdict.rho_time}
+    unstable, reason = verdict.unstable, verdict.reason
     if status == "diverged":
         if unstable:
-            message = f"{message}; {stability.describe()}: dt is too large for the gains"
+            message = f"{message}; {reason}"
         checks.update(integration_error=np.nan, integration_time=np.nan)
         return status, message, checks
     if scenario.plant.model == "kinematic":
@@ -243,23 +465,9 @@ def verify_run(scenario, controller, timeseries, params=None, status="ok", messa
     else:
         err, at = np.nan, np.nan
     checks.update(integration_error=err, integration_time=at)
-    if np.isinf(err):
-        inaccurate = (
-            f"the plant step at t = {at:.4g} s could not be checked: solve_ivp needed more than "
-            f"{MAX_RHS_CALLS} evaluations of eq. (1) (the command changes too fast for dt); "
-            "the run's integration is not trustworthy"
-        )
-    else:
-        inaccurate = (
-            f"plant integration error {err:.3g} per sample at t = {at:.4g} s exceeds "
-            f"{INTEGRATION_TOLERANCE:g} (RK4 with {scenario.simulation.substeps} substeps against "
-            "solve_ivp): raise [simulation] substeps or lower dt"
-        )
+    inaccurate = inaccurate_message(err, at, scenario.simulation.substeps)
     if unstable:
-        message = (
-            f"{stability.describe()}: dt is too large for the gains, so small errors grow (or sit "
-            "on a limit cycle) instead of decaying; the metrics are not those of a working loop"
-        )
+        message = f"{reason}; the metrics are not those of a working loop"
         if err > INTEGRATION_TOLERANCE:
             message += f"; also {inaccurate}"
         return "unstable", message, checks

@@ -109,6 +109,12 @@ def _direct_loop(scenario, controller, params):
     return run_loop(scenario, controller, params=params)
 
 
+def _divergence_message(loop):
+    return getattr(loop, "message", "") or (
+        f"simulation diverged at t = {float(loop.diverged_at):.4g} s: non-finite state"
+    )
+
+
 @quiet_fp
 def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None, checks=True):
     """Simulate ``controller`` on ``scenario`` and compute its metrics.
@@ -154,13 +160,21 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
             # to keep the samples before the divergence for inspection.
             message = str(exc)
             signals = _direct_loop(scenario, controller, params).signals
+        except (ValueError, ArithmeticError):
+            # python-control may evaluate the law at a state the direct loop never feeds it (a
+            # huge but finite pose one step before the overflow is caught): an FLC then refuses
+            # the NaN of inf - inf. When the same loop run directly diverges, that divergence
+            # is the run's outcome (a status, not a traceback); otherwise the error is real.
+            loop = _direct_loop(scenario, controller, params)
+            if not np.isfinite(loop.diverged_at):
+                raise
+            message = _divergence_message(loop)
+            signals = loop.signals
     else:
         loop = _direct_loop(scenario, controller, params)
         signals = loop.signals
         if np.isfinite(loop.diverged_at):
-            message = getattr(loop, "message", "") or (
-                f"simulation diverged at t = {float(loop.diverged_at):.4g} s: non-finite state"
-            )
+            message = _divergence_message(loop)
     timeseries = _frame(signals, scenario.times)
     if not message:
         err = np.hypot(timeseries["err_x"].to_numpy(), timeseries["err_y"].to_numpy())
