@@ -219,6 +219,16 @@ class Study:
         """Diverged runs per controller."""
         return {c: int((r.status == "diverged").sum()) for c, r in self.results.items()}
 
+    @property
+    def status_counts(self) -> dict:
+        """``{controller: {status: runs}}`` for the statuses other than ``ok``."""
+        return {c: r.counts() for c, r in self.results.items()}
+
+    @property
+    def messages(self) -> dict:
+        """``{controller: {status: why}}`` (:attr:`wmrctl.engines.batch.BatchResult.messages`)."""
+        return {c: r.messages for c, r in self.results.items()}
+
 
 def study_controllers(controllers=None) -> tuple[str, ...]:
     """The controllers of a study, checked against the registry now.
@@ -317,7 +327,9 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Per controller and metric: :data:`STATISTICS` over the runs that did not diverge."""
     rows = []
     for controller, group in runs.groupby("controller", sort=False):
-        ok = group[group["status"] == "ok"]
+        # Unstable and inaccurate runs keep their metrics (what was simulated); their status
+        # says they are no result, and the command exits 3.
+        ok = group[group["status"] != "diverged"]
         diverged = int((group["status"] == "diverged").sum())
         for metric in METRIC_COLUMNS:
             v = ok[metric].to_numpy(dtype=float)
@@ -365,6 +377,17 @@ def _ranges_text(scenario, cases) -> list[str]:
     return lines
 
 
+def _not_ok_line(counts, runs) -> list[str]:
+    """``["not trustworthy: fuzzy 4/4 unstable, ..."]`` or nothing when no run is."""
+    parts = [
+        f"{c} {n}/{runs} {status}"
+        for c, by in counts.items()
+        for status, n in by.items()
+        if status != "diverged"
+    ]
+    return ["not trustworthy (see status): " + ", ".join(parts)] if parts else []
+
+
 def format_summary(study, metrics=FIGURE_METRICS) -> str:
     """The printed summary: what was sampled, divergences, and the statistics of key metrics."""
     sc = study.scenario
@@ -375,6 +398,7 @@ def format_summary(study, metrics=FIGURE_METRICS) -> str:
         f"{sc.disturbance.kind} disturbance",
         "sampled: " + "; ".join(_ranges_text(sc, study.cases)),
         "diverged: " + ", ".join(f"{c} {n}/{mc.runs}" for c, n in study.n_diverged.items()),
+        *_not_ok_line(study.status_counts, mc.runs),
         "",
     ]
     table = study.summary[study.summary["metric"].isin(metrics)].copy()
@@ -422,7 +446,7 @@ def distribution_figure(study, metrics=FIGURE_METRICS):
         data, notes = [], []
         for c in controllers:
             mine = runs["controller"] == c
-            v = runs.loc[mine & (runs["status"] == "ok"), metric].to_numpy(dtype=float)
+            v = runs.loc[mine & (runs["status"] != "diverged"), metric].to_numpy(dtype=float)
             never = int(np.isinf(v).sum())
             data.append(np.where(np.isinf(v), duration, v))
             diverged = int(mine.sum()) - v.size

@@ -50,7 +50,7 @@ import pandas as pd
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..engines.batch import batch_keys, components, run_batches
 from ..scenario import ScenarioError, with_overrides
-from .montecarlo import percentile, sample_cases, study_controllers
+from .montecarlo import _not_ok_line, percentile, sample_cases, study_controllers
 
 __all__ = [
     "COUNT_COLUMNS",
@@ -323,6 +323,18 @@ class Sweep:
     points: pd.DataFrame
     summary: pd.DataFrame
     wall_time: float
+    messages: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def status_counts(self) -> dict:
+        """``{controller: {status: runs}}`` for the statuses other than ``ok``."""
+        r = self.points
+        out = {}
+        for c in self.controllers:
+            values, n = np.unique(r.loc[r.controller == c, "status"].astype(str),
+                                  return_counts=True)  # fmt: skip
+            out[c] = {str(v): int(k) for v, k in zip(values, n, strict=True) if v != "ok"}
+        return out
 
     @property
     def n_diverged(self) -> dict:
@@ -449,6 +461,7 @@ def run_sweep(
     for p, point in enumerate(points):
         groups.setdefault(tuple(point[i] for i in structural), []).append(p)
     frames = []
+    messages = {c: {} for c in controllers}
     start = time.perf_counter()
     for svalues, members in groups.items():
         base = scenario
@@ -482,6 +495,13 @@ def run_sweep(
             "seed": np.tile(np.arange(n_seeds), len(members)),
         })  # fmt: skip
         for c in controllers:
+            for status, why in results[c].messages.items():
+                # The first batch's reason per status; its run number is the batch's own.
+                where = "".join(
+                    f"{label} = {v:g}, "
+                    for label, v in zip(labels_of(grids, structural), svalues, strict=True)
+                )
+                messages[c].setdefault(status, where + why)
             body = results[c].metrics.reset_index(drop=True)
             frames.append(pd.concat([head.assign(controller=c), body], axis=1))
     wall = time.perf_counter() - start
@@ -503,8 +523,13 @@ def run_sweep(
         names.append(f"{k} (but {', '.join(elements)})" if elements else k)
     return Sweep(
         scenario, grids, controllers, n_seeds, tuple(names), len(groups), metrics, point_table,
-        summary_table(point_table, labels, metrics), wall,
+        summary_table(point_table, labels, metrics), wall, messages,
     )  # fmt: skip
+
+
+def labels_of(grids, indices):
+    """The labels of ``grids[i]`` for i in ``indices``."""
+    return [grids[i].label for i in indices]
 
 
 def _with(overrides, scenario):
@@ -777,6 +802,7 @@ def format_sweep(sweep) -> str:
     ]
     total = n_points * sweep.seeds
     lines.append("diverged: " + ", ".join(f"{c} {n}/{total}" for c, n in sweep.n_diverged.items()))
+    lines += _not_ok_line(sweep.status_counts, total)
     return "\n".join(lines)
 
 

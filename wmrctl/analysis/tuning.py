@@ -257,6 +257,7 @@ def evaluate_cases(
     chunk_size=DEFAULT_CHUNK_SIZE,
     progress=None,
     tune_memory=False,
+    checks=True,
 ):
     """Run a batch and compute every run's tuning cost and its parts.
 
@@ -268,8 +269,10 @@ def evaluate_cases(
     cases : mapping of str -> array_like, optional
         Batch cases (:mod:`wmrctl.engines.batch`), gains included.
     objective : Objective
-    n_runs, workers, chunk_size, progress, tune_memory
-        As for :func:`wmrctl.engines.batch.run_batches`.
+    n_runs, workers, chunk_size, progress, tune_memory, checks
+        As for :func:`wmrctl.engines.batch.run_batches` (``checks``: the statuses
+        ``unstable`` and ``inaccurate`` of :mod:`wmrctl.engines.batch_checks`; they do not
+        change a run's cost).
 
     Returns
     -------
@@ -287,7 +290,7 @@ def evaluate_cases(
     cases, n = normalise_cases(cases, n_runs)
     batch = run_batch(
         scenario, controller, cases, record=_RECORD, workers=workers, chunk_size=chunk_size,
-        progress=progress, tune_memory=tune_memory,
+        progress=progress, tune_memory=tune_memory, checks=checks,
     )  # fmt: skip
     bounds = None
     diverged = np.isfinite(batch.diverged_at)
@@ -489,6 +492,11 @@ class TuningResult:
         budget, population, seed, training_runs, training_seed, objective weights, generations.
     training_cases : dict
         The training set (batch cases).
+    status_counts : dict
+        ``{status: runs}`` of the tuned gains on the training set, for the statuses other
+        than ``ok`` (:mod:`wmrctl.engines.batch_checks`).
+    messages : dict
+        ``{status: why}`` for them.
     """
 
     scenario: object
@@ -500,6 +508,8 @@ class TuningResult:
     history: pd.DataFrame
     settings: dict = field(default_factory=dict)
     training_cases: dict = field(default_factory=dict)
+    status_counts: dict = field(default_factory=dict)
+    messages: dict = field(default_factory=dict)
 
     @property
     def start_objective(self) -> float:
@@ -651,9 +661,11 @@ def tune(
             if progress is not None:
                 progress(n, state["best"])
 
+        # The candidates are not checked (a stability check per candidate would cost more than
+        # its runs); the tuned values are, below.
         _, costs = evaluate_cases(
             scenario, controller, cases, objective, workers=workers, progress=report,
-            tune_memory=tune_memory,
+            tune_memory=tune_memory, checks=False,
         )  # fmt: skip
         per = {
             k: costs[k].to_numpy().reshape(s, m)
@@ -700,6 +712,9 @@ def tune(
         # DE's best is the minimum over the same evaluations: a guard on the bookkeeping.
         raise RuntimeError(f"DE's best {result.fun!r} is not the history's best")
     tuned = tuned_scenario(scenario, controller, best, name=f"{scenario.name}-{controller}-tuned")
+    # The tuned gains on the training set, with the checks of `wmrctl simulate`: a search may
+    # prefer gains whose sampled loop is unstable but stays bounded over the training runs.
+    checked = run_batch(tuned, controller, train, workers=workers, tune_memory=tune_memory)
     settings = {
         "budget": budget,
         "population": population,
@@ -710,7 +725,10 @@ def tune(
         "effort_weight": objective.effort_weight,
         "limit_weight": objective.limit_weight,
     }
-    return TuningResult(tuned, scenario, controller, params, start, best, history, settings, train)
+    return TuningResult(
+        tuned, scenario, controller, params, start, best, history, settings, train,
+        checked.counts(), checked.messages,
+    )  # fmt: skip
 
 
 #: The convergence figure's objective axis stops at this factor times the largest start

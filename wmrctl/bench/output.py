@@ -249,7 +249,8 @@ def _leaderboard_md(result) -> str:
         f"score of that family (1 = best everywhere). Intervals: {100 * LEVEL:g} % percentile "
         f"intervals of a paired bootstrap over the cases of each family ({s['bootstrap']} "
         f"resamples, seed {s['seed']}). *wins*: families where the controller has the best "
-        "score; *failures*: diverged runs of all its scored runs.",
+        "score; *failures*: its scored runs that are no result (diverged, or unstable or "
+        "inaccurate by the checks of `wmrctl simulate`).",
         "",
         format_leaderboard(result, markdown=True),
         "",

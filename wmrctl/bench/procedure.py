@@ -131,7 +131,7 @@ def _score_batch(scenario, controller, cases, objective):
     with use_executor(LocalExecutor(1)):
         batch, costs = evaluate_cases(scenario, controller, cases, objective)
     costs.insert(1, "diverged_at", batch.diverged_at)
-    return costs
+    return costs, batch.messages
 
 
 def _score_mujoco_case(scenario, controller, cases, i, objective):
@@ -189,6 +189,9 @@ class BenchResult:
         budget, population, seed, tune, bootstrap, effort_weight, limit_weight.
     wall_time : float
         Seconds (printed, never written to a file).
+    messages : dict
+        ``{controller: {status: why}}`` for the statuses other than ``ok`` of its scored runs
+        (the first family's reason; :mod:`wmrctl.engines.batch_checks`).
     """
 
     suite: object
@@ -200,6 +203,16 @@ class BenchResult:
     settings: dict
     wall_time: float = 0.0
     scores: object = field(default=None)
+    messages: dict = field(default_factory=dict)
+
+    def status_counts(self) -> dict:
+        """``{controller: {status: runs}}`` for the statuses other than ``ok``."""
+        out = {}
+        for c in self.controllers:
+            mine = self.runs.loc[self.runs["controller"] == c, "status"].astype(str)
+            values, n = np.unique(mine, return_counts=True)
+            out[c] = {str(v): int(k) for v, k in zip(values, n, strict=True) if v != "ok"}
+        return out
 
 
 def family_cases(family) -> dict:
@@ -336,8 +349,14 @@ def run_bench(
             plan.append((f, c, cases, idx))
     results = executor.run(tasks, progress=progress, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
     frames = []
+    messages = {c: {} for c in controllers}
     for f, c, cases, idx in plan:
-        costs = pd.concat([results[j] for j in idx], ignore_index=True)
+        parts = [results[j] for j in idx]
+        for part in parts:
+            if isinstance(part, tuple):  # a batch: (costs, messages)
+                for status, why in part[1].items():
+                    messages[c].setdefault(status, f"family {f.name}: {why}")
+        costs = pd.concat([p[0] if isinstance(p, tuple) else p for p in parts], ignore_index=True)
         head = pd.DataFrame(
             {
                 "family": f.name,
@@ -358,8 +377,9 @@ def run_bench(
         "limit_weight": float(objective.limit_weight),
     }
     result = BenchResult(
-        suite, controllers, tuned, runs, tuple(f.name for f in families), skipped, settings
-    )
+        suite, controllers, tuned, runs, tuple(f.name for f in families), skipped, settings,
+        messages=messages,
+    )  # fmt: skip
     result.scores = score(result)
     result.wall_time = time.perf_counter() - start
     return result

@@ -60,7 +60,7 @@ class Scores:
 
 
 def _family_stats(group) -> dict:
-    ok = group[group["status"] == "ok"]
+    ok = group[group["status"] != "diverged"]
     cost = group["cost"].to_numpy(dtype=float)
     return {
         "runs": len(group),
@@ -121,9 +121,9 @@ def score(result) -> Scores:
     overall = geometric_mean(ratio, axis=0) if names else np.ones(len(controllers))
     overall_b = geometric_mean(ratio_b, axis=1) if names else np.ones((B, len(controllers)))
     o_lo, o_hi = interval(overall_b)
+    # A failure is any run that is no result: diverged, unstable or inaccurate.
     failures = {
-        c: int(((runs["controller"] == c) & (runs["status"] == "diverged")).sum())
-        for c in controllers
+        c: int(((runs["controller"] == c) & (runs["status"] != "ok")).sum()) for c in controllers
     }
     total = {c: int((runs["controller"] == c).sum()) for c in controllers}
     wins = {c: int(fam.loc[fam["controller"] == c, "best"].sum()) for c in controllers}

@@ -112,7 +112,12 @@ def cmd_bench(sub):
         print(f"wall time {wall:.1f} s")
         print(f"wrote {args.out}/ (leaderboard.md, leaderboard.csv, families.csv, pairs.csv, "
               "runs.csv, tuned/, ranking.png, suite.toml, bench.toml)")  # fmt: skip
-        return common.EXIT_OK
+        # A diverged run is a scored outcome of the bench (its penalty); a run the checks of
+        # `wmrctl simulate` find unstable or inaccurate is no result: exit 3 and say why.
+        counts = {c: {s: n for s, n in by.items() if s != "diverged"}
+                  for c, by in result.status_counts().items()}  # fmt: skip
+        runs = len(result.runs) // max(1, len(names))
+        return common.finish_statuses(counts, runs, "status in runs.csv", result.messages)
 
     return run
 

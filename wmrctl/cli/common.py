@@ -441,6 +441,32 @@ def finish(results) -> int:
     return EXIT_DIVERGED if bad else EXIT_OK
 
 
+def finish_statuses(counts, runs, where, messages=None) -> int:
+    """Exit code of a batch study; one stderr line per controller and status that is not ok.
+
+    Parameters
+    ----------
+    counts : mapping
+        Controller -> ``{status: number of its runs}`` (``diverged``, ``unstable``,
+        ``inaccurate``; ``ok`` is ignored).
+    runs : int
+        Runs per controller.
+    where : str
+        Where the user finds them (e.g. ``"status in runs.csv"``).
+    messages : mapping, optional
+        Controller -> ``{status: why}``, appended to its line.
+    """
+    bad = False
+    for c, by in counts.items():
+        for status, n in by.items():
+            if n and status != "ok":
+                bad = True
+                why = (messages or {}).get(c, {}).get(status)
+                warn(f"wmrctl: {c}: {n} of {runs} runs {status} (see {where})"
+                     + (f": {why}" if why else ""))  # fmt: skip
+    return EXIT_DIVERGED if bad else EXIT_OK
+
+
 def finish_batch(n_diverged, runs, where) -> int:
     """Exit code of a batch study; one stderr line per controller with diverged runs.
 

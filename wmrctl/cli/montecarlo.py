@@ -6,7 +6,9 @@ controllers (default: the paper's pair) on the cases sampled from the scenario's
 Writes ``runs.csv``, ``summary.csv``, ``distributions.png`` and ``scenario.toml`` into a staged
 folder (all of it appears, or nothing) and prints the summary table. A tqdm progress bar runs on
 stderr when stderr is a terminal. Exit codes are :mod:`wmrctl.cli.common`'s: 2 for bad input
-(one line), 3 when some runs diverged (the files are still written, with their status).
+(one line), 3 when some runs diverged or the checks of ``wmrctl simulate`` found them unstable
+or inaccurate (:mod:`wmrctl.engines.batch_checks`; the files are still written, with their
+status, and one line per controller and status says why).
 """
 
 from __future__ import annotations
@@ -51,7 +53,9 @@ def cmd_montecarlo(sub):
             mc.write_study(study, stage)
         print(mc.format_summary(study))
         print(f"simulated in {study.wall_time:.1f} s; wrote {args.out}/")
-        return common.finish_batch(study.n_diverged, scenario.montecarlo.runs, "status in runs.csv")
+        return common.finish_statuses(
+            study.status_counts, scenario.montecarlo.runs, "status in runs.csv", study.messages
+        )
 
     return run
 

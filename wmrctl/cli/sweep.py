@@ -8,7 +8,8 @@ two or three grids, N runs per point on cases sampled from ``[montecarlo]`` (non
 ``rmse_ss_pos`` and ``diverged``) and ``scenario.toml`` into a staged folder (all of it appears,
 or nothing). A tqdm progress bar runs on stderr when stderr is a terminal. Exit codes are
 :mod:`wmrctl.cli.common`'s: 2 for bad input (one line), 3 when some runs diverged (they are
-counted in ``summary.csv`` and the files are still written).
+counted in ``summary.csv``) or the checks of ``wmrctl simulate`` found them unstable or
+inaccurate (their ``status`` in ``points.csv``); the files are still written.
 """
 
 from __future__ import annotations
@@ -70,7 +71,9 @@ def cmd_sweep(sub):
         print(sw.format_sweep(result))
         print(f"simulated in {result.wall_time:.1f} s; wrote {args.out}/")
         runs = len(result.points) // len(names)
-        return common.finish_batch(result.n_diverged, runs, "summary.csv")
+        return common.finish_statuses(
+            result.status_counts, runs, "status in points.csv", result.messages
+        )
 
     return run
 

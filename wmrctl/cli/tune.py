@@ -135,7 +135,12 @@ def cmd_tune(sub):
                 f"of {training_runs} training cases (see history.csv)"
             )
             return common.EXIT_DIVERGED
-        return common.EXIT_OK
+        # The tuned gains on the training cases with the checks of `wmrctl simulate`.
+        checked = {s: n for s, n in result.status_counts.items() if s != "diverged"}
+        return common.finish_statuses(
+            {f"{controller} (tuned)": checked}, training_runs, "tuned.toml: simulate it",
+            {f"{controller} (tuned)": result.messages},
+        )  # fmt: skip
 
     return run
 

@@ -29,10 +29,11 @@ command, or a position error beyond :func:`wmrctl.engines.direct.divergence_boun
 run is frozen from then on (it cannot poison the others), gets ``status = "diverged"`` and NaN
 metrics. Its ``diverged_at`` is the first sample that meets either criterion (``simulate``
 reports the non-finite one when python-control raises, which may come later). The
-numerical-honesty checks of :mod:`wmrctl.engines.checks` (``unstable``, ``inaccurate``) are not
-run per batch run: they cost a linearisation and ``solve_ivp`` calls per run, and depend on dt
-and the gains rather than on the sampled cases; run :func:`wmrctl.simulate` on
-:func:`case_scenario` to check a case.
+numerical-honesty checks of :mod:`wmrctl.engines.checks` give every run the status
+:func:`wmrctl.simulate` gives its scenario (``unstable``, ``inaccurate``; ``checks=True``, the
+default): the sampled-stability check once per class of runs that share what it depends on,
+the integration check per run from a bound, measured only where the bound is not small enough
+(:mod:`wmrctl.engines.batch_checks`).
 
 Speed
 -----
@@ -74,6 +75,7 @@ from ..core.trajectory import make_reference
 from ..registry import check_controller, get_controller
 from ..registry import controllers as registered
 from ..scenario import ScenarioError, with_overrides
+from . import batch_checks
 from .direct import divergence_bound, run_loop
 from .execution import Task, current_executor
 
@@ -169,6 +171,12 @@ class BatchResult:
         Sample times [s].
     signals : dict of str -> numpy.ndarray, shape (K, R)
         The signals asked for with ``record`` (samples from a divergence on are NaN).
+    checks : pandas.DataFrame or None
+        The numbers behind the statuses, one row per run (``rho_max``, ``rho_time``,
+        ``integration_error``, ``integration_time``: :mod:`wmrctl.engines.batch_checks`); None
+        when the batch ran without checks.
+    messages : dict of str -> str
+        For each status other than ``ok`` that some run has: why, for its first run.
     """
 
     scenario: object
@@ -178,6 +186,8 @@ class BatchResult:
     diverged_at: np.ndarray
     time: np.ndarray
     signals: dict = field(default_factory=dict)
+    checks: pd.DataFrame | None = None
+    messages: dict = field(default_factory=dict)
 
     @property
     def n_runs(self) -> int:
@@ -186,8 +196,13 @@ class BatchResult:
 
     @property
     def status(self) -> np.ndarray:
-        """``"ok"`` or ``"diverged"`` per run."""
+        """``"ok"``, ``"unstable"``, ``"inaccurate"`` or ``"diverged"`` per run."""
         return self.metrics["status"].to_numpy()
+
+    def counts(self) -> dict:
+        """``{status: number of runs}`` for every status but ``ok`` that some run has."""
+        values, n = np.unique(self.status.astype(str), return_counts=True)
+        return {str(v): int(k) for v, k in zip(values, n, strict=True) if v != "ok"}
 
     def frame(self) -> pd.DataFrame:
         """One row per run: ``run, controller``, the case values, ``status`` and the metrics."""
@@ -370,8 +385,9 @@ def _engine_inputs(scenario, runs, controller) -> _Inputs:
     return _Inputs(0, params, poses, dist, bound, sensor)
 
 
-def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None):
-    """Run one chunk of a batch; return its metrics, divergence times and recorded signals."""
+def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, checks=False):
+    """Run one chunk of a batch; return its metrics, divergence times and recorded signals
+    (and with ``checks`` each run's integration error, :mod:`wmrctl.engines.batch_checks`)."""
     source = make_disturbance(SimpleNamespace(**inputs.disturbance))
     noise = make_sensor(SimpleNamespace(**inputs.sensor), scenario.simulation.dt)
     done = [0]
@@ -388,7 +404,7 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None):
         initial_pose=inputs.initial_pose,
         disturbance=source,
         progress=report,
-        record=tuple(_METRIC_SIGNALS) + tuple(record),
+        record=tuple(_METRIC_SIGNALS) + tuple(record) + (batch_checks.SIGNALS if checks else ()),
         bound=inputs.bound,
         sensor=noise,
     )
@@ -402,12 +418,17 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None):
         values = tracking_metrics(data, t, m.band, m.steady_fraction, m.band_theta)
     diverged = np.isfinite(loop.diverged_at)
     metrics = {k: np.where(diverged, np.nan, np.asarray(v, dtype=float)) for k, v in values.items()}
-    return {
+    out = {
         "start": inputs.start,
         "metrics": metrics,
         "diverged_at": loop.diverged_at,
         "signals": {name: sig[name] for name in record},
     }
+    if checks:
+        out["integration"] = batch_checks.chunk_integration(
+            scenario, controller, inputs, sig, t, loop.diverged_at
+        )
+    return out
 
 
 def _check_record(controller, record):
@@ -433,6 +454,7 @@ def run_batches(
     progress=None,
     tune_memory=False,
     executor=None,
+    checks=True,
 ):
     """Run the same cases with several controllers; chunks of all of them share one executor.
 
@@ -465,6 +487,10 @@ def run_batches(
     executor : wmrctl.engines.execution.Executor, optional
         Where the chunks run (see ``workers``). The results are the same on every backend:
         chunks are gathered in submission order.
+    checks : bool
+        Give every run the status :func:`wmrctl.simulate` gives it (``unstable``,
+        ``inaccurate``: :mod:`wmrctl.engines.batch_checks`); default True. False leaves
+        ``ok`` and ``diverged`` only (a tuning's candidates, checked once tuned).
 
     Returns
     -------
@@ -508,26 +534,55 @@ def run_batches(
     tasks = [
         Task(
             _run_chunk,
-            (scenario, c, chunk, records[c]),
+            (scenario, c, chunk, records[c], None, checks),
             runs=chunk.n,
             label=f"{c} runs {chunk.start}-{chunk.start + chunk.n - 1}",
             cost=chunk.n * k * _cost_factor(c),
         )
         for c, chunk in jobs
     ]
+    # One stability check per class of runs (batch_checks), as tasks beside the chunks.
+    classes = (
+        {c: batch_checks.stability_classes(cases, n, c) for c in controllers} if checks else {}
+    )
+    checked = [(c, int(i)) for c in classes for i in classes[c][0]]
+    tasks += [
+        Task(
+            batch_checks.stability_task,
+            (runs[i], c),
+            runs=0,
+            label=f"{c} stability check (run {i} and the runs with its gains and limits)",
+            cost=batch_checks.STABILITY_COST,
+        )
+        for c, i in checked
+    ]
     report = None if progress is None else (lambda runs: progress(runs * k))
     parts = executor.run(tasks, progress=report, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
+    verdicts = parts[len(jobs) :]
+    parts = parts[: len(jobs)]
     results = {}
     for c in controllers:
         mine = [part for (job_c, _), part in zip(jobs, parts, strict=True) if job_c == c]
         metrics = {k: np.concatenate([p["metrics"][k] for p in mine]) for k in METRIC_COLUMNS}
         diverged_at = np.concatenate([p["diverged_at"] for p in mine])
         table = pd.DataFrame(metrics, index=pd.RangeIndex(n, name="run"))
-        table.insert(0, "status", np.where(np.isfinite(diverged_at), "diverged", "ok"))
+        status = np.where(np.isfinite(diverged_at), "diverged", "ok")
+        verdict, messages = None, {}
+        if checks:
+            error = np.concatenate([p["integration"][0] for p in mine])
+            at = np.concatenate([p["integration"][1] for p in mine])
+            own = [v for (job_c, _), v in zip(checked, verdicts, strict=True) if job_c == c]
+            status, verdict, messages = batch_checks.statuses(
+                diverged_at, classes[c][1], own, error, at, scenario.simulation.substeps
+            )
+            verdict.index = table.index
+        table.insert(0, "status", status)
         signals = {
             name: np.concatenate([p["signals"][name] for p in mine], axis=1) for name in records[c]
         }
-        results[c] = BatchResult(scenario, c, cases, table, diverged_at, scenario.times, signals)
+        results[c] = BatchResult(
+            scenario, c, cases, table, diverged_at, scenario.times, signals, verdict, messages
+        )
     return results
 
 
