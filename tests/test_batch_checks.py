@@ -169,3 +169,151 @@ def test_integration_bound_is_above_the_measured_error():
         err, _ = plant_step_error(t, pose, u, dt, delta, source, n=3 * n)
         bound = integration_bound(u[:, 0], u[:, 1], dt, substeps, delta, disturbance_rates(dist))
         assert err <= bound * (1 + 1e-9) + 1e-12, (dt, substeps, err, bound)
+
+
+# ----------------------------------------------------------------------------------------------
+# Item 4: extreme gains end as a status
+
+
+def test_extreme_fuzzy_gains_diverge_on_every_engine():
+    """``[fuzzy] gamma = [1e300, 0.5]`` (valid) is a diverged run on the interconnect engine
+    (python-control fed the FLC the NaN of inf - inf: was ``ValueError: FLC input is NaN``), the
+    direct engine and the batch engine alike."""
+    sc = _scenario({"simulation.duration": 1.0, "fuzzy.gamma": [1e300, 0.5]})
+    for engine in ("interconnect", "direct"):
+        assert simulate(sc, "fuzzy", engine=engine).status == "diverged", engine
+    assert list(run_batch(sc, "fuzzy", n_runs=2).status) == ["diverged", "diverged"]
+
+
+def test_extreme_fuzzy_gains_exit_3_on_simulate(tmp_path, capsys):
+    """``wmrctl simulate`` with ``gamma = [1e300, 0.5]`` exits 3 with one line per controller,
+    no traceback (was exit 1 with a ``ChunkError`` traceback)."""
+    path = tmp_path / "g.toml"
+    path.write_text("[simulation]\nduration = 1.0\n[fuzzy]\ngamma = [1e300, 0.5]\n")
+    code = main(["simulate", str(path), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 3 and "diverged" in err and "Traceback" not in err, err
+
+
+# ----------------------------------------------------------------------------------------------
+# Item 14: the dt advice only where it is right
+
+
+def test_dt_advice_only_when_a_smaller_dt_is_stable():
+    """dt = 1 s with fuzzy's gains: the message says dt is too large (at dt = 0.1 s the map is
+    stable). A negative gain (backstepping's k_x = -1 as a block parameter) is unstable at any
+    dt: no dt advice, the message says the gains make it unstable."""
+    coarse = simulate(_scenario(UNSTABLE), "fuzzy", engine="direct")
+    assert coarse.status == "unstable" and "dt is too large for the gains" in coarse.message
+    negative = simulate(_scenario(PAPER), "backstepping", engine="direct", params={"bs_kx": -1.0})
+    assert negative.status in ("unstable", "diverged"), negative.message
+    assert "UNSTABLE" in negative.message
+    assert "dt is too large" not in negative.message
+    assert "not dt alone" in negative.message
+
+
+NAN_PLUGIN = '''
+from dataclasses import dataclass
+
+import numpy as np
+
+from wmrctl.controllers import Controller
+from wmrctl.scenario import Section, key
+
+
+@dataclass(frozen=True)
+class NanConfig(Section):
+    """A law that returns NaN."""
+
+    k: float = key(1.0, "1/s", "a gain")
+
+
+def law(t, e, r, q, z, g, s):
+    return np.full(np.shape(e[..., 0]), np.nan), r[4] + 0.0 * e[..., 0], {}
+
+
+CONTROLLER = Controller(name="nanlaw", label="NaN law", config=NanConfig, law=law)
+'''
+
+
+def test_a_nan_law_says_what_is_not_finite(tmp_path):
+    """A law returning NaN from t = 0 diverges; its message says the linearised map is not
+    finite and gives no dt advice (was: "spectral radius inf ... dt is too large")."""
+    from wmrctl.registry import controller_names, load_plugin, unregister_controller
+
+    path = tmp_path / "nanlaw.py"
+    path.write_text(NAN_PLUGIN)
+    load_plugin(path)
+    try:
+        run = simulate(_scenario(PAPER), "nanlaw", engine="direct")
+    finally:
+        if "nanlaw" in controller_names():
+            unregister_controller("nanlaw")
+    assert run.status == "diverged"
+    assert "not finite" in run.message and "dt is too large" not in run.message, run.message
+
+
+# ----------------------------------------------------------------------------------------------
+# Item 7: estimates and refusals
+
+
+def _tiny_memory(monkeypatch, nbytes=1_000_000):
+    from wmrctl.engines import budget
+
+    monkeypatch.setattr(budget, "available_memory", lambda: nbytes)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["montecarlo", "--runs", "1000"],
+        ["sweep", "--grid", "plant.uncertainty=0:0.1:100", "--grid", "fuzzy.kv=1:2:100"],
+        ["tune", "--controller", "backstepping", "--budget", "1000"],
+    ],
+    ids=["montecarlo", "sweep", "tune"],
+)
+def test_work_that_cannot_fit_is_refused_in_one_line(tmp_path, capsys, monkeypatch, argv):
+    """With 1 MB of memory available, a Monte Carlo study, a sweep and a tuning that need more
+    are refused before any run: exit 2, one line with the estimate (run-steps, memory and what
+    is available), no output folder (was: a MemoryError traceback or an unbounded run)."""
+    _tiny_memory(monkeypatch)
+    path = tmp_path / "s.toml"
+    path.write_text("[simulation]\nduration = 2.0\n")
+    out = tmp_path / "o"
+    code = main([argv[0], str(path), *argv[1:], "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, err
+    assert len(err) == 1 and "does not fit in memory" in err[0] and "run-steps" in err[0], err
+    assert "available" in err[0] and not out.exists()
+
+
+def test_huge_bootstrap_and_grid_are_refused(tmp_path, capsys):
+    """``--bootstrap 10000000000`` (tens of TB) and a grid of 10^12 values are refused in one
+    line naming the option, on this machine's real memory, before any simulation."""
+    code = main(["bench", "--bootstrap", "10000000000", "--out", str(tmp_path / "b")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "10000000000 bootstrap resamples" in err[0], err
+    path = tmp_path / "s.toml"
+    path.write_text("[simulation]\nduration = 2.0\n")
+    code = main(["sweep", str(path), "--grid", "plant.uncertainty=0:0.1:1000000000000",
+                 "--grid", "fuzzy.kv=1,2", "--out", str(tmp_path / "s")])  # fmt: skip
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "plant.uncertainty" in err[0], err
+    assert "does not fit in memory" in err[0]
+
+
+def test_long_work_prints_its_estimate(tmp_path, capsys, monkeypatch):
+    """Work above the announcement threshold prints one stderr line with its estimate
+    (``wmrctl: estimate: montecarlo: ... run-steps, about ... of memory``) and runs."""
+    from wmrctl.engines import budget
+
+    monkeypatch.setattr(budget, "LONG_RUN_STEPS", 10)
+    path = tmp_path / "s.toml"
+    path.write_text("[simulation]\nduration = 1.0\n")
+    code = main(["montecarlo", str(path), "--runs", "2", "--controllers", "backstepping",
+                 "--out", str(tmp_path / "o")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 0, err
+    lines = [x for x in err.splitlines() if x.startswith("wmrctl: estimate:")]
+    assert len(lines) == 1 and "1 controllers x 2 runs x 100 samples" in lines[0], err
+    assert "run-steps" in lines[0] and "of memory" in lines[0]

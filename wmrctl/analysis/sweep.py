@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import re
 import time
 from dataclasses import dataclass
@@ -48,6 +49,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
+from ..engines import budget
 from ..engines.batch import batch_keys, components, run_batches
 from ..scenario import ScenarioError, with_overrides
 from .montecarlo import _not_ok_line, percentile, sample_cases, study_controllers
@@ -96,6 +98,11 @@ STATISTICS = ("mean", "p95", "worst")
 
 _FLOAT_FORMAT = "%.10g"
 _SOURCE = "--grid"
+#: Memory of one grid value: in the parsed array, the Grid's tuple and the duplicate check.
+_BYTES_PER_VALUE = 100
+#: Above this many batches (combinations of the structural values) the samples per batch are
+#: bounded, not counted batch by batch (each count validates a scenario).
+_COUNTED_BATCHES = 2000
 _KEY = re.compile(r"^([A-Za-z_][\w]*\.[A-Za-z_]\w*)(?:\[([^\]]+)\])?$")
 
 
@@ -143,6 +150,11 @@ def _count(text, key):
         ) from None
     if n < 1:
         raise ScenarioError(f"count: must be >= 1, got {n}", source=_SOURCE, key=key)
+    try:
+        # The values alone (an array, a tuple of floats, a set): refused before they exist.
+        budget.check(budget.Estimate(f"{n} values", 0, _BYTES_PER_VALUE * n))
+    except budget.BudgetError as exc:
+        raise ScenarioError(f"count: {exc}", source=_SOURCE, key=key) from None
     return n
 
 
@@ -806,12 +818,43 @@ def format_sweep(sweep) -> str:
     return "\n".join(lines)
 
 
+def n_points(grids) -> int:
+    """Grid points of a sweep (the product of the grids' lengths, as an exact integer)."""
+    return math.prod(len(g.values) for g in grids)
+
+
+def estimate(scenario, grids, controllers, seeds, workers=1):
+    """The :class:`wmrctl.engines.budget.Estimate` of a sweep, before any point exists.
+
+    Every run of every point is counted as one batch (true without a structural grid; an
+    upper bound of memory with one), its samples those of :func:`total_run_samples`.
+    """
+    runs = n_points(grids) * max(int(seeds), 1)
+    steps = total_run_samples(scenario, grids, controllers, seeds)
+    samples = steps / max(1, runs * len(controllers))
+    what = (f"sweep: {len(controllers)} controllers x {n_points(grids)} points x "
+            f"{max(int(seeds), 1)} seeds x {samples:.0f} samples")  # fmt: skip
+    return budget.batch_estimate(what, runs, samples, len(controllers), workers)
+
+
 def total_run_samples(scenario, grids, controllers, seeds) -> int:
     """Run-samples of a sweep (the total of its ``progress`` calls): per batch, the runs × its
-    scenario's samples, times the controllers."""
+    scenario's samples, times the controllers.
+
+    With more than ``_COUNTED_BATCHES`` structural combinations, an upper bound: every batch
+    at the largest duration over the smallest dt on the grids.
+    """
     per_run = set(batch_keys(controllers))
     structural = [g for g in grids if g.key not in per_run]
-    n_varied = int(np.prod([len(g.values) for g in grids if g.key in per_run]))
+    n_varied = math.prod(len(g.values) for g in grids if g.key in per_run)
+    combos = math.prod(len(g.values) for g in structural)
+    if combos > _COUNTED_BATCHES:
+        sim = scenario.simulation
+        on = {g.key: g.values for g in structural}
+        dt = min([sim.dt, *on.get("simulation.dt", ())])
+        duration = max([sim.duration, *on.get("simulation.duration", ())])
+        samples = int(duration / dt) + 2
+        return combos * samples * n_varied * max(seeds, 1) * len(controllers)
     total = 0
     for svalues in itertools.product(*(g.values for g in structural)):
         overrides = {}

@@ -273,8 +273,15 @@ def run_bench(
     BenchResult
         With ``scores`` (:class:`wmrctl.bench.scoring.Scores`).
     """
+    from ..engines import budget as B
     from .scoring import score
 
+    # The bootstrap's arrays are refused before any tuning, not after it (--bootstrap 1e10).
+    largest = max([f.runs for f in suite.families], default=0)
+    B.check(B.Estimate(
+        f"bootstrap: {bootstrap} resamples of {largest} cases", 0,
+        B.bootstrap_bytes(bootstrap, largest, len(controllers), len(suite.families)),
+    ))  # fmt: skip
     start = time.perf_counter()
     objective = Objective() if objective is None else objective
     controllers = tuple(check_controller(c) for c in controllers)
@@ -397,6 +404,32 @@ def total_run_samples(suite, controllers, budget, tune_gains=True):
             continue
         n += len(controllers) * f.runs * f.scenario.n_samples
     return n
+
+
+def estimate(suite, controllers, budget, population, bootstrap, tune_gains=True, workers=1):
+    """The :class:`wmrctl.engines.budget.Estimate` of :func:`run_bench` (before anything runs).
+
+    Its run-steps are :func:`total_run_samples`; its memory the largest of a tuning
+    generation's batch, a family's scored batch (both keep six signals of every run for the
+    costs, one task per worker) and the bootstrap.
+    """
+    from ..engines import budget as B
+
+    train = suite.training.scenario
+    steps = total_run_samples(suite, controllers, budget, tune_gains)
+    peak = 0.0
+    if tune_gains and any(parameters(c) for c in controllers):
+        runs = population * train.montecarlo.runs
+        peak = B.batch_estimate("", runs, train.n_samples, 1, 1, len(_RECORD)).bytes * workers
+    largest = 0
+    for f in suite.families:
+        largest = max(largest, f.runs)
+        one = B.batch_estimate("", f.runs, f.scenario.n_samples, 1, 1, len(_RECORD)).bytes
+        peak = max(peak, one * min(workers, len(controllers) * len(suite.families)))
+    boot = B.bootstrap_bytes(bootstrap, largest, len(controllers), len(suite.families))
+    what = (f"bench {suite.name}: {len(controllers)} controllers, budget {budget}, "
+            f"{len(suite.families)} families, {bootstrap} bootstrap resamples")  # fmt: skip
+    return B.Estimate(what, steps, max(peak, boot))
 
 
 def controller_versions(controllers) -> dict:

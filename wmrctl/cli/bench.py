@@ -86,6 +86,12 @@ def cmd_bench(sub):
             suite = load_suite(args.suite)
         except SuiteError as exc:
             raise common.CommandError(str(exc)) from None
+        from ..bench.procedure import estimate
+
+        common.check_budget(estimate(
+            suite, names, budget, population, resamples, not args.no_tune,
+            common.planned_workers(common.workers(args)),
+        ))  # fmt: skip
         start = time.perf_counter()
         total = total_run_samples(suite, names, budget, not args.no_tune)
         with tqdm(

@@ -441,6 +441,26 @@ def finish(results) -> int:
     return EXIT_DIVERGED if bad else EXIT_OK
 
 
+def check_budget(estimate):
+    """Refuse work that cannot fit in memory (one line, exit 2); print the estimate of long work.
+
+    See :mod:`wmrctl.engines.budget`.
+    """
+    from ..engines import budget
+
+    try:
+        budget.check(estimate, warn)
+    except budget.BudgetError as exc:
+        raise CommandError(str(exc)) from None
+
+
+def planned_workers(workers):
+    """Worker processes a batch command will use at most (``--workers`` or the cores)."""
+    import os
+
+    return int(workers) if workers else max(1, os.cpu_count() or 1)
+
+
 def finish_statuses(counts, runs, where, messages=None) -> int:
     """Exit code of a batch study; one stderr line per controller and status that is not ok.
 

@@ -37,10 +37,16 @@ def cmd_montecarlo(sub):
         from tqdm import tqdm
 
         from ..analysis import montecarlo as mc
+        from ..engines.budget import batch_estimate
         from ..output import staged_folder
 
         scenario = mc.configure(common.load(args.scenario), args.runs, args.seed)
-        total = len(names) * scenario.montecarlo.runs * scenario.n_samples
+        runs, samples = scenario.montecarlo.runs, scenario.n_samples
+        common.check_budget(batch_estimate(
+            f"montecarlo: {len(names)} controllers x {runs} runs x {samples} samples", runs,
+            samples, len(names), common.planned_workers(workers),
+        ))  # fmt: skip
+        total = len(names) * runs * samples
         # The bar is for a person watching: on stderr, and only when stderr is a terminal.
         with tqdm(
             total=total, unit="run-step", unit_scale=True, file=sys.stderr, leave=False,

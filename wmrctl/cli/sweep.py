@@ -56,6 +56,9 @@ def cmd_sweep(sub):
         scenario = common.load(args.scenario)
         grids = [sw.parse_grid(g) for g in args.grid]
         metrics = sw.check_metrics(args.metric)
+        common.check_budget(
+            sw.estimate(scenario, grids, names, seeds, common.planned_workers(workers))
+        )
         sw.check_grids(scenario, grids, names)
         total = sw.total_run_samples(scenario, grids, names, seeds)
         with tqdm(

@@ -107,6 +107,18 @@ def cmd_tune(sub):
             else common.weight("--limit-weight", args.limit_weight),
         )
         scenario = common.load(args.scenario)
+        from ..engines.budget import Estimate, batch_estimate
+
+        samples = scenario.n_samples
+        # A generation's runs are in memory at once (six signals kept for the costs); every
+        # candidate's runs are simulated.
+        generation = batch_estimate(
+            "", population * training_runs, samples, 1, common.planned_workers(workers), 6
+        )
+        common.check_budget(Estimate(
+            f"tune {controller}: {budget} candidates x {training_runs} training runs x "
+            f"{samples} samples", float(budget) * training_runs * samples, generation.bytes,
+        ))  # fmt: skip
         total = budget * training_runs * scenario.n_samples
         # The bar is for a person watching: on stderr, and only when stderr is a terminal.
         with tqdm(

@@ -414,7 +414,9 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
     data["err_x"] = ref.x[:, None] - sig["x"]
     data["err_y"] = ref.y[:, None] - sig["y"]
     m = scenario.metrics
-    with np.errstate(invalid="ignore"):
+    # A run's huge but finite commands before it diverged overflow the effort's squares: its
+    # metrics are NaN below anyway (a diverged run), so the warning would only be noise.
+    with np.errstate(invalid="ignore", over="ignore"):
         values = tracking_metrics(data, t, m.band, m.steady_fraction, m.band_theta)
     diverged = np.isfinite(loop.diverged_at)
     metrics = {k: np.where(diverged, np.nan, np.asarray(v, dtype=float)) for k, v in values.items()}
