@@ -270,6 +270,7 @@ def run_study(
     chunk_size=DEFAULT_CHUNK_SIZE,
     progress=None,
     tune_memory=False,
+    checks=True,
 ):
     """Sample the cases and run every controller on them.
 
@@ -280,9 +281,10 @@ def run_study(
         Override ``[montecarlo] runs`` and ``seed``.
     controllers : sequence of str, or str, optional
         Registered controllers (see :func:`study_controllers`); default the paper's pair.
-    workers, chunk_size, progress, tune_memory
+    workers, chunk_size, progress, tune_memory, checks
         As for :func:`wmrctl.engines.batch.run_batches`; ``progress`` counts run-samples, out of
-        ``len(controllers) × runs × n_samples``.
+        ``len(controllers) × runs × n_samples``; ``checks`` gives every run the status
+        ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``).
 
     Returns
     -------
@@ -299,7 +301,7 @@ def run_study(
     start = time.perf_counter()
     results = run_batches(
         scenario, controllers, cases, workers=workers, chunk_size=chunk_size, progress=progress,
-        tune_memory=tune_memory,
+        tune_memory=tune_memory, checks=checks,
     )  # fmt: skip
     wall = time.perf_counter() - start
     table = pd.concat([r.frame() for r in results.values()], ignore_index=True)
