@@ -317,3 +317,14 @@ def test_long_work_prints_its_estimate(tmp_path, capsys, monkeypatch):
     lines = [x for x in err.splitlines() if x.startswith("wmrctl: estimate:")]
     assert len(lines) == 1 and "1 controllers x 2 runs x 100 samples" in lines[0], err
     assert "run-steps" in lines[0] and "of memory" in lines[0]
+
+
+def test_tuned_gains_are_checked():
+    """``tune`` does not check its candidates but checks the gains it returns: at dt = 1 s the
+    tuned backstepping gains' training runs are not all ok, and the result says which status
+    and why (``wmrctl tune`` then exits 3)."""
+    from wmrctl.analysis.tuning import tune
+
+    result = tune(_scenario(UNSTABLE), "backstepping", 5, population=5, training_runs=2)
+    assert result.status_counts and set(result.status_counts) <= {"unstable", "inaccurate"}
+    assert set(result.messages) == set(result.status_counts)
