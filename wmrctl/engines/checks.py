@@ -330,6 +330,10 @@ def integration_bound(v, w, dt, substeps, uncertainty=0.0, disturbance=(0.0, 0.0
         return np.minimum(local, 2.0 * m * dt)
 
 
+#: Longest run (samples) whose loop :func:`instability_message` rebuilds at dt / 10.
+_MAX_SMALLER_DT_SAMPLES = 200_000
+
+
 def instability_message(stability, scenario, controller, params=None):
     """Why the sampled loop is locally unstable, in one line (``stability`` is unstable).
 
@@ -352,12 +356,18 @@ def instability_message(stability, scenario, controller, params=None):
         )
     small = stability.dt / 10.0
     times = stability.times[rho > 1.0 + RHO_TOLERANCE][:4]
+    what = stability.describe()
+    if scenario.n_samples > _MAX_SMALLER_DT_SAMPLES:
+        # The loop at dt / 10 would evaluate the reference on ten times the grid.
+        return (
+            f"{what}: dt is too large for the gains, or a gain is wrong (not checked at a "
+            f"smaller dt: more than {_MAX_SMALLER_DT_SAMPLES} samples)"
+        )
     try:
         with np.errstate(all="ignore"):
             rho_small = max_rho(scenario, controller, small, times, params)
     except (ValueError, ArithmeticError, np.linalg.LinAlgError):
         rho_small = float("nan")
-    what = stability.describe()
     if np.isfinite(rho_small) and rho_small <= 1.0 + RHO_TOLERANCE * small / stability.dt:
         return (
             f"{what}: dt is too large for the gains (at dt = {small:g} s the same map has "
