@@ -26,7 +26,8 @@ where that bound is below the tolerance (the paper's dt = 0.01 s with 4 substeps
 sane gains, bounds ~1e-9) the run is accurate whatever :func:`simulate
 <wmrctl.simulate>` would measure, and only the other runs (coarse dt, huge commands) are
 measured exactly as :func:`wmrctl.simulate` measures them
-(:func:`wmrctl.engines.checks.plant_step_error`, about 20 ms a run), in the chunk's own worker.
+(:func:`wmrctl.engines.checks.plant_step_error`, up to ~20 ms a run, stopping at the first
+sample above the tolerance), in the chunk's own worker.
 
 This module does not import python-control; the stability task imports it when it runs.
 """
@@ -122,9 +123,10 @@ def chunk_integration(scenario, controller, inputs, signals, time, diverged_at):
     Returns
     -------
     error, at : numpy.ndarray, shape (n,)
-        :func:`wmrctl.engines.checks.integration_error` of each run that was measured, the
-        bound of the others (below the tolerance), NaN for a diverged run; and the time [s] of
-        the measured sample (NaN where not measured).
+        :func:`wmrctl.engines.checks.integration_error` of each run that was measured (for an
+        inaccurate run the first checked sample above the tolerance: the verdict is known
+        then), the bound of the others (below the tolerance), NaN for a diverged run; and the
+        time [s] of the measured sample (NaN where not measured).
     """
     n = inputs.n
     sim = scenario.simulation
@@ -145,7 +147,10 @@ def chunk_integration(scenario, controller, inputs, signals, time, diverged_at):
         )
         pose = np.stack([signals[c][:, i] for c in ("x", "y", "theta")], axis=1)
         u = np.stack([signals["v"][:, i], signals["w"][:, i]], axis=1)
-        error[i], at[i] = plant_step_error(time, pose, u, sim.dt, float(delta[i]), source, start)
+        error[i], at[i] = plant_step_error(
+            time, pose, u, sim.dt, float(delta[i]), source, start,
+            stop_above=INTEGRATION_TOLERANCE,
+        )  # fmt: skip
     return error, at
 
 

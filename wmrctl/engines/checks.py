@@ -196,7 +196,8 @@ def integration_error(scenario, timeseries, params=None, n=INTEGRATION_SAMPLES):
     )
 
 
-def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRATION_SAMPLES):
+def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRATION_SAMPLES,
+                     stop_above=np.inf):  # fmt: skip
     """:func:`integration_error` of one run given as arrays (the batch engine's per-run check).
 
     Parameters
@@ -217,11 +218,14 @@ def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRAT
         Switch-on time of a step disturbance (that sample is skipped).
     n : int
         About how many samples to check (:func:`hard_samples`).
+    stop_above : float
+        Return at the first checked sample whose error exceeds this (the verdict is then
+        known; the batch engine passes the tolerance). Default: check every sample.
 
     Returns
     -------
     error, time : float
-        As :func:`integration_error`.
+        As :func:`integration_error` (with ``stop_above``, the first error above it).
     """
     from scipy.integrate import solve_ivp
 
@@ -252,6 +256,8 @@ def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRAT
         err = float(np.max(np.abs(sol.y[:, -1] - pose[k + 1])))
         if err > worst:
             worst, at = err, float(t[k])
+        if worst > stop_above:
+            break
     return worst, at
 
 
