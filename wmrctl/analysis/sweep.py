@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+import math
 import re
 import time
 from dataclasses import dataclass
@@ -48,9 +49,10 @@ import numpy as np
 import pandas as pd
 
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
+from ..engines import budget
 from ..engines.batch import batch_keys, components, run_batches
 from ..scenario import ScenarioError, with_overrides
-from .montecarlo import percentile, sample_cases, study_controllers
+from .montecarlo import _not_ok_line, percentile, sample_cases, study_controllers
 
 __all__ = [
     "COUNT_COLUMNS",
@@ -96,6 +98,11 @@ STATISTICS = ("mean", "p95", "worst")
 
 _FLOAT_FORMAT = "%.10g"
 _SOURCE = "--grid"
+#: Memory of one grid value: in the parsed array, the Grid's tuple and the duplicate check.
+_BYTES_PER_VALUE = 100
+#: Above this many batches (combinations of the structural values) the samples per batch are
+#: bounded, not counted batch by batch (each count validates a scenario).
+_COUNTED_BATCHES = 2000
 _KEY = re.compile(r"^([A-Za-z_][\w]*\.[A-Za-z_]\w*)(?:\[([^\]]+)\])?$")
 
 
@@ -143,6 +150,11 @@ def _count(text, key):
         ) from None
     if n < 1:
         raise ScenarioError(f"count: must be >= 1, got {n}", source=_SOURCE, key=key)
+    try:
+        # The values alone (an array, a tuple of floats, a set): refused before they exist.
+        budget.check(budget.Estimate(f"{n} values", 0, _BYTES_PER_VALUE * n))
+    except budget.BudgetError as exc:
+        raise ScenarioError(f"count: {exc}", source=_SOURCE, key=key) from None
     return n
 
 
@@ -323,6 +335,18 @@ class Sweep:
     points: pd.DataFrame
     summary: pd.DataFrame
     wall_time: float
+    messages: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def status_counts(self) -> dict:
+        """``{controller: {status: runs}}`` for the statuses other than ``ok``."""
+        r = self.points
+        out = {}
+        for c in self.controllers:
+            values, n = np.unique(r.loc[r.controller == c, "status"].astype(str),
+                                  return_counts=True)  # fmt: skip
+            out[c] = {str(v): int(k) for v, k in zip(values, n, strict=True) if v != "ok"}
+        return out
 
     @property
     def n_diverged(self) -> dict:
@@ -398,7 +422,7 @@ def _metric_title(metric):
 
 def run_sweep(
     scenario, grids, *, controllers=None, seeds=0, metrics=None, workers=None, progress=None,
-    executor=None, tune_memory=False,
+    executor=None, tune_memory=False, checks=True,
 ):  # fmt: skip
     """Run every controller on every grid point (× seeds).
 
@@ -414,8 +438,9 @@ def run_sweep(
     metrics : sequence of str, optional
         The metrics of ``summary.csv`` and of the maps (:func:`check_metrics`); default
         :data:`DEFAULT_METRICS`. ``points.csv`` holds every metric whatever is chosen.
-    workers, progress, executor, tune_memory
-        As for :func:`wmrctl.engines.batch.run_batches` (``progress`` counts run-samples).
+    workers, progress, executor, tune_memory, checks
+        As for :func:`wmrctl.engines.batch.run_batches` (``progress`` counts run-samples;
+        ``checks``: every run's status is the one ``wmrctl.simulate`` gives it).
 
     Returns
     -------
@@ -449,6 +474,7 @@ def run_sweep(
     for p, point in enumerate(points):
         groups.setdefault(tuple(point[i] for i in structural), []).append(p)
     frames = []
+    messages = {c: {} for c in controllers}
     start = time.perf_counter()
     for svalues, members in groups.items():
         base = scenario
@@ -475,13 +501,20 @@ def run_sweep(
         n = len(members) * n_seeds
         results = run_batches(
             base, controllers, cases, n_runs=n, workers=workers, progress=progress,
-            executor=executor, tune_memory=tune_memory,
+            executor=executor, tune_memory=tune_memory, checks=checks,
         )  # fmt: skip
         head = pd.DataFrame({
             "point": np.repeat(members, n_seeds),
             "seed": np.tile(np.arange(n_seeds), len(members)),
         })  # fmt: skip
         for c in controllers:
+            for status, why in results[c].messages.items():
+                # The first batch's reason per status; its run number is the batch's own.
+                where = "".join(
+                    f"{label} = {v:g}, "
+                    for label, v in zip(labels_of(grids, structural), svalues, strict=True)
+                )
+                messages[c].setdefault(status, where + why)
             body = results[c].metrics.reset_index(drop=True)
             frames.append(pd.concat([head.assign(controller=c), body], axis=1))
     wall = time.perf_counter() - start
@@ -503,8 +536,13 @@ def run_sweep(
         names.append(f"{k} (but {', '.join(elements)})" if elements else k)
     return Sweep(
         scenario, grids, controllers, n_seeds, tuple(names), len(groups), metrics, point_table,
-        summary_table(point_table, labels, metrics), wall,
+        summary_table(point_table, labels, metrics), wall, messages,
     )  # fmt: skip
+
+
+def labels_of(grids, indices):
+    """The labels of ``grids[i]`` for i in ``indices``."""
+    return [grids[i].label for i in indices]
 
 
 def _with(overrides, scenario):
@@ -805,15 +843,47 @@ def format_sweep(sweep) -> str:
     ]
     total = n_points * sweep.seeds
     lines.append("diverged: " + ", ".join(f"{c} {n}/{total}" for c, n in sweep.n_diverged.items()))
+    lines += _not_ok_line(sweep.status_counts, total)
     return "\n".join(lines)
+
+
+def n_points(grids) -> int:
+    """Grid points of a sweep (the product of the grids' lengths, as an exact integer)."""
+    return math.prod(len(g.values) for g in grids)
+
+
+def estimate(scenario, grids, controllers, seeds, workers=1):
+    """The :class:`wmrctl.engines.budget.Estimate` of a sweep, before any point exists.
+
+    Every run of every point is counted as one batch (true without a structural grid; an
+    upper bound of memory with one), its samples those of :func:`total_run_samples`.
+    """
+    runs = n_points(grids) * max(int(seeds), 1)
+    steps = total_run_samples(scenario, grids, controllers, seeds)
+    samples = steps / max(1, runs * len(controllers))
+    what = (f"sweep: {len(controllers)} controllers x {n_points(grids)} points x "
+            f"{max(int(seeds), 1)} seeds x {samples:.0f} samples")  # fmt: skip
+    return budget.batch_estimate(what, runs, samples, len(controllers), workers)
 
 
 def total_run_samples(scenario, grids, controllers, seeds) -> int:
     """Run-samples of a sweep (the total of its ``progress`` calls): per batch, the runs × its
-    scenario's samples, times the controllers."""
+    scenario's samples, times the controllers.
+
+    With more than ``_COUNTED_BATCHES`` structural combinations, an upper bound: every batch
+    at the largest duration over the smallest dt on the grids.
+    """
     per_run = set(batch_keys(controllers))
     structural = [g for g in grids if g.key not in per_run]
-    n_varied = int(np.prod([len(g.values) for g in grids if g.key in per_run]))
+    n_varied = math.prod(len(g.values) for g in grids if g.key in per_run)
+    combos = math.prod(len(g.values) for g in structural)
+    if combos > _COUNTED_BATCHES:
+        sim = scenario.simulation
+        on = {g.key: g.values for g in structural}
+        dt = min([sim.dt, *on.get("simulation.dt", ())])
+        duration = max([sim.duration, *on.get("simulation.duration", ())])
+        samples = int(duration / dt) + 2
+        return combos * samples * n_varied * max(seeds, 1) * len(controllers)
     total = 0
     for svalues in itertools.product(*(g.values for g in structural)):
         overrides = {}

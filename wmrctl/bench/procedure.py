@@ -131,7 +131,7 @@ def _score_batch(scenario, controller, cases, objective):
     with use_executor(LocalExecutor(1)):
         batch, costs = evaluate_cases(scenario, controller, cases, objective)
     costs.insert(1, "diverged_at", batch.diverged_at)
-    return costs
+    return costs, batch.messages
 
 
 def _score_mujoco_case(scenario, controller, cases, i, objective):
@@ -189,6 +189,9 @@ class BenchResult:
         budget, population, seed, tune, bootstrap, effort_weight, limit_weight.
     wall_time : float
         Seconds (printed, never written to a file).
+    messages : dict
+        ``{controller: {status: why}}`` for the statuses other than ``ok`` of its scored runs
+        (the first family's reason; :mod:`wmrctl.engines.batch_checks`).
     """
 
     suite: object
@@ -200,6 +203,16 @@ class BenchResult:
     settings: dict
     wall_time: float = 0.0
     scores: object = field(default=None)
+    messages: dict = field(default_factory=dict)
+
+    def status_counts(self) -> dict:
+        """``{controller: {status: runs}}`` for the statuses other than ``ok``."""
+        out = {}
+        for c in self.controllers:
+            mine = self.runs.loc[self.runs["controller"] == c, "status"].astype(str)
+            values, n = np.unique(mine, return_counts=True)
+            out[c] = {str(v): int(k) for v, k in zip(values, n, strict=True) if v != "ok"}
+        return out
 
 
 def family_cases(family) -> dict:
@@ -260,8 +273,15 @@ def run_bench(
     BenchResult
         With ``scores`` (:class:`wmrctl.bench.scoring.Scores`).
     """
+    from ..engines import budget as B
     from .scoring import score
 
+    # The bootstrap's arrays are refused before any tuning, not after it (--bootstrap 1e10).
+    largest = max([f.runs for f in suite.families], default=0)
+    B.check(B.Estimate(
+        f"bootstrap: {bootstrap} resamples of {largest} cases", 0,
+        B.bootstrap_bytes(bootstrap, largest, len(controllers), len(suite.families)),
+    ))  # fmt: skip
     start = time.perf_counter()
     objective = Objective() if objective is None else objective
     controllers = tuple(check_controller(c) for c in controllers)
@@ -336,8 +356,14 @@ def run_bench(
             plan.append((f, c, cases, idx))
     results = executor.run(tasks, progress=progress, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
     frames = []
+    messages = {c: {} for c in controllers}
     for f, c, cases, idx in plan:
-        costs = pd.concat([results[j] for j in idx], ignore_index=True)
+        parts = [results[j] for j in idx]
+        for part in parts:
+            if isinstance(part, tuple):  # a batch: (costs, messages)
+                for status, why in part[1].items():
+                    messages[c].setdefault(status, f"family {f.name}: {why}")
+        costs = pd.concat([p[0] if isinstance(p, tuple) else p for p in parts], ignore_index=True)
         head = pd.DataFrame(
             {
                 "family": f.name,
@@ -358,8 +384,9 @@ def run_bench(
         "limit_weight": float(objective.limit_weight),
     }
     result = BenchResult(
-        suite, controllers, tuned, runs, tuple(f.name for f in families), skipped, settings
-    )
+        suite, controllers, tuned, runs, tuple(f.name for f in families), skipped, settings,
+        messages=messages,
+    )  # fmt: skip
     result.scores = score(result)
     result.wall_time = time.perf_counter() - start
     return result
@@ -377,6 +404,32 @@ def total_run_samples(suite, controllers, budget, tune_gains=True):
             continue
         n += len(controllers) * f.runs * f.scenario.n_samples
     return n
+
+
+def estimate(suite, controllers, budget, population, bootstrap, tune_gains=True, workers=1):
+    """The :class:`wmrctl.engines.budget.Estimate` of :func:`run_bench` (before anything runs).
+
+    Its run-steps are :func:`total_run_samples`; its memory the largest of a tuning
+    generation's batch, a family's scored batch (both keep six signals of every run for the
+    costs, one task per worker) and the bootstrap.
+    """
+    from ..engines import budget as B
+
+    train = suite.training.scenario
+    steps = total_run_samples(suite, controllers, budget, tune_gains)
+    peak = 0.0
+    if tune_gains and any(parameters(c) for c in controllers):
+        runs = population * train.montecarlo.runs
+        peak = B.batch_estimate("", runs, train.n_samples, 1, 1, len(_RECORD)).bytes * workers
+    largest = 0
+    for f in suite.families:
+        largest = max(largest, f.runs)
+        one = B.batch_estimate("", f.runs, f.scenario.n_samples, 1, 1, len(_RECORD)).bytes
+        peak = max(peak, one * min(workers, len(controllers) * len(suite.families)))
+    boot = B.bootstrap_bytes(bootstrap, largest, len(controllers), len(suite.families))
+    what = (f"bench {suite.name}: {len(controllers)} controllers, budget {budget}, "
+            f"{len(suite.families)} families, {bootstrap} bootstrap resamples")  # fmt: skip
+    return B.Estimate(what, steps, max(peak, boot))
 
 
 def controller_versions(controllers) -> dict:

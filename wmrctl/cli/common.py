@@ -563,6 +563,52 @@ def finish(results) -> int:
     return EXIT_DIVERGED if bad else EXIT_OK
 
 
+def check_budget(estimate):
+    """Refuse work that cannot fit in memory (one line, exit 2); print the estimate of long work.
+
+    See :mod:`wmrctl.engines.budget`.
+    """
+    from ..engines import budget
+
+    try:
+        budget.check(estimate, warn)
+    except budget.BudgetError as exc:
+        raise CommandError(str(exc)) from None
+
+
+def planned_workers(workers):
+    """Worker processes a batch command will use at most (``--workers`` or the cores)."""
+    import os
+
+    return int(workers) if workers else max(1, os.cpu_count() or 1)
+
+
+def finish_statuses(counts, runs, where, messages=None) -> int:
+    """Exit code of a batch study; one stderr line per controller and status that is not ok.
+
+    Parameters
+    ----------
+    counts : mapping
+        Controller -> ``{status: number of its runs}`` (``diverged``, ``unstable``,
+        ``inaccurate``; ``ok`` is ignored).
+    runs : int
+        Runs per controller.
+    where : str
+        Where the user finds them (e.g. ``"status in runs.csv"``).
+    messages : mapping, optional
+        Controller -> ``{status: why}``, appended to its line.
+    """
+    bad = False
+    for c, by in counts.items():
+        for status, n in by.items():
+            if n and status != "ok":
+                bad = True
+                why = (messages or {}).get(c, {}).get(status)
+                warn(f"wmrctl: {c}: {n} of {runs} runs {status} (see {where})"
+                     + (f": {why}" if why else ""))  # fmt: skip
+    return EXIT_DIVERGED if bad else EXIT_OK
+
+
 def finish_batch(n_diverged, runs, where) -> int:
     """Exit code of a batch study; one stderr line per controller with diverged runs.
 

@@ -6,7 +6,9 @@ controllers (default: the paper's pair) on the cases sampled from the scenario's
 Writes ``runs.csv``, ``summary.csv``, ``distributions.png`` and ``scenario.toml`` into a staged
 folder (all of it appears, or nothing) and prints the summary table. A tqdm progress bar runs on
 stderr when stderr is a terminal. Exit codes are :mod:`wmrctl.cli.common`'s: 2 for bad input
-(one line), 3 when some runs diverged (the files are still written, with their status).
+(one line), 3 when some runs diverged or the checks of ``wmrctl simulate`` found them unstable
+or inaccurate (:mod:`wmrctl.engines.batch_checks`; the files are still written, with their
+status, and one line per controller and status says why).
 """
 
 from __future__ import annotations
@@ -35,10 +37,16 @@ def cmd_montecarlo(sub):
         from tqdm import tqdm
 
         from ..analysis import montecarlo as mc
+        from ..engines.budget import batch_estimate
         from ..output import staged_folder
 
         scenario = mc.configure(common.load(args.scenario), args.runs, args.seed)
-        total = len(names) * scenario.montecarlo.runs * scenario.n_samples
+        runs, samples = scenario.montecarlo.runs, scenario.n_samples
+        common.check_budget(batch_estimate(
+            f"montecarlo: {len(names)} controllers x {runs} runs x {samples} samples", runs,
+            samples, len(names), common.planned_workers(workers),
+        ))  # fmt: skip
+        total = len(names) * runs * samples
         # The bar is for a person watching: on stderr, and only when stderr is a terminal.
         with tqdm(
             total=total, unit="run-step", unit_scale=True, file=sys.stderr, leave=False,
@@ -51,7 +59,9 @@ def cmd_montecarlo(sub):
             mc.write_study(study, stage)
         print(mc.format_summary(study))
         print(f"simulated in {study.wall_time:.1f} s; wrote {args.out}/")
-        return common.finish_batch(study.n_diverged, scenario.montecarlo.runs, "status in runs.csv")
+        return common.finish_statuses(
+            study.status_counts, scenario.montecarlo.runs, "status in runs.csv", study.messages
+        )
 
     return run
 
