@@ -15,13 +15,19 @@ from wmrctl.scenario import load_scenario, with_overrides
 
 from .figure_checks import equal_aspect, inside_figure, made_outside_pyplot, tick_labels
 
+#: The six built-in controllers.
+BUILT_INS = ("fuzzy", "backstepping", "linear", "pure_pursuit", "lqr", "integral_backstepping")
+
 
 @pytest.fixture(scope="module")
 def six():
     """Every built-in controller on the paper's lemniscate for 8 s (a transient and the start
     of the steady state)."""
     sc = with_overrides(load_scenario(), {"simulation.duration": 8.0})
-    return [simulate(sc, n, engine="direct") for n in controller_names()]
+    # The built-ins by name: other test modules may have registered plug-ins by now.
+    names = [n for n in controller_names() if n in BUILT_INS]
+    assert len(names) == len(BUILT_INS)
+    return [simulate(sc, n, engine="direct") for n in names]
 
 
 # --------------------------------------------------------------------------------------------

@@ -441,7 +441,9 @@ def test_physics_comparison_figure_wraps_many_controllers_and_keeps_its_legend_o
     shown = [ax for ax in fig.axes if ax.get_visible()]
     assert len(shown) == 3 * len(names)
     assert fig.get_figwidth() <= physics_report.FIGURE_COLUMNS * 5.2
-    columns = {round(ax.get_position().x0, 3) for ax in shown}
+    # The grid's columns (an equal-aspect path panel shrinks inside its cell, so the panels'
+    # left edges no longer line up with the error panels').
+    columns = {ax.get_subplotspec().colspan.start for ax in shown}
     assert len(columns) == physics_report.FIGURE_COLUMNS
     for ylabel in ("position error |q_ref − q| [m]", "sideways speed [m/s]"):
         limits = {ax.get_ylim() for ax in shown if ax.get_ylabel() == ylabel}

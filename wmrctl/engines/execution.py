@@ -732,7 +732,9 @@ def make_executor(scheduler=None, workers=None, start_method=None):
     if text == "dask":
         return DaskExecutor(None, workers)
     if text.startswith("tcp://"):
-        return DaskExecutor(text, workers, option)  # its address is checked there first
+        # A malformed address is the user's first mistake to hear of, Dask installed or not.
+        parse_address(text, option)
+        return DaskExecutor(text, workers, option)  # and checked against the server there
     raise SchedulerError(f"{option}: expected local, dask or tcp://HOST:PORT, got {text!r}")
 
 
