@@ -303,11 +303,19 @@ def test_huge_bootstrap_and_grid_are_refused(tmp_path, capsys):
 
 
 def test_long_work_prints_its_estimate(tmp_path, capsys, monkeypatch):
-    """Work above the announcement threshold prints one stderr line with its estimate
-    (``wmrctl: estimate: montecarlo: ... run-steps, about ... of memory``) and runs."""
+    """Work above the announcement threshold prints, on a terminal, one stderr line with its
+    estimate (``wmrctl: estimate: montecarlo: ... run-steps, about ... of memory``) and runs;
+    when stderr is not a terminal (a log, a pipe) the estimate is not printed."""
+    from wmrctl.cli import common
     from wmrctl.engines import budget
 
     monkeypatch.setattr(budget, "LONG_RUN_STEPS", 10)
+    path = tmp_path / "s.toml"
+    path.write_text("[simulation]\nduration = 1.0\n")
+    code = main(["montecarlo", str(path), "--runs", "2", "--controllers", "backstepping",
+                 "--out", str(tmp_path / "p")])  # fmt: skip
+    assert code == 0 and "estimate" not in capsys.readouterr().err
+    monkeypatch.setattr(common, "_is_terminal", lambda stream: True)
     path = tmp_path / "s.toml"
     path.write_text("[simulation]\nduration = 1.0\n")
     code = main(["montecarlo", str(path), "--runs", "2", "--controllers", "backstepping",

@@ -566,12 +566,18 @@ def finish(results) -> int:
 def check_budget(estimate):
     """Refuse work that cannot fit in memory (one line, exit 2); print the estimate of long work.
 
-    See :mod:`wmrctl.engines.budget`.
+    The estimate is for a person watching, like the progress bar that follows it: on a terminal
+    only, so that a log, a pipe or a test that reads stderr gets only errors and warnings. The
+    refusal is an error and is printed wherever stderr goes. See :mod:`wmrctl.engines.budget`.
     """
     from ..engines import budget
 
+    def say(line):
+        if _is_terminal(sys.stderr):
+            warn(line)
+
     try:
-        budget.check(estimate, warn)
+        budget.check(estimate, say)
     except budget.BudgetError as exc:
         raise CommandError(str(exc)) from None
 
