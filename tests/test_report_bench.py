@@ -128,3 +128,51 @@ def test_a_folder_that_is_no_bench_or_lacks_a_role_is_one_line_before_anything_r
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "proposed controller" in err
     assert not out.exists()
+
+
+def _edited(bench, tmp_path, line):
+    """A copy of the bench result whose bench.toml has ``bootstrap = ...`` replaced by ``line``."""
+    import re
+    import shutil
+
+    copy = tmp_path / "edited"
+    shutil.copytree(bench, copy)
+    manifest = copy / "bench.toml"
+    text, n = re.subn(r"(?m)^bootstrap = .*$", line, manifest.read_text(encoding="utf-8"))
+    assert n == 1
+    manifest.write_text(text, encoding="utf-8")
+    return copy
+
+
+def test_an_edited_bootstrap_count_too_large_for_memory_is_one_line_before_any_work(
+    bench, tmp_path, capsys, monkeypatch
+):
+    """Issue 18, item 7: ``report --bench`` resamples as many times as bench.toml says; a
+    count whose arrays cannot fit in memory (the bench's own estimate, ``bootstrap_bytes``) is
+    refused in one line with the estimate, before any resampling (the resampler is never
+    called), and the report command exits 2 having simulated and written nothing."""
+    from wmrctl.bench import bootstrap
+
+    def never(*args, **kwargs):
+        raise AssertionError("resampled despite the memory check")
+
+    monkeypatch.setattr(bootstrap, "draw_indices", never)
+    huge = _edited(bench, tmp_path, "bootstrap = 100000000000000")
+    with pytest.raises(bc.BenchReportError, match="does not fit in memory") as e:
+        bc.bench_claims(huge)
+    assert "\n" not in str(e.value) and "100000000000000 resamples" in str(e.value)
+    out = tmp_path / "report"
+    argv = ["report", "--quick", "--no-linearization", "--bench", str(huge), "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "does not fit in memory" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("line", ['bootstrap = "many"', "bootstrap = 0", "bootstrap = 2.5"])
+def test_an_edited_bootstrap_count_that_is_no_count_is_one_line(bench, tmp_path, line):
+    """A bench.toml ``bootstrap`` that is not a positive integer is refused in one line naming
+    the key and the value (was: ``int()`` of it, a ValueError or a silent truncation)."""
+    with pytest.raises(bc.BenchReportError, match=r"\[bench\] bootstrap must be an integer") as e:
+        bc.bench_claims(_edited(bench, tmp_path, line))
+    assert "\n" not in str(e.value)

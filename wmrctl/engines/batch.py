@@ -290,6 +290,11 @@ def case_scenario(scenario, cases, i):
         If a value is invalid (the message names the key and the run).
     """
     cases, _ = normalise_cases(cases)
+    return _run_scenario(scenario, cases, i)
+
+
+def _run_scenario(scenario, cases, i):
+    """:func:`case_scenario` of cases already normalised (a batch checks them once, not per run)."""
     overrides = {key: _value(arr[i], key in _INTEGER_KEYS) for key, arr in cases.items()}
     return with_overrides(scenario, overrides, source=f"<cases> run {i}")
 
@@ -352,14 +357,42 @@ def _stack(values):
 
 
 def _case_scenarios(scenario, cases, n_runs):
-    """Every run's scenario, validated."""
-    if cases:
-        return [case_scenario(scenario, cases, i) for i in range(n_runs)]
-    return [scenario] * n_runs
+    """Every run's scenario, validated.
+
+    Runs with the same values share one scenario, validated once (a sweep's seeds of one grid
+    point vary the pose but not the gains, a repeated case is one case): the scenario is a
+    function of its override values, and run ``i``'s error names the first run with them,
+    which is run ``i`` itself (runs are validated in order).
+    """
+    cases, _ = normalise_cases(cases, n_runs)  # once for the batch (it was once per run)
+    if not cases:
+        return [scenario] * n_runs
+    # The values of every run as one hashable row (bytes of the float rows: exact equality).
+    rows = np.concatenate([np.reshape(a, (n_runs, -1)) for a in cases.values()], axis=1)
+    rows = np.ascontiguousarray(rows)
+    seen, runs = {}, []
+    for i in range(n_runs):
+        key = rows[i].tobytes()
+        run = seen.get(key)
+        if run is None:
+            run = seen[key] = _run_scenario(scenario, cases, i)
+        runs.append(run)
+    return runs
 
 
-def _engine_inputs(scenario, runs, controller) -> _Inputs:
-    """Gather the engine's per-run inputs of ``controller`` from the runs' scenarios."""
+def _divergence_bounds(scenario, runs):
+    """:func:`~wmrctl.engines.direct.divergence_bound` of every run, once for all controllers.
+
+    (A loop: one ``hypot`` over the samples per run costs what a (runs, samples) array does.)
+    """
+    ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
+    ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
+    return np.array([divergence_bound(s, ref_xy) for s in runs])
+
+
+def _engine_inputs(scenario, runs, controller, bound=None) -> _Inputs:
+    """Gather the engine's per-run inputs of ``controller`` from the runs' scenarios
+    (``bound``: :func:`_divergence_bounds` of the runs, shared by the controllers)."""
     per_run = [scenario_params(s, controller) for s in runs]
     base = scenario_params(scenario, controller)
     params = {}
@@ -379,9 +412,8 @@ def _engine_inputs(scenario, runs, controller) -> _Inputs:
         if f.name != "kind":
             sensor[f.name] = _stack([getattr(s.sensor, f.name) for s in runs])
     poses = np.array([s.simulation.initial_pose for s in runs], dtype=float)
-    ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
-    ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
-    bound = np.array([divergence_bound(s, ref_xy) for s in runs])
+    if bound is None:
+        bound = _divergence_bounds(scenario, runs)
     return _Inputs(0, params, poses, dist, bound, sensor)
 
 
@@ -522,7 +554,8 @@ def run_batches(
     cases, n = normalise_cases(cases, n_runs)
     chunk_size = max(1, int(chunk_size))
     runs = _case_scenarios(scenario, cases, n)
-    inputs = {c: _engine_inputs(scenario, runs, c) for c in controllers}
+    bound = _divergence_bounds(scenario, runs)
+    inputs = {c: _engine_inputs(scenario, runs, c, bound) for c in controllers}
     jobs = [
         (c, inputs[c].slice(lo, min(lo + chunk_size, n)))
         for c in controllers

@@ -98,6 +98,37 @@ def _verdict(lo, hi) -> str:
     return "not distinguishable"
 
 
+def _count(info, key, default, folder, minimum):
+    """``[bench] key`` of the manifest as an int, or one-line :class:`BenchReportError`
+    (an edited ``bench.toml``: a string, a float, a negative count)."""
+    value = info.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise BenchReportError(
+            f"--bench {folder}: bench.toml: [bench] {key} must be an integer >= {minimum}, "
+            f"got {value!r}"
+        )
+    return value
+
+
+def _check_bootstrap_memory(folder, resamples, runs, families):
+    """Refuse a resample count whose arrays cannot fit in memory, before any resampling.
+
+    The estimate is the bench's own (:func:`wmrctl.engines.budget.bootstrap_bytes`, checked by
+    ``wmrctl bench`` before it runs); here only the two roles are resampled, per family.
+    """
+    from ..engines import budget
+
+    largest = int(runs.groupby(["family", "controller"]).size().max()) if len(runs) else 0
+    estimate = budget.Estimate(
+        f"--bench {folder}: bootstrap: {resamples} resamples of {largest} cases", 0,
+        budget.bootstrap_bytes(resamples, largest, 2, max(1, len(families))),
+    )  # fmt: skip
+    try:
+        budget.check(estimate)
+    except budget.BudgetError as exc:
+        raise BenchReportError(f"{exc} (bench.toml's [bench] bootstrap)") from None
+
+
 def _read(folder: Path):
     """The parts of a bench result, or one-line :class:`BenchReportError`."""
     from ..bench import IncomparableError, load_suite, read_manifest
@@ -168,7 +199,9 @@ def bench_claims(folder) -> BenchClaims:
 
     runs = tables["runs.csv"]
     order = [f.name for f in suite.families]
-    seed, resamples = int(info.get("seed", 0)), int(info.get("bootstrap", 1000))
+    seed = _count(info, "seed", 0, folder, minimum=0)
+    resamples = _count(info, "bootstrap", 1000, folder, minimum=1)
+    _check_bootstrap_memory(folder, resamples, runs, order)
     rows = []
     for name in info.get("families", []):
         mine = runs[runs["family"] == name]
