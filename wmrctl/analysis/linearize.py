@@ -47,6 +47,7 @@ import pandas as pd
 from scipy.optimize import brentq
 
 from ..controllers import params as P
+from ..controllers.guarded import guard
 from ..controllers.spec import Linearization
 from ..core.plant import unicycle_jacobian, unicycle_step
 from ..core.posture import SIGNALS as ERROR_SIGNALS
@@ -261,12 +262,32 @@ def error_dynamics_table(reference, times, label, substeps=4, fd_every=1):
 
 
 def _setup(spec, scenario, dt):
-    """``spec``'s setup for ``scenario`` at sample time ``dt`` (the setup may depend on dt)."""
+    """``spec``'s setup for ``scenario`` at sample time ``dt`` (the setup may depend on dt).
+
+    Called as :meth:`~wmrctl.controllers.spec.Controller.make_setup` calls it in the engines: a
+    plug-in's setup that cannot be built for these settings (ValueError, ArithmeticError) is
+    one line ``setup failed at dt = ...``; any other failure of its code a
+    :class:`~wmrctl.registry.UserCodeError` (:mod:`wmrctl.controllers.guarded`). A built-in's
+    errors keep their meaning (e.g. :class:`NoDesignError`: a finding of the dt sweeps).
+    """
+    from ..controllers.guarded import is_signal, lets_through, user_failure
     from ..controllers.spec import Context
+    from ..registry import PluginError
 
     sim = scenario.simulation
     reference = reference_of(scenario)
-    return spec.setup(scenario.controller_config(spec), Context(float(dt), reference, sim.duration))
+    config = scenario.controller_config(spec)
+    try:
+        return spec.setup(config, Context(float(dt), reference, sim.duration))
+    except BaseException as exc:
+        if is_signal(exc) or lets_through(exc, spec.setup):
+            raise
+        if isinstance(exc, ValueError | ArithmeticError):
+            raise PluginError(
+                f"controller {spec.name!r}: setup failed at dt = {float(dt):g} s: {exc}"
+            ) from None
+        what = f"setup (at dt = {float(dt):g} s)"
+        raise user_failure(spec, what, exc, spec.setup, None) from None
 
 
 def _gains(spec, scenario, params):
@@ -441,7 +462,7 @@ def _controller_model(spec, scenario, times, dt, params, numeric, reference):
         v = np.broadcast_to(np.asarray(r.v, float), times.shape)
         w = np.broadcast_to(np.asarray(r.w, float), times.shape)
         _, g = _gains(spec, scenario, params)
-        lin = spec.linearization(g, setup, v, w)
+        lin = guard(spec, "linearization", spec.linearization, g, setup, v, w)
         n = len(lin.states)
         shape = times.shape
         full = Linearization(

@@ -49,6 +49,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..controllers.guarded import call_initial_state, guard
 from ..core.exceptions import DivergedError
 from ..core.trajectory import make_reference
 from ..registry import get_controller
@@ -105,10 +106,11 @@ def tracking_state(spec, config, r_prev, r):
     state at the reference pose (module docstring).
     """
     r_prev, r = np.asarray(r_prev, dtype=float), np.asarray(r, dtype=float)
+    # Through the guarded calls, as the engines call them: a plug-in failing here is one line.
     if spec.tracking_state is not None:
-        z = spec.tracking_state(r_prev, r, config)
+        z = guard(spec, "tracking_state", spec.tracking_state, r_prev, r, config)
     else:
-        z = spec.initial_state(r[0:3], config)
+        z = call_initial_state(spec, r[0:3], config)
     z = np.asarray(z, dtype=float).reshape(-1)
     if z.size != len(spec.states):
         raise ValueError(

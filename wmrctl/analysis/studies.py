@@ -50,6 +50,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..controllers.guarded import guard
 from ..core.trajectory import _STILL_SPEED_SQ as STILL_SPEED_SQ
 from ..core.trajectory import make_reference
 from ..registry import controller_names, get_controller
@@ -132,7 +133,7 @@ def _notes(spec, scenario, times):
     setup = L._setup(spec, scenario, scenario.simulation.dt)
     v = np.broadcast_to(r.v, times.shape)
     w = np.broadcast_to(r.w, times.shape)
-    return dict(spec.linearization_notes(g, setup, v, w))
+    return dict(guard(spec, "linearization_notes", spec.linearization_notes, g, setup, v, w))
 
 
 # --------------------------------------------------------------------------------------------
