@@ -142,7 +142,7 @@ def run(scenario, controllers=None, dts=None, gains=GAINS, seeds=SEEDS, progress
         start = time.perf_counter()
         sweep = run_sweep(
             base, [g_dt, Grid(key, None, key, gains, log=True)], controllers=[twin],
-            seeds=seeds, metrics=("rmse_ss_pos", "diverged"), progress=progress,
+            seeds=seeds, metrics=("rmse_ss_pos", "diverged"), progress=progress, checks=False,
         )  # fmt: skip
         seconds["simulation"] += time.perf_counter() - start
         n_batches += sweep.batches
