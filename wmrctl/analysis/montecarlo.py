@@ -277,6 +277,7 @@ def run_study(
     progress=None,
     tune_memory=False,
     checks=True,
+    prepare=None,
 ):
     """Sample the cases and run every controller on them.
 
@@ -287,10 +288,11 @@ def run_study(
         Override ``[montecarlo] runs`` and ``seed``.
     controllers : sequence of str, or str, optional
         Registered controllers (see :func:`study_controllers`); default the paper's pair.
-    workers, chunk_size, progress, tune_memory, checks
+    workers, chunk_size, progress, tune_memory, checks, prepare
         As for :func:`wmrctl.engines.batch.run_batches`; ``progress`` counts run-samples, out of
         ``len(controllers) × runs × n_samples``; ``checks`` gives every run the status
-        ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``).
+        ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``); ``prepare`` counts the
+        runs validated before the first is stepped, out of ``runs``.
 
     Returns
     -------
@@ -307,7 +309,7 @@ def run_study(
     start = time.perf_counter()
     results = run_batches(
         scenario, controllers, cases, workers=workers, chunk_size=chunk_size, progress=progress,
-        tune_memory=tune_memory, checks=checks,
+        tune_memory=tune_memory, checks=checks, prepare=prepare,
     )  # fmt: skip
     wall = time.perf_counter() - start
     table = pd.concat([r.frame() for r in results.values()], ignore_index=True)

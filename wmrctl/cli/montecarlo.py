@@ -47,14 +47,20 @@ def cmd_montecarlo(sub):
             samples, len(names), common.planned_workers(workers),
         ))  # fmt: skip
         total = len(names) * runs * samples
-        # The bar is for a person watching: on stderr, and only when stderr is a terminal.
+        # The bars are for a person watching: on stderr, and only when stderr is a terminal.
+        # The first counts the cases validated before any run steps (minutes for 10^6 runs).
+        tty = sys.stderr.isatty()
         with tqdm(
+            total=runs, unit="run", unit_scale=True, file=sys.stderr, leave=False,
+            disable=not tty, desc="validating cases",
+        ) as cases, tqdm(
             total=total, unit="run-step", unit_scale=True, file=sys.stderr, leave=False,
-            disable=not sys.stderr.isatty(), desc="montecarlo",
+            disable=not tty, desc="montecarlo",
         ) as bar:  # fmt: skip
             study = mc.run_study(
-                scenario, controllers=names, workers=workers, progress=bar.update, tune_memory=True
-            )
+                scenario, controllers=names, workers=workers, progress=bar.update,
+                tune_memory=True, prepare=cases.update,
+            )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             mc.write_study(study, stage)
         print(mc.format_summary(study))

@@ -356,16 +356,23 @@ def _stack(values):
     return np.asarray(values, dtype=float)
 
 
-def _case_scenarios(scenario, cases, n_runs):
+#: Runs validated between two calls of run_batches' ``prepare`` callback.
+PREPARE_STEP = 1000
+
+
+def _case_scenarios(scenario, cases, n_runs, prepare=None):
     """Every run's scenario, validated.
 
     Runs with the same values share one scenario, validated once (a sweep's seeds of one grid
     point vary the pose but not the gains, a repeated case is one case): the scenario is a
     function of its override values, and run ``i``'s error names the first run with them,
-    which is run ``i`` itself (runs are validated in order).
+    which is run ``i`` itself (runs are validated in order). ``prepare(runs)`` is called with
+    the runs validated since its last call, every :data:`PREPARE_STEP` runs and at the end.
     """
     cases, _ = normalise_cases(cases, n_runs)  # once for the batch (it was once per run)
     if not cases:
+        if prepare is not None:
+            prepare(n_runs)
         return [scenario] * n_runs
     # The values of every run as one hashable row (bytes of the float rows: exact equality).
     rows = np.concatenate([np.reshape(a, (n_runs, -1)) for a in cases.values()], axis=1)
@@ -377,17 +384,34 @@ def _case_scenarios(scenario, cases, n_runs):
         if run is None:
             run = seen[key] = _run_scenario(scenario, cases, i)
         runs.append(run)
+        if prepare is not None and (i + 1) % PREPARE_STEP == 0:
+            prepare(PREPARE_STEP)
+    if prepare is not None and n_runs % PREPARE_STEP:
+        prepare(n_runs % PREPARE_STEP)
     return runs
 
 
 def _divergence_bounds(scenario, runs):
     """:func:`~wmrctl.engines.direct.divergence_bound` of every run, once for all controllers.
 
-    (A loop: one ``hypot`` over the samples per run costs what a (runs, samples) array does.)
+    The same numbers, cheaper: ``hypot`` (the cost) is evaluated only at the samples whose
+    squared distance is within 1e-9 (relative) of the largest, the only ones where the largest
+    ``hypot`` can be (both are accurate to a few ulp, far below 1e-9). A reference with a
+    non-finite sample takes the definition's own path.
     """
     ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
     ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
-    return np.array([divergence_bound(s, ref_xy) for s in runs])
+    if not (np.isfinite(ref.x).all() and np.isfinite(ref.y).all()):
+        return np.array([divergence_bound(s, ref_xy) for s in runs])
+    out = np.empty(len(runs))
+    for i, s in enumerate(runs):
+        x0, y0 = s.simulation.initial_pose[:2]
+        dx, dy = ref.x - x0, ref.y - y0
+        d2 = dx * dx + dy * dy
+        near = d2 >= d2.max() * (1.0 - 1e-9)
+        extent = float(np.max(np.hypot(dx[near], dy[near])))
+        out[i] = max(10.0, 10.0 * (1.0 + extent))
+    return out
 
 
 def _engine_inputs(scenario, runs, controller, bound=None) -> _Inputs:
@@ -489,6 +513,7 @@ def run_batches(
     tune_memory=False,
     executor=None,
     checks=True,
+    prepare=None,
 ):
     """Run the same cases with several controllers; chunks of all of them share one executor.
 
@@ -525,6 +550,11 @@ def run_batches(
         Give every run the status :func:`wmrctl.simulate` gives it (``unstable``,
         ``inaccurate``: :mod:`wmrctl.engines.batch_checks`); default True. False leaves
         ``ok`` and ``diverged`` only (a tuning's candidates, checked once tuned).
+    prepare : callable, optional
+        Called with the number of runs validated, as the cases are validated (every
+        :data:`PREPARE_STEP` runs; in all ``n_runs``), before any run is stepped: for a
+        progress bar of that phase (about half a millisecond per run, serial in the caller:
+        minutes for a million runs).
 
     Returns
     -------
@@ -553,7 +583,7 @@ def run_batches(
     records = {c: _check_record(c, record) for c in controllers}
     cases, n = normalise_cases(cases, n_runs)
     chunk_size = max(1, int(chunk_size))
-    runs = _case_scenarios(scenario, cases, n)
+    runs = _case_scenarios(scenario, cases, n, prepare)
     bound = _divergence_bounds(scenario, runs)
     inputs = {c: _engine_inputs(scenario, runs, c, bound) for c in controllers}
     jobs = [
