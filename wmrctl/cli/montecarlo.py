@@ -57,9 +57,15 @@ def cmd_montecarlo(sub):
             total=total, unit="run-step", unit_scale=True, file=sys.stderr, leave=False,
             disable=not tty, desc="montecarlo",
         ) as bar:  # fmt: skip
+
+            def prepared(k):
+                cases.update(k)
+                if cases.n >= runs:
+                    bar.reset()  # its clock (rate, time left) starts with the first step
+
             study = mc.run_study(
                 scenario, controllers=names, workers=workers, progress=bar.update,
-                tune_memory=True, prepare=cases.update,
+                tune_memory=True, prepare=prepared,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             mc.write_study(study, stage)
