@@ -363,27 +363,29 @@ PREPARE_STEP = 1000
 def _case_scenarios(scenario, cases, n_runs, prepare=None):
     """Every run's scenario, validated.
 
-    Runs with the same values share one scenario, validated once (a sweep's seeds of one grid
-    point vary the pose but not the gains, a repeated case is one case): the scenario is a
-    function of its override values, and run ``i``'s error names the first run with them,
-    which is run ``i`` itself (runs are validated in order). ``prepare(runs)`` is called with
-    the runs validated since its last call, every :data:`PREPARE_STEP` runs and at the end.
+    Runs with the same value of every key share one scenario, validated once (a repeated
+    case, a study whose ranges are zero): the scenario is a function of its override values,
+    and an error names the first run with them, as before (runs are validated in order).
+    ``prepare(runs)`` is called with the runs validated since its last call, every
+    :data:`PREPARE_STEP` runs and at the end.
     """
     cases, _ = normalise_cases(cases, n_runs)  # once for the batch (it was once per run)
     if not cases:
         if prepare is not None:
             prepare(n_runs)
         return [scenario] * n_runs
-    # The values of every run as one hashable row (bytes of the float rows: exact equality).
+    # Each run's values as one row of bytes; np.unique finds the first run with each row (equal
+    # bytes: exact equality), with transient memory only (a dict of every row would be kept).
     rows = np.concatenate([np.reshape(a, (n_runs, -1)) for a in cases.values()], axis=1)
     rows = np.ascontiguousarray(rows)
-    seen, runs = {}, []
+    flat = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
+    _, first, inverse = np.unique(flat, return_index=True, return_inverse=True)
+    first_of = first[np.ravel(inverse)]
+    del rows, flat, first, inverse
+    runs = [None] * n_runs
     for i in range(n_runs):
-        key = rows[i].tobytes()
-        run = seen.get(key)
-        if run is None:
-            run = seen[key] = _run_scenario(scenario, cases, i)
-        runs.append(run)
+        j = int(first_of[i])
+        runs[i] = _run_scenario(scenario, cases, i) if j == i else runs[j]
         if prepare is not None and (i + 1) % PREPARE_STEP == 0:
             prepare(PREPARE_STEP)
     if prepare is not None and n_runs % PREPARE_STEP:
