@@ -290,6 +290,11 @@ def case_scenario(scenario, cases, i):
         If a value is invalid (the message names the key and the run).
     """
     cases, _ = normalise_cases(cases)
+    return _run_scenario(scenario, cases, i)
+
+
+def _run_scenario(scenario, cases, i):
+    """:func:`case_scenario` of cases already normalised (a batch checks them once, not per run)."""
     overrides = {key: _value(arr[i], key in _INTEGER_KEYS) for key, arr in cases.items()}
     return with_overrides(scenario, overrides, source=f"<cases> run {i}")
 
@@ -351,15 +356,69 @@ def _stack(values):
     return np.asarray(values, dtype=float)
 
 
-def _case_scenarios(scenario, cases, n_runs):
-    """Every run's scenario, validated."""
-    if cases:
-        return [case_scenario(scenario, cases, i) for i in range(n_runs)]
-    return [scenario] * n_runs
+#: Runs validated between two calls of run_batches' ``prepare`` callback.
+PREPARE_STEP = 1000
 
 
-def _engine_inputs(scenario, runs, controller) -> _Inputs:
-    """Gather the engine's per-run inputs of ``controller`` from the runs' scenarios."""
+def _case_scenarios(scenario, cases, n_runs, prepare=None):
+    """Every run's scenario, validated.
+
+    Runs with the same value of every key share one scenario, validated once (a repeated
+    case, a study whose ranges are zero): the scenario is a function of its override values,
+    and an error names the first run with them, as before (runs are validated in order).
+    ``prepare(runs)`` is called with the runs validated since its last call, every
+    :data:`PREPARE_STEP` runs and at the end.
+    """
+    cases, _ = normalise_cases(cases, n_runs)  # once for the batch (it was once per run)
+    if not cases:
+        if prepare is not None:
+            prepare(n_runs)
+        return [scenario] * n_runs
+    # Each run's values as one row of bytes; np.unique finds the first run with each row (equal
+    # bytes: exact equality), with transient memory only (a dict of every row would be kept).
+    rows = np.concatenate([np.reshape(a, (n_runs, -1)) for a in cases.values()], axis=1)
+    rows = np.ascontiguousarray(rows)
+    flat = rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel()
+    _, first, inverse = np.unique(flat, return_index=True, return_inverse=True)
+    first_of = first[np.ravel(inverse)]
+    del rows, flat, first, inverse
+    runs = [None] * n_runs
+    for i in range(n_runs):
+        j = int(first_of[i])
+        runs[i] = _run_scenario(scenario, cases, i) if j == i else runs[j]
+        if prepare is not None and (i + 1) % PREPARE_STEP == 0:
+            prepare(PREPARE_STEP)
+    if prepare is not None and n_runs % PREPARE_STEP:
+        prepare(n_runs % PREPARE_STEP)
+    return runs
+
+
+def _divergence_bounds(scenario, runs):
+    """:func:`~wmrctl.engines.direct.divergence_bound` of every run, once for all controllers.
+
+    The same numbers, cheaper: ``hypot`` (the cost) is evaluated only at the samples whose
+    squared distance is within 1e-9 (relative) of the largest, the only ones where the largest
+    ``hypot`` can be (both are accurate to a few ulp, far below 1e-9). A reference with a
+    non-finite sample takes the definition's own path.
+    """
+    ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
+    ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
+    if not (np.isfinite(ref.x).all() and np.isfinite(ref.y).all()):
+        return np.array([divergence_bound(s, ref_xy) for s in runs])
+    out = np.empty(len(runs))
+    for i, s in enumerate(runs):
+        x0, y0 = s.simulation.initial_pose[:2]
+        dx, dy = ref.x - x0, ref.y - y0
+        d2 = dx * dx + dy * dy
+        near = d2 >= d2.max() * (1.0 - 1e-9)
+        extent = float(np.max(np.hypot(dx[near], dy[near])))
+        out[i] = max(10.0, 10.0 * (1.0 + extent))
+    return out
+
+
+def _engine_inputs(scenario, runs, controller, bound=None) -> _Inputs:
+    """Gather the engine's per-run inputs of ``controller`` from the runs' scenarios
+    (``bound``: :func:`_divergence_bounds` of the runs, shared by the controllers)."""
     per_run = [scenario_params(s, controller) for s in runs]
     base = scenario_params(scenario, controller)
     params = {}
@@ -379,9 +438,8 @@ def _engine_inputs(scenario, runs, controller) -> _Inputs:
         if f.name != "kind":
             sensor[f.name] = _stack([getattr(s.sensor, f.name) for s in runs])
     poses = np.array([s.simulation.initial_pose for s in runs], dtype=float)
-    ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
-    ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
-    bound = np.array([divergence_bound(s, ref_xy) for s in runs])
+    if bound is None:
+        bound = _divergence_bounds(scenario, runs)
     return _Inputs(0, params, poses, dist, bound, sensor)
 
 
@@ -457,6 +515,7 @@ def run_batches(
     tune_memory=False,
     executor=None,
     checks=True,
+    prepare=None,
 ):
     """Run the same cases with several controllers; chunks of all of them share one executor.
 
@@ -493,6 +552,11 @@ def run_batches(
         Give every run the status :func:`wmrctl.simulate` gives it (``unstable``,
         ``inaccurate``: :mod:`wmrctl.engines.batch_checks`); default True. False leaves
         ``ok`` and ``diverged`` only (a tuning's candidates, checked once tuned).
+    prepare : callable, optional
+        Called with the number of runs validated, as the cases are validated (every
+        :data:`PREPARE_STEP` runs; in all ``n_runs``), before any run is stepped: for a
+        progress bar of that phase (about half a millisecond per run, serial in the caller:
+        minutes for a million runs).
 
     Returns
     -------
@@ -521,8 +585,9 @@ def run_batches(
     records = {c: _check_record(c, record) for c in controllers}
     cases, n = normalise_cases(cases, n_runs)
     chunk_size = max(1, int(chunk_size))
-    runs = _case_scenarios(scenario, cases, n)
-    inputs = {c: _engine_inputs(scenario, runs, c) for c in controllers}
+    runs = _case_scenarios(scenario, cases, n, prepare)
+    bound = _divergence_bounds(scenario, runs)
+    inputs = {c: _engine_inputs(scenario, runs, c, bound) for c in controllers}
     jobs = [
         (c, inputs[c].slice(lo, min(lo + chunk_size, n)))
         for c in controllers
