@@ -157,17 +157,22 @@ def _one_line(text):
 
 def test_a_failing_chunk_is_one_line_naming_its_runs_on_every_backend(cluster, plugin, small):
     """A chunk whose law raises (the plug-in refuses k > 50, set for runs 10-19 only) is a
-    ChunkError of one line naming the controller, the runs 10-19 and the original error, on
-    every backend; the command line's backend() turns it into a CommandError."""
+    failure of the user's code: one UserCodeError line naming the controller, the runs 10-19,
+    the original error and the plug-in's file, on every backend, without the broadcasting hint
+    (the error is not a scalar-only mistake); the command line's backend() lets it through
+    (exit 4, :data:`wmrctl.cli.common.EXIT_USER_CODE`)."""
+    from wmrctl.registry import UserCodeError
+
     k = np.full(30, 2.0)
     k[10:20] = 60.0
     for label, ex in _backends(cluster).items():
-        with ex, pytest.raises(ChunkError) as info:
+        with ex, pytest.raises(UserCodeError) as info:
             run_batches(small, ["xtest"], {"xtest.k": k}, chunk_size=10, executor=ex)
         text = _one_line(str(info.value))
-        assert "xtest runs 10-19" in text and "ValueError: k above 50" in text, (label, text)
+        assert "'xtest', runs 10-19" in text and "ValueError: k above 50" in text, (label, text)
+        assert "xtest_law.py:" in text and "broadcast" not in text, (label, text)
     args = type("Args", (), {"scheduler": "local", "workers": "1"})()
-    with pytest.raises(common.CommandError, match="xtest runs 10-19"), common.backend(args):
+    with pytest.raises(UserCodeError, match="runs 10-19"), common.backend(args):
         run_batches(small, ["xtest"], {"xtest.k": k}, chunk_size=10)
 
 

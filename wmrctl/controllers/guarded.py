@@ -14,6 +14,7 @@ within the noise of the measurement (±3 %).
 from __future__ import annotations
 
 import os
+import re
 import signal
 import sysconfig
 import traceback
@@ -119,7 +120,7 @@ def user_failure(spec, what, exc, fn, t, e=None):
     hint = ""
     if isinstance(exc, ValueError) and "read-only" in str(exc):
         hint = "; the controller's inputs are read-only: copy an array before changing it"
-    elif e is not None and np.ndim(e) > 1 and isinstance(exc, TypeError | ValueError | IndexError):
+    elif e is not None and np.ndim(e) > 1 and _looks_scalar_only(exc):
         hint = (
             f"; the law was called with e of shape {np.shape(e)}: it must broadcast over runs "
             f"(NumPy functions, not math; see {DOCS})"
@@ -128,6 +129,23 @@ def user_failure(spec, what, exc, fn, t, e=None):
     where = _user_frame(exc.__traceback__, fn)
     return UserCodeError(
         spec.name, f"{what} raised {problem}{hint}", t, where, tb, raised=type(exc).__name__
+    )
+
+
+#: What NumPy says when code written for one run meets a batch: a scalar conversion
+#: (``math.cos``, ``float``), a truth value (``if e > 0``), a scalar index or a shape clash.
+_SCALAR_ONLY = re.compile(
+    r"only (0-dimensional|length-1|size-1|integer scalar) arrays|can only convert an array"
+    r"|truth value of an array|setting an array element with a sequence"
+    r"|could not be broadcast|too many indices|invalid index to scalar|not subscriptable"
+)
+
+
+def _looks_scalar_only(exc):
+    """Whether ``exc`` is the mistake of a law written for one run and called on a batch (the
+    hint to broadcast is then the answer; on any other error it would mislead)."""
+    return isinstance(exc, TypeError | ValueError | IndexError) and bool(
+        _SCALAR_ONLY.search(str(exc))
     )
 
 
