@@ -82,8 +82,6 @@ def comparison_table(judged) -> pd.DataFrame:
 
 def figure(table, proposed, baseline):
     """Per family, proposed / baseline score ratio with its interval, for both settings."""
-    from matplotlib.ticker import FuncFormatter
-
     families = list(dict.fromkeys(table["family"]))
     fig, ax = plots.subplots(figsize=(8.0, 0.45 * len(families) + 1.8))
     for k, (setting, marker) in enumerate((("paper_gains", "s"), ("tuned", "o"))):
@@ -95,15 +93,20 @@ def figure(table, proposed, baseline):
     ax.set_xscale("log")
     ax.set_yticks(range(len(families)), families)
     ax.invert_yaxis()
-    # Plain numbers on the log axis (0.5, 0.6, ...), not powers of ten.
-    plain = FuncFormatter(lambda v, _: f"{v:g}")
-    ax.xaxis.set_major_formatter(plain)
-    ax.xaxis.set_minor_formatter(plain)
+    # Round plain labels (0.05, 0.1, 0.2, 0.5, 1) over the drawn range: labelling every minor
+    # tick of a log axis runs the labels together (0.05 0.06 0.07 ...).
+    lo = min(float(table["ratio_lo"].min()), 1.0)
+    hi = max(float(table["ratio_hi"].max()), 1.0)
+    ax.set_xlim(lo / 1.15, hi * 1.15)
+    plots.log_ticks(ax.xaxis, lo / 1.15, hi * 1.15)
     ax.set_xlabel(
         f"score ratio {proposed} / {baseline} [-], log scale\n"
         "(< 1: the proposed controller is better; bars: 95 % paired bootstrap interval)"
     )
-    ax.set_title(f"Fair comparison: {proposed} vs {baseline}, per held-out family")
+    ax.set_title(
+        "Fair comparison, score ratio per held-out family:\n"
+        f"{plots.label(proposed)} vs {plots.label(baseline)}"
+    )
     ax.grid(True, axis="x", alpha=0.3)
     plots.legend_below(fig, [ax])
     return fig
