@@ -306,8 +306,28 @@ def report(result, scenario_name, runtime):
         "hatched white; red: the predicted dt*(g); white triangles: the smallest simulated dt at "
         "which a seed was unstable. Data: `stability_map.csv` (the table above).",
         "",
+        _precision(result, lost),
+        "",
     ]
     return "\n".join(lines)
+
+
+def _precision(result, lost):
+    """What a rerun reproduces, and to what precision (docs/batch.md gives the measurements)."""
+    return (
+        "**Precision.** The predicted dt* is the root of ρ_max(dt) = 1 found by Brent's method "
+        "to a relative 1e-9; it is shown to 3 significant digits (the CSV keeps 6) and "
+        "reproduces to those digits on other NumPy/SciPy builds. The simulated columns are "
+        "values of the dt grid, and near a boundary they are thresholds of an ill-conditioned "
+        "criterion: there a seed sits on a bounded erratic orbit or blows up late, so whether "
+        f"its steady-state error exceeds {lost:.3g} m, or its error passes the divergence bound "
+        "before the run ends, changes with a change in the last bits of the arithmetic (another "
+        "NumPy/SciPy build or CPU, or g changed by 1e-13). A rerun elsewhere can move a simulated "
+        f"threshold by a grid step (a factor of about {_ratio(result.dts):.2f}) or more, and with "
+        "it the verdict of a pair whose boundary lies that close to dt*; the counts above are "
+        "meaningful to that precision. On one machine and one set of versions a rerun gives "
+        "the same files."
+    )
 
 
 def _ratio(dts):

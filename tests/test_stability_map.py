@@ -113,3 +113,28 @@ def test_report_is_written_from_the_numbers(smap, result, tmp_path):
 
     plots.save(fig, tmp_path / "map.png")
     assert (tmp_path / "map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_report_states_the_precision(smap, result):
+    """The markdown ends with what a rerun reproduces: dt* to its printed digits, the
+    simulated thresholds to a grid step (whose factor it quotes from the run's own grid)."""
+    text = smap.report(result, "tiny", 1.0)
+    assert "**Precision.**" in text
+    assert f"a factor of about {smap._ratio(result.dts):.2f}" in text
+
+
+def test_committed_prediction_reproduces_to_its_printed_digits(smap):
+    """The predicted dt* of the committed ``reports/stability_map.csv`` (backstepping, analytic,
+    at the smallest and largest g) is recomputed equal to the CSV's 6 significant digits: the
+    part of the map that is well-conditioned reproduces; the simulated thresholds are
+    grid values of an ill-conditioned criterion and are not compared here (docs/batch.md)."""
+    import pandas as pd
+
+    committed = pd.read_csv(ROOT / "reports" / "stability_map.csv")
+    rows = committed[committed["controller"] == "backstepping"].iloc[[0, -1]]
+    from wmrctl import load_scenario
+
+    scenario = with_overrides(load_scenario(None), {"simulation.duration": smap.DURATION})
+    got = smap.predicted_dt_star(scenario, "backstepping", rows["gain_factor"].tolist())
+    # 6 significant digits: the CSV's float_format, far coarser than Brent's 1e-9.
+    np.testing.assert_allclose(got, rows["dt_star_predicted"].to_numpy(float), rtol=5e-6)
