@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -196,15 +197,19 @@ def figure(result):
     """The simulated map (mean steady-state RMS position error, diverged cells hatched) of every
     controller with the predicted boundary dt*(g) on top."""
     from wmrctl.analysis.sweep import map_panels
+    from wmrctl.reporting import plots
 
     fig, axes = map_panels(result.sweep, "rmse_ss_pos")
     sc = result.sweep.scenario
-    fig.suptitle(
-        f"Stability map, scenario {sc.name} ({sc.simulation.duration:g} s runs): simulated "
-        f"steady-state RMS position error (mean over {result.seeds} seeds) and divergence over "
-        "dt × gain factor g,\nwith the boundary dt*(g) that wmrctl linearize predicts",
-        fontsize=9,
+    # Wrapped to the figure's width (a map of one or two controllers is narrow).
+    title = (
+        f"Stability map, scenario {plots.text(sc.name)} ({sc.simulation.duration:g} s runs): "
+        f"simulated steady-state RMS position error (mean over {result.seeds} seeds) and "
+        "divergence over dt × gain factor g, with the boundary dt*(g) that wmrctl linearize "
+        "predicts"
     )
+    fig.suptitle("\n".join(textwrap.wrap(title, max(40, int(14 * fig.get_figwidth())))),
+                 fontsize=9)  # fmt: skip
     t = result.table
     for k, c in enumerate(result.controllers):
         ax = axes[0, k]
@@ -215,13 +220,33 @@ def figure(result):
         ax.plot(d["dt_first_unstable"], d["gain_factor"], color="white", marker="<",
                 markersize=6, linestyle="none", markeredgecolor="black", markeredgewidth=0.8,
                 label="simulated: smallest dt with a seed unstable")  # fmt: skip
-    # One legend below: the map's hatching entries and the two overlays.
+    # Axis labels in words (the sweep's are its keys, simulation.dt and gain_factor).
+    for ax in axes[-1, :]:
+        ax.set_xlabel("sample time dt [s]", fontsize=8)
+    axes[0, 0].set_ylabel("gain factor g [-]", fontsize=8)
+    # One legend below: the map's hatching entries and the two overlays. The swatch of the
+    # partly diverged cells is drawn as on the map (white hatching over the cell's colour),
+    # on a mid-range colour of the map rather than a colour the map does not use.
+    from matplotlib.patches import Patch
+
     handles = list(fig.legends[0].legend_handles) if fig.legends else []
+    handles = [
+        Patch(
+            facecolor=plots.get_cmap("viridis")(0.5),
+            hatch="///",
+            edgecolor="white",
+            label=h.get_label(),
+        )  # fmt: skip
+        if h.get_label().startswith("some runs diverged")
+        else h
+        for h in handles
+    ]
     fig.legends.clear()
     extra, _ = axes[0, 0].get_legend_handles_labels()
     handles += extra
-    fig.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 4),
-               fontsize=7, frameon=False)  # fmt: skip
+    ncol = min(len(handles), 4 if fig.get_figwidth() > 10 else 2)
+    fig.legend(handles=handles, loc="outside lower center", ncol=ncol, fontsize=7,
+               frameon=False)  # fmt: skip
     return fig
 
 
