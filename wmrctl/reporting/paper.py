@@ -866,7 +866,7 @@ def write_report(folder, runs, *, quick=False, linearization=True, progress=None
         claims.append(
             Claim(
                 f"better than the baseline under {judged.condition} "
-                f"(bench {judged.suite} v{judged.suite_version}, overall)",
+                f"(bench suite {judged.suite}, version {judged.suite_version}, overall)",
                 {"better": "holds", "worse": "does not hold"}.get(
                     judged.verdict, "cannot be decided (not distinguishable)"
                 ),
