@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import math
+import textwrap
 import tomllib
 from pathlib import Path
 
@@ -382,7 +383,10 @@ def ranking_figure(result):
     ax2.set_title("overall (1 = best on every family)", fontsize=10)
     ax2.grid(True, axis="x", alpha=0.3)
     # The suite's name is the user's text: drawn literally, never as mathtext.
-    fig.suptitle(plots.text(ranking_title(result, len(order), len(fams))), fontsize=11)
+    # Wrapped to the figure's width (about 11 characters an inch at 11 pt): a bench of two
+    # controllers is 8 inches wide and its one-line title ran off both sides.
+    title = textwrap.fill(ranking_title(result, len(order), len(fams)), width=int(11 * width))
+    fig.suptitle(plots.text(title), fontsize=11)
     return fig
 
 
