@@ -97,7 +97,7 @@ def test_the_report_includes_the_bench_section_and_one_more_claim(bench, tmp_pat
     assert f"]({bc.RANKING})" in text and f"]({bc.LEADERBOARD})" in text
     last = claims[-1]
     verdict = bc.bench_claims(bench).verdict
-    assert "bench tiny v1" in last.claim
+    assert "bench suite tiny, version 1" in last.claim
     assert last.outcome == {"better": "holds", "worse": "does not hold"}.get(
         verdict, "cannot be decided (not distinguishable)"
     )
