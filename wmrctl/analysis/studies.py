@@ -342,6 +342,16 @@ def _eigenvalue_figure(table, names, kind):
     axes; below, the real parts, natural frequencies and damping ratios over time."""
     from matplotlib.lines import Line2D
 
+    if not names:
+        # Every controller was skipped (no design at the scenario's dt): a figure that says so,
+        # so that the study's files are the same set whatever the finding.
+        fig = plots.figure(figsize=(8.0, 3.0), layout="constrained")
+        ax = fig.add_subplot()
+        ax.set_axis_off()
+        ax.text(0.5, 0.5, "no controller has a loop to linearise at the scenario's dt\n"
+                "(see the study's README: no design)", ha="center", va="center")  # fmt: skip
+        fig.suptitle(f"Study 3 — closed loops linearised about zero error along the {kind}")
+        return fig
     cols = 3
     plane_rows = -(-len(names) // cols)
     fig = plots.figure(figsize=(12.0, 3.3 * plane_rows + 3.9), layout="constrained")
@@ -552,7 +562,12 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
             sc = with_overrides(
                 S.nominal(scenario), {"simulation.dt": dt, "simulation.duration": dt * n}
             )
-            loop = closed_loop(sc, c)
+            try:
+                # The loop's first-use check runs the law once: no design there is a finding.
+                loop = closed_loop(sc, c)
+            except NoDesignError as exc:
+                no_design[c][float(dt)] = str(exc)
+                continue
             ref_sc = L.reference_of(sc)
             for t in check_times:
                 k = int(round(t / dt))
