@@ -1,5 +1,6 @@
 """Helpers shared by several test modules (assertions and child-process set-up)."""
 
+import contextlib
 import signal
 
 
@@ -33,3 +34,18 @@ def assert_metrics_close(actual, expected, rel, what=""):
     }, what
     got = {k: actual[k] for k in floats}
     assert got == pytest.approx({k: expected[k] for k in floats}, rel=rel, nan_ok=True), what
+
+
+@contextlib.contextmanager
+def plugin_registered(path):
+    """The controllers of the plug-in file ``path``, registered inside the block only: whatever
+    it registered is unregistered on the way out, so that no other test module sees it."""
+    from wmrctl.registry import controller_names, load_plugin, unregister_controller
+
+    before = set(controller_names())
+    module = load_plugin(path)
+    try:
+        yield module
+    finally:
+        for name in set(controller_names()) - before:
+            unregister_controller(name)

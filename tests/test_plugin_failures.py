@@ -17,13 +17,11 @@ from wmrctl.engines.batch import run_batch
 from wmrctl.registry import (
     PluginError,
     UserCodeError,
-    controller_names,
-    load_plugin,
     unregister_controller,
 )
 from wmrctl.scenario import with_overrides
 
-from .helpers import one_line_error
+from .helpers import one_line_error, plugin_registered
 
 PLUGIN = Path(__file__).parent / "plugins" / "misbehaving.py"
 SCENARIO = "[simulation]\nduration = 0.5\n"
@@ -32,11 +30,8 @@ SCENARIO = "[simulation]\nduration = 0.5\n"
 @pytest.fixture(scope="module", autouse=True)
 def misbehaving():
     """The misbehaving controllers, registered for this module only."""
-    before = set(controller_names())
-    module = load_plugin(PLUGIN)
-    yield module
-    for name in set(controller_names()) - before:
-        unregister_controller(name)
+    with plugin_registered(PLUGIN) as module:
+        yield module
 
 
 @pytest.fixture(scope="module")

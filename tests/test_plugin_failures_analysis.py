@@ -18,14 +18,11 @@ from wmrctl.cli.main import main
 from wmrctl.registry import (
     PluginError,
     UserCodeError,
-    controller_names,
     get_controller,
-    load_plugin,
-    unregister_controller,
 )
 from wmrctl.scenario import load_scenario, with_overrides
 
-from .helpers import one_line_error
+from .helpers import one_line_error, plugin_registered
 
 PLUGIN = Path(__file__).parent / "plugins" / "misbehaving_analysis.py"
 SCENARIO = "[simulation]\nduration = 2.0\ndt = 0.01\ninitial_pose = [0.0, 0.0, 0.0]\n"
@@ -33,11 +30,9 @@ SCENARIO = "[simulation]\nduration = 2.0\ndt = 0.01\ninitial_pose = [0.0, 0.0, 0
 
 @pytest.fixture(scope="module", autouse=True)
 def misbehaving():
-    before = set(controller_names())
-    module = load_plugin(PLUGIN)
-    yield module
-    for name in set(controller_names()) - before:
-        unregister_controller(name)
+    """The misbehaving controllers, registered for this module only."""
+    with plugin_registered(PLUGIN) as module:
+        yield module
 
 
 @pytest.fixture
