@@ -49,7 +49,7 @@ from _sections import sections  # noqa: E402
 
 from wmrctl import closed_loop, initial_state, load_scenario, with_overrides  # noqa: E402
 from wmrctl.analysis.montecarlo import run_study, sample_cases  # noqa: E402
-from wmrctl.controllers.paper import make_flcs  # noqa: E402
+from wmrctl.controllers.fuzzy import make_flcs  # noqa: E402
 from wmrctl.core.fuzzy import skfuzzy_evaluate, to_skfuzzy  # noqa: E402
 from wmrctl.engines.batch import case_scenario, run_batch, run_batches  # noqa: E402
 from wmrctl.engines.direct import run_loop  # noqa: E402
@@ -262,7 +262,7 @@ def bench_components(scenario, repeat):
     from types import SimpleNamespace
 
     from wmrctl.controllers import backstepping as bs
-    from wmrctl.controllers import paper as law
+    from wmrctl.controllers import fuzzy as law
     from wmrctl.controllers import params as P
     from wmrctl.core import layout
     from wmrctl.core.disturbance import make_disturbance

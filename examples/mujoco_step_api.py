@@ -1,6 +1,6 @@
 """The step API driving the MuJoCo robot: the controller as a real robot would run it.
 
-``wmrctl.controller(scenario, name)`` is the part of Fig. 3 that runs on a robot (reference,
+``wmrctl.stepped_controller(scenario, name)`` is the part of Fig. 3 that runs on a robot (reference,
 posture error, control law, limiter) as an object with ``reset()`` and ``step(t, pose) ->
 (v, w)``. Here a rigid-body differential-drive robot simulated by MuJoCo (velocity servos,
 wheel/floor friction) stands in for the robot's driver: in a ROS 2 node the loop body is the
@@ -27,7 +27,7 @@ params = {
 
 def drive(scenario, name):
     """Step the controller against the MuJoCo robot; return the time, poses and references."""
-    ctrl = wmrctl.controller(scenario, name)  # ctrl.reset() restarts it
+    ctrl = wmrctl.stepped_controller(scenario, name)  # ctrl.reset() restarts it
     robot = MujocoRobot()  # stands in for your robot's driver
     state = robot.initial_state(scenario.simulation.initial_pose)
     poses, refs = [], []

@@ -52,8 +52,9 @@ def max_abs(df, cols):
     return float(np.abs(df[list(cols)].to_numpy()).max())
 
 
-# Tests marked ``slow`` (minutes each, e.g. the 1-hour run of tests/test_trajectories.py) stay
-# out of the quick default run; ``pytest -m slow`` runs them (CI should run both).
+# Tests marked ``slow`` (minutes each, e.g. the 1-hour run of
+# tests/core/test_hard_trajectories.py) stay out of the quick default run; ``pytest -m slow``
+# runs them (CI should run both).
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: takes minutes; skipped unless selected with -m slow")
 

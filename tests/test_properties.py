@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from wmrctl.controllers import paper as law
+from wmrctl.controllers import fuzzy as law
 from wmrctl.core.fuzzy import FLC, TABLE_I, TABLE_II
 from wmrctl.core.metrics import COLUMNS, tracking_metrics
 from wmrctl.core.plant import unicycle_rhs, unicycle_step

@@ -7,7 +7,7 @@ The public API::
     loop = wmrctl.closed_loop(scenario, "fuzzy")      # control.InterconnectedSystem of Fig. 3
     result = wmrctl.simulate(scenario, "backstepping")
     result.timeseries, result.metrics
-    ctrl = wmrctl.controller(scenario, "fuzzy")       # for a real loop: ctrl.step(t, pose)
+    ctrl = wmrctl.stepped_controller(scenario, "fuzzy")  # for a real loop: ctrl.step(t, pose)
     wmrctl.controller_names()                         # every registered controller
     wmrctl.register_controller(wmrctl.Controller(...))  # add your own (see examples/)
 
@@ -50,6 +50,7 @@ _EXPORTS = {
     "metrics_table": ".engines.simulate",
     "simulate": ".engines.simulate",
     "controller": ".engines.stepper",
+    "stepped_controller": ".engines.stepper",
     "closed_loop": ".systems.diagram",
     "initial_state": ".systems.diagram",
 }

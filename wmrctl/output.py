@@ -5,7 +5,7 @@ place only when everything has been written, so a failed or killed run leaves no
 CSV behind. Files written one at a time (``write_text_atomic``) go through a temporary file and
 ``os.replace`` for the same reason.
 
-Hostile cases handled here (``tests/test_hardening.py``):
+Hostile cases handled here (``tests/cli/test_hardening.py``):
 
 * An existing non-empty destination is refused unless ``force``; and ``force`` only replaces a
   folder that wmrctl wrote itself (it carries the marker file :data:`MARKER`), never one that is

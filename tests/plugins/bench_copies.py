@@ -1,4 +1,4 @@
-"""Test plug-ins of the bench's known-answer cases (tests/test_bench.py), loaded as ``--plugin``.
+"""Test plug-ins of the bench's known-answer cases (tests/bench/test_bench.py), as ``--plugin``.
 
 * ``bs_copy``: Kanayama's backstepping law (wmrctl's own function) under another name, section
   and prefix, with the same defaults and tunables: tuned and scored by the same procedure it

@@ -1,9 +1,9 @@
-"""Test plug-ins that misbehave (tests/test_plugin_failures.py), loaded as ``--plugin`` loads them.
+"""Test plug-ins that misbehave (tests/controllers/test_plugin_failures.py), loaded as --plugin.
 
 Each controller is Kanayama's law, correct at the first sample (so that it passes the first-use
 check of the contract) and misbehaving in its own way from ``t >= LATE`` on; the ``mixes_runs``,
 ``writes_*`` and ``math_cos`` controllers misbehave from the start (the first-use check must
-catch them). ``tests/test_plugin_failures.py`` unregisters them after each test.
+catch them). ``tests/controllers/test_plugin_failures.py`` unregisters them after each test.
 """
 
 import math

@@ -1,5 +1,5 @@
 """Test plug-ins whose setup, initial state or linearisation hooks fail
-(tests/test_plugin_failures_analysis.py), loaded as ``--plugin`` loads them.
+(tests/analysis/test_studies_plugin_failures.py), loaded as ``--plugin`` loads them.
 
 Each controller is Kanayama's law and simulates correctly at the scenario's own dt and initial
 pose; one of its other functions fails where only the linearisation studies call it: the setup

@@ -19,7 +19,7 @@ import sys
 from . import common
 
 # The defaults of wmrctl.bench, shown in --help without importing it (it imports the engines).
-# tests/test_bench.py checks that they agree.
+# tests/bench/test_bench.py checks that they agree.
 HELP_DEFAULTS = {
     "suite": "wmr-track-v1", "budget": 400, "bootstrap": 1000, "population": 20,
     "min_population": 5,

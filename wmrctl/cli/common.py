@@ -50,7 +50,7 @@ EXIT_SIGTERM = 143
 EXIT_SIGPIPE = 141
 
 #: Simulation engines of ``--engine`` (the same names as :data:`wmrctl.engines.simulate.ENGINES`;
-#: tests/test_cli.py checks it, so that ``--help`` need not import the engines).
+#: tests/cli/test_cli.py checks it, so that ``--help`` need not import the engines).
 ENGINES = ("interconnect", "direct")
 
 

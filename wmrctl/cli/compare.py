@@ -19,7 +19,7 @@ from __future__ import annotations
 from . import common
 
 #: Plant models of ``--plant`` (the names of :data:`wmrctl.scenario.PLANT_MODELS`; checked by
-#: tests/test_cli.py, so that ``--help`` need not import the scenario package).
+#: tests/cli/test_cli.py, so that ``--help`` need not import the scenario package).
 PLANT_MODELS = ("kinematic", "mujoco")
 
 

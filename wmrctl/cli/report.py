@@ -5,9 +5,9 @@ a run that is not a result (diverged, unstable, inaccurate) still writes its fil
 
 * ``wmrctl report [SCENARIO] --out DIR`` (``--out`` required): every registered controller
   (or ``--controllers``; the paper's pair is always included, since the report's claims are
-  about its two roles) simulated, then :func:`wmrctl.reporting.paper.write_report` into a
+  about its two roles) simulated, then :func:`wmrctl.reporting.report.write_report` into a
   staged folder (all of it appears, or nothing). ``--quick`` cuts the runs to
-  :data:`wmrctl.reporting.paper.QUICK_DURATION_S` seconds and coarsens the studies (for tests;
+  :data:`wmrctl.reporting.report.QUICK_DURATION_S` seconds and coarsens the studies (for tests;
   every file is still written, and the verdicts are provisional). ``--bench DIR`` adds the
   claims under equal tuning from a ``wmrctl bench`` result.
 * ``wmrctl animate [SCENARIO] --out FILE.gif``: the controllers (default: the paper's pair)
@@ -72,7 +72,7 @@ def cmd_report(sub):
                 raise common.CommandError(str(exc)) from None
             extra["bench"] = Path(args.bench)
         from ..output import staged_folder
-        from ..reporting.paper import quick_scenario, write_report
+        from ..reporting.report import quick_scenario, write_report
 
         scenario = common.load(args.scenario)
         if args.quick:

@@ -24,7 +24,7 @@ HEADER = "# wmrctl scenario, every default filled in. Units and meanings in the 
 
 #: The kinds ``--help`` lists, without importing the scenario package at parser build (every
 #: ``wmrctl`` run builds this parser). Run time checks against the scenario package's own tables
-#: (:data:`wmrctl.scenario.REFERENCE_KINDS`, ...); tests/test_cli.py checks that they agree.
+#: (:data:`wmrctl.scenario.REFERENCE_KINDS`, ...); tests/cli/test_cli.py checks that they agree.
 HELP_KINDS = {
     "reference": ("lemniscate", "circle", "line", "waypoints"),
     "disturbance": ("none", "sinusoid", "step", "noise"),

@@ -20,7 +20,7 @@ from . import common
 
 # The defaults of wmrctl.analysis.tuning, shown in --help without importing it (it imports the
 # engines, hence python-control). Only the help text uses these: at run time an absent option
-# takes tuning's own value. tests/test_cli.py checks that they agree.
+# takes tuning's own value. tests/cli/test_cli.py checks that they agree.
 HELP_DEFAULTS = {
     "DEFAULT_POPULATION": 20,
     "MIN_POPULATION": 5,

@@ -306,7 +306,7 @@ def integration_bound(v, w, dt, substeps, uncertainty=0.0, disturbance=(0.0, 0.0
     held command it is exactly v·Λ^4 for cos(Λt), whose Simpson error is h^5/2880 of that), so
     ``substeps · M · Λ^4 · h^5`` bounds a sample's error with a margin of more than ten; and
     no step can be off by more than the distance both integrators may travel, ``2·M·dt``.
-    ``tests/test_batch_checks.py`` checks the bound against :func:`integration_error`.
+    ``tests/engines/test_batch_checks.py`` checks the bound against :func:`integration_error`.
 
     Parameters
     ----------

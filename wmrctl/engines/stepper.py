@@ -6,7 +6,7 @@ eqs. 10-11, or backstepping) and the command limiter. A robot's timer callback o
 calls :meth:`SteppedController.step` once per controller sample with the measured pose and sends
 the returned (v, w) to its wheels::
 
-    ctrl = wmrctl.controller(wmrctl.load_scenario(), "fuzzy")
+    ctrl = wmrctl.stepped_controller(wmrctl.load_scenario(), "fuzzy")
     v, w = ctrl.step(t, (x, y, theta))
 
 The step object calls the same functions as the python-control blocks of
@@ -14,7 +14,7 @@ The step object calls the same functions as the python-control blocks of
 (:mod:`wmrctl.controllers`, :mod:`wmrctl.core.posture`, :mod:`wmrctl.core.trajectory`), and
 keeps the same discrete state (the paper controller's previous pose, command and output, and
 its ∫e_x). Stepping it along a simulated run therefore reproduces the simulated commands bit for
-bit (``tests/test_step_api.py``).
+bit (``tests/engines/test_stepper.py``).
 
 Timing
 ------
@@ -34,6 +34,7 @@ it): every law uses it through a wrapped e_theta, a wrapped heading change, or s
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -158,7 +159,7 @@ class SteppedController:
         return f"<SteppedController {self.name!r} of scenario {self.scenario.name!r}, dt={self.dt}>"
 
 
-def controller(scenario, name="fuzzy", params=None):
+def stepped_controller(scenario, name="fuzzy", params=None):
     """A controller of ``scenario`` as a step object for any sampled control loop.
 
     Parameters
@@ -180,7 +181,28 @@ def controller(scenario, name="fuzzy", params=None):
     Examples
     --------
     >>> import wmrctl
-    >>> ctrl = wmrctl.controller(wmrctl.load_scenario(), "backstepping")
+    >>> ctrl = wmrctl.stepped_controller(wmrctl.load_scenario(), "backstepping")
     >>> v, w = ctrl.step(0.0, (0.0, 0.0, 0.0))
     """
     return SteppedController(scenario, name, params)
+
+
+def controller(scenario, name="fuzzy", params=None):
+    """Deprecated name of :func:`stepped_controller` (kept for one release; warns once).
+
+    ``wmrctl.controller`` read like ``wmrctl.Controller`` (the interface) and
+    ``wmrctl.controllers`` (the package); the new name says what it returns.
+    """
+    global _WARNED
+    if not _WARNED:
+        _WARNED = True
+        warnings.warn(
+            "wmrctl.controller() is renamed wmrctl.stepped_controller(); the old name goes in "
+            "the next release",
+            FutureWarning,
+            stacklevel=2,
+        )
+    return stepped_controller(scenario, name, params)
+
+
+_WARNED = False

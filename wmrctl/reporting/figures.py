@@ -7,7 +7,7 @@ style (colours, line widths, controller labels) is :mod:`wmrctl.reporting.plots`
 registry, so that the report's figures and those of ``wmrctl compare`` look alike for any set of
 controllers. Figure numbers in titles refer to the paper (Figs. 4-7).
 
-The FLC figures are of the paper's controller (:mod:`wmrctl.controllers.paper`) and take its
+The FLC figures are of the paper's controller (:mod:`wmrctl.controllers.fuzzy`) and take its
 scenario section (``scenario.controller_config(name)``, a ``FuzzyConfig``). They show both the
 normalised universe on which Tables I-II and eq. (12) live and the physical units the loop sees:
 ``v_fb = TABLE_SIGN·k_v·FLC1(e_x/s_ex, ∫e_x/s_iex)`` [m/s] and
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..controllers.paper import TABLE_SIGN, make_flcs
+from ..controllers.fuzzy import TABLE_SIGN, make_flcs
 from ..core.fuzzy import TERMS
 from . import plots
 from .plots import get_cmap, legend_below, subplots
@@ -140,7 +140,7 @@ def membership_figure(config):
 
     Parameters
     ----------
-    config : wmrctl.controllers.paper.FuzzyConfig
+    config : wmrctl.controllers.fuzzy.FuzzyConfig
         The paper's controller's section of the scenario.
     """
     flc = make_flcs(config)[0]  # both FLCs share σ and heights (make_flcs)
@@ -279,7 +279,7 @@ def firing_figure(config, e, int_ex, time):
 
     Parameters
     ----------
-    config : wmrctl.controllers.paper.FuzzyConfig
+    config : wmrctl.controllers.fuzzy.FuzzyConfig
         The paper's controller's section of the scenario.
     e : array_like, shape (3,)
         Posture error ``[e_x, e_y, e_θ]`` at the instant [m, m, rad].

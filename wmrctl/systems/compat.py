@@ -6,8 +6,9 @@
 * :func:`as_closed_loop` turns the system ``control.interconnect`` returns into a ClosedLoop by
   assigning ``__class__`` (``interconnect`` has no hook for a subclass).
 
-``tests/test_compat.py`` checks that these private names still exist and behave as assumed, so
-that a python-control upgrade that changes them fails loudly there, not with wrong numbers.
+``tests/systems/test_compat.py`` checks that these private names still exist and behave as
+assumed, so that a python-control upgrade that changes them fails loudly there, not with wrong
+numbers.
 """
 
 from __future__ import annotations
