@@ -10,7 +10,7 @@ paths of 32 cases each) twice:
 * ``paper_gains/``: both with the scenario's gains, untuned (``--no-tune``): the paper's setting.
 
 and judges the proposed controller against the baseline on both with
-:func:`wmrctl.reporting.bench_claims.bench_claims` (the same judgement ``wmrctl report --bench``
+:func:`wmrctl.bench.claims.bench_claims` (the same judgement ``wmrctl report --bench``
 makes). It writes, into one staged folder (all of it appears, or nothing):
 
 * ``tuned/`` and ``paper_gains/``: the two bench results (leaderboard, families, runs, ranking
@@ -36,12 +36,13 @@ from pathlib import Path
 
 import pandas as pd
 
-from wmrctl.bench import load_suite, run_bench, write_bench
+from wmrctl.bench import load_suite, run_bench
+from wmrctl.bench.claims import bench_claims
 from wmrctl.engines.execution import make_executor, use_executor
 from wmrctl.output import staged_folder
 from wmrctl.registry import get_controller, paper_roles
 from wmrctl.reporting import plots
-from wmrctl.reporting.bench_claims import bench_claims
+from wmrctl.reporting.bench import write_bench
 
 HERE = Path(__file__).resolve().parent
 SUITE = HERE / "fair_comparison_suite.toml"

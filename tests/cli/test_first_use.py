@@ -76,7 +76,7 @@ def test_generated_comments_define_their_symbols_and_count_every_controller(caps
 
 def test_bench_title_spells_out_the_suite_version():
     """The bench ranking title reads `suite wmr-track-v1 (version 1)`, never `wmr-track-v1 v1`."""
-    from wmrctl.bench.output import ranking_title
+    from wmrctl.reporting.bench_figure import ranking_title
 
     result = SimpleNamespace(
         settings={"budget": 60, "tune": True},

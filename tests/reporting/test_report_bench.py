@@ -12,10 +12,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from wmrctl.bench import claims as bc
 from wmrctl.cli.main import main
 from wmrctl.registry import paper_roles
-from wmrctl.reporting import bench_claims as bc
 from wmrctl.reporting import report
+from wmrctl.reporting.bench_claims import LEADERBOARD, RANKING
 from wmrctl.scenario import load_scenario
 
 from ..bench.test_bench import TINY
@@ -93,8 +94,8 @@ def test_the_report_includes_the_bench_section_and_one_more_claim(bench, tmp_pat
     text = (folder / "README.md").read_text()
     assert "## The claims under the suite's gains: bench tiny (version 1)" in text
     assert "| line_offset |" in text and "| circle |" in text
-    assert (folder / bc.RANKING).is_file() and (folder / bc.LEADERBOARD).is_file()
-    assert f"]({bc.RANKING})" in text and f"]({bc.LEADERBOARD})" in text
+    assert (folder / RANKING).is_file() and (folder / LEADERBOARD).is_file()
+    assert f"]({RANKING})" in text and f"]({LEADERBOARD})" in text
     last = claims[-1]
     verdict = bc.bench_claims(bench).verdict
     assert "bench suite tiny, version 1" in last.claim

@@ -1,28 +1,42 @@
 """``wmrctl bench``: every registered controller tuned on equal terms, scored on held-out cases.
 
+The computation only: every function returns a typed result and none draws or writes a file
+(the bench folder is :func:`wmrctl.reporting.bench.write_bench`'s).
+
 * :mod:`~wmrctl.bench.suite`: the versioned suites (``wmr-track-v1`` ships in the package);
-* :mod:`~wmrctl.bench.procedure`: tuning on the training family, scoring on the held-out ones;
+* :mod:`~wmrctl.bench.procedure`: tuning on the training family, scoring on the held-out ones
+  (:class:`BenchResult`);
 * :mod:`~wmrctl.bench.scoring`: family scores, ratios to the best, the geometric mean;
 * :mod:`~wmrctl.bench.bootstrap`: the paired bootstrap of their intervals;
-* :mod:`~wmrctl.bench.output`: the files, the manifest and :func:`compare_manifests`.
+* :mod:`~wmrctl.bench.manifest`: the manifest of a result and :func:`compare_manifests`;
+* :mod:`~wmrctl.bench.claims`: the paper's claims judged on a result (:class:`BenchClaims`).
 """
 
-from .output import IncomparableError, compare_manifests, read_manifest, write_bench
-from .procedure import DEFAULT_BOOTSTRAP, DEFAULT_BUDGET, BenchResult, run_bench
+from .claims import BenchClaims, BenchReportError, bench_claims, result_claims
+from .manifest import IncomparableError, compare_manifests, manifest, read_manifest
+from .procedure import DEFAULT_BOOTSTRAP, DEFAULT_BUDGET, BenchResult, Tuned, run_bench
+from .scoring import Pair, Scores
 from .suite import DEFAULT_SUITE, Suite, SuiteError, load_suite, shipped_suites
 
 __all__ = [
     "DEFAULT_BOOTSTRAP",
     "DEFAULT_BUDGET",
     "DEFAULT_SUITE",
+    "BenchClaims",
+    "BenchReportError",
     "BenchResult",
     "IncomparableError",
+    "Pair",
+    "Scores",
     "Suite",
     "SuiteError",
+    "Tuned",
+    "bench_claims",
     "compare_manifests",
     "load_suite",
+    "manifest",
     "read_manifest",
+    "result_claims",
     "run_bench",
     "shipped_suites",
-    "write_bench",
 ]

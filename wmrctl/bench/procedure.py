@@ -14,6 +14,10 @@ For every controller (:func:`run_bench`):
    arithmetic of the tuning itself). A diverged run costs its divergence penalty and stays in
    every mean.
 
+:func:`run_bench` returns a :class:`BenchResult` (its scores a
+:class:`wmrctl.bench.scoring.Scores`) and neither draws nor writes: the files of a result are
+:func:`wmrctl.reporting.bench.write_bench`'s.
+
 Every piece of work is a task of the execution layer (:mod:`wmrctl.engines.execution`, the
 ``--scheduler`` / ``--workers`` of the command): one task per controller's tuning, then one per
 (controller, family) batch, and on the MuJoCo plant (which has no run axis) one per case.
@@ -44,6 +48,9 @@ from ..analysis.tuning import (
 from ..engines.batch import case_scenario, cases_frame
 from ..engines.execution import LocalExecutor, Task, current_executor, use_executor
 from ..registry import check_controller, get_controller
+from ..scenario import Scenario
+from .scoring import Scores, score
+from .suite import Suite
 
 __all__ = [
     "DEFAULT_BOOTSTRAP",
@@ -98,7 +105,7 @@ class Tuned:
     parameters: tuple
     values: np.ndarray
     tuned: bool
-    scenario: object
+    scenario: Scenario
     start_objective: float = math.nan
     best_objective: float = math.nan
     header: str = ""
@@ -186,7 +193,10 @@ class BenchResult:
     skipped : dict of str -> str
         Families not run, and why.
     settings : dict
-        budget, population, seed, tune, bootstrap, effort_weight, limit_weight.
+        ``budget``, ``population``, ``seed``, ``tune``, ``bootstrap``, ``effort_weight``,
+        ``limit_weight``, in this order (the manifest's).
+    scores : wmrctl.bench.scoring.Scores
+        The scores of ``runs`` with their bootstrap intervals.
     wall_time : float
         Seconds (printed, never written to a file).
     messages : dict
@@ -194,15 +204,15 @@ class BenchResult:
         (the first family's reason; :mod:`wmrctl.engines.batch_checks`).
     """
 
-    suite: object
+    suite: Suite
     controllers: tuple
     tuned: dict
     runs: pd.DataFrame
     families: tuple
     skipped: dict
     settings: dict
+    scores: Scores
     wall_time: float = 0.0
-    scores: object = field(default=None)
     messages: dict = field(default_factory=dict)
 
     def status_counts(self) -> dict:
@@ -271,10 +281,9 @@ def run_bench(
     Returns
     -------
     BenchResult
-        With ``scores`` (:class:`wmrctl.bench.scoring.Scores`).
+        With ``scores`` (:class:`wmrctl.bench.scoring.Scores`); no file is written.
     """
     from ..engines import budget as B
-    from .scoring import score
 
     # The bootstrap's arrays are refused before any tuning, not after it (--bootstrap 1e10).
     largest = max([f.runs for f in suite.families], default=0)
@@ -383,13 +392,14 @@ def run_bench(
         "effort_weight": float(objective.effort_weight),
         "limit_weight": float(objective.limit_weight),
     }
-    result = BenchResult(
-        suite, controllers, tuned, runs, tuple(f.name for f in families), skipped, settings,
-        messages=messages,
+    scored = tuple(f.name for f in families)
+    scores = score(
+        runs, controllers, scored, [f.name for f in suite.families], bootstrap, seed
     )  # fmt: skip
-    result.scores = score(result)
-    result.wall_time = time.perf_counter() - start
-    return result
+    return BenchResult(
+        suite, controllers, tuned, runs, scored, skipped, settings, scores,
+        wall_time=time.perf_counter() - start, messages=messages,
+    )  # fmt: skip
 
 
 def total_run_samples(suite, controllers, budget, tune_gains=True):

@@ -16,6 +16,7 @@ their pairwise ratio contains 1.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,24 @@ import pandas as pd
 from ..analysis.montecarlo import percentile
 from .bootstrap import draw_indices, geometric_mean, interval, ratios_to_best
 
-__all__ = ["Scores", "score"]
+__all__ = ["Pair", "Scores", "score"]
+
+
+class Pair(NamedTuple):
+    """Two controllers and the interval of the ratio of their overall scores.
+
+    Attributes
+    ----------
+    a, b : str
+        The controllers, ``a`` ranked above ``b``.
+    lo, hi : float
+        The interval of overall_a / overall_b.
+    """
+
+    a: str
+    b: str
+    lo: float
+    hi: float
 
 
 @dataclass
@@ -45,14 +63,14 @@ class Scores:
     overall: pd.DataFrame
     pairs: pd.DataFrame
 
-    def indistinguishable(self):
-        """Pairs (a, b), a ranked above b, whose pairwise interval contains 1."""
+    def indistinguishable(self) -> list[Pair]:
+        """Pairs (a, b), a ranked above b, whose pairwise interval contains 1, in rank order."""
         rank = {c: i for i, c in enumerate(self.overall["controller"])}
         if self.pairs.empty:  # one controller: no pair
             return []
         rows = self.pairs[~self.pairs["distinguishable"].astype(bool)]
         found = [
-            (a, b, lo, hi)
+            Pair(a, b, float(lo), float(hi))
             for a, b, lo, hi in rows[["a", "b", "ratio_lo", "ratio_hi"]].itertuples(index=False)
             if rank[a] < rank[b]
         ]
@@ -78,14 +96,33 @@ def _family_stats(group) -> dict:
     }
 
 
-def score(result) -> Scores:
-    """The :class:`Scores` of a :class:`wmrctl.bench.procedure.BenchResult`."""
-    controllers = list(result.controllers)
-    names = list(result.families)
-    all_names = [f.name for f in result.suite.families]
-    B = int(result.settings["bootstrap"])
-    seed = int(result.settings["seed"])
-    runs = result.runs
+def score(runs, controllers, families, suite_families, resamples, seed) -> Scores:
+    """The :class:`Scores` of a bench's scored runs.
+
+    Parameters
+    ----------
+    runs : pandas.DataFrame
+        :attr:`wmrctl.bench.procedure.BenchResult.runs`.
+    controllers : sequence of str
+        In the order of ``--controllers`` (the order of equal scores).
+    families : sequence of str
+        The held-out families scored.
+    suite_families : sequence of str
+        Every held-out family of the suite, in suite order (the bootstrap's streams).
+    resamples : int
+        Bootstrap resamples.
+    seed : int
+        Seed of the bootstrap.
+
+    Returns
+    -------
+    Scores
+    """
+    controllers = list(controllers)
+    names = list(families)
+    all_names = list(suite_families)
+    B = int(resamples)
+    seed = int(seed)
     rows = []
     point = np.zeros((len(names), len(controllers)))
     boot = np.zeros((B, len(names), len(controllers)))

@@ -3,10 +3,10 @@
 ``wmrctl bench [--suite NAME|FILE] [--controllers all|a,b] [--budget N] [--seed S] [--no-tune]
 [--bootstrap B] [--scheduler ...] [--workers W] --out DIR [--force]``: tune every controller on
 the suite's training family by the same procedure and budget, score it on the held-out
-families, and write the leaderboard (:mod:`wmrctl.bench`) into a staged folder (all of it
-appears, or nothing). A tqdm progress bar runs on stderr when stderr is a terminal; the
-terminal gets the leaderboard table and the wall time (never written to a file: the files are
-the same bytes for the same inputs, on every backend).
+families (:mod:`wmrctl.bench`), and write the leaderboard (:mod:`wmrctl.reporting.bench`) into
+a staged folder (all of it appears, or nothing). A tqdm progress bar runs on stderr when stderr
+is a terminal; the terminal gets the leaderboard table and the wall time (never written to a
+file: the files are the same bytes for the same inputs, on every backend).
 
 Exit codes are :mod:`wmrctl.cli.common`'s: 2 for bad input (one line: an unknown suite or
 controller, a budget below the population, a suite that does not validate).
@@ -77,10 +77,11 @@ def cmd_bench(sub):
 
         from tqdm import tqdm
 
-        from ..bench import SuiteError, load_suite, run_bench, write_bench
-        from ..bench.output import format_leaderboard
+        from ..bench import SuiteError, load_suite, run_bench
         from ..bench.procedure import total_run_samples
         from ..output import staged_folder
+        from ..reporting.bench import write_bench
+        from ..reporting.bench_leaderboard import format_leaderboard
 
         try:
             suite = load_suite(args.suite)

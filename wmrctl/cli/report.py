@@ -63,7 +63,7 @@ def cmd_report(sub):
         names = report_controllers(args)
         extra = {}
         if args.bench is not None:
-            from ..reporting.bench_claims import BenchReportError, bench_claims
+            from ..bench.claims import BenchReportError, bench_claims
 
             # Refused before the simulations, not after them.
             try:

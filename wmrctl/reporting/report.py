@@ -43,7 +43,7 @@ README.
 None of this says which controller is better in general: all use the scenario's gains, not
 gains tuned by a common procedure. The claims under equal tuning (every controller tuned by the
 same procedure and budget, scored on held-out families) come from a ``wmrctl bench`` result,
-included only when the caller passes one (:mod:`wmrctl.reporting.bench_claims`).
+included only when the caller passes one (:mod:`wmrctl.bench.claims`).
 """
 
 from __future__ import annotations
@@ -818,7 +818,7 @@ def write_report(folder, runs, *, quick=False, linearization=True, progress=None
     ------
     ReportError
         If ``runs`` lacks a role or mixes scenarios (checked before any file is written).
-    wmrctl.reporting.bench_claims.BenchReportError
+    wmrctl.bench.claims.BenchReportError
         If ``bench`` is not a bench result including both roles (checked before any file is
         written).
     """
@@ -836,7 +836,7 @@ def write_report(folder, runs, *, quick=False, linearization=True, progress=None
     scenario = ordered[0].scenario
     bench_judged = None
     if bench is not None:
-        from .bench_claims import bench_claims
+        from ..bench.claims import bench_claims
 
         # First, so that an unusable result is refused before anything is written.
         bench_judged = bench_claims(bench)

@@ -1,0 +1,144 @@
+"""The manifest of a bench result, and the comparison of two results.
+
+:func:`manifest` is what ``bench.toml`` holds (written by :func:`wmrctl.reporting.bench.
+write_bench`): the suite's name and version, the wmrctl version, every controller's code
+version and the options. :func:`compare_manifests` says whether two results can be compared.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+from .. import __version__
+from ..registry import get_controller
+
+__all__ = [
+    "MANIFEST",
+    "MANIFEST_FORMAT",
+    "IncomparableError",
+    "compare_manifests",
+    "manifest",
+    "read_manifest",
+]
+
+#: The manifest's file name in a result folder.
+MANIFEST = "bench.toml"
+#: Version of the manifest's layout.
+MANIFEST_FORMAT = 1
+
+
+class IncomparableError(ValueError):
+    """Two bench results that cannot be compared (one line saying why)."""
+
+
+def manifest(result) -> dict:
+    """The manifest of a result as a dict (what ``bench.toml`` holds).
+
+    Parameters
+    ----------
+    result : wmrctl.bench.procedure.BenchResult
+
+    Returns
+    -------
+    dict
+        Tables ``bench`` (suite, versions, controllers, families, skipped, the settings),
+        ``environment`` (numpy and scipy versions) and ``controllers`` (per controller: code
+        version, tuned, number of parameters), in the order ``bench.toml`` writes them.
+    """
+    import numpy
+    import scipy
+
+    s = result.settings
+    return {
+        "bench": {
+            "format": MANIFEST_FORMAT,
+            "suite": result.suite.name,
+            "suite_version": result.suite.version,
+            "wmrctl_version": __version__,
+            "controllers": list(result.controllers),
+            "families": list(result.families),
+            "skipped": list(result.skipped),
+            **s,
+        },
+        "environment": {"numpy": numpy.__version__, "scipy": scipy.__version__},
+        "controllers": {
+            c: {
+                "version": str(get_controller(c).version),
+                "tuned": bool(result.tuned[c].tuned),
+                "parameters": len(result.tuned[c].parameters),
+            }
+            for c in result.controllers
+        },
+    }
+
+
+def read_manifest(where) -> dict:
+    """The manifest of a result folder (or of a ``bench.toml`` file).
+
+    Raises
+    ------
+    IncomparableError
+        One line if the file cannot be read or is not TOML.
+    """
+    path = Path(where)
+    if path.is_dir():
+        path = path / MANIFEST
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise IncomparableError(
+            f"{path}: cannot read the manifest: {exc.strerror or exc}"
+        ) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise IncomparableError(f"{path}: not a bench manifest: {exc}") from None
+
+
+def compare_manifests(a, b) -> tuple[str, ...]:
+    """Check that two bench results can be compared; return the controllers they share.
+
+    Comparable: the same suite name and version, the same procedure (budget, population, seed
+    of the optimiser, tuned or not, objective weights) and, for every controller both ran, the
+    same code version (``Controller.version``).
+
+    Parameters
+    ----------
+    a, b : dict or path
+        Manifests (:func:`manifest`) or result folders / ``bench.toml`` files.
+
+    Returns
+    -------
+    tuple of str
+        The controllers both ran, in the order of ``a``.
+
+    Raises
+    ------
+    IncomparableError
+        One line naming the first difference.
+    """
+    a = a if isinstance(a, dict) else read_manifest(a)
+    b = b if isinstance(b, dict) else read_manifest(b)
+    try:
+        ba, bb = a["bench"], b["bench"]
+        if ba["suite"] != bb["suite"]:
+            raise IncomparableError(f"different suites: {ba['suite']} and {bb['suite']}")
+        if ba["suite_version"] != bb["suite_version"]:
+            raise IncomparableError(
+                f"suite {ba['suite']}: version {ba['suite_version']} and version "
+                f"{bb['suite_version']} are different suites"
+            )
+        for key in ("budget", "population", "tune", "effort_weight", "limit_weight"):
+            if ba[key] != bb[key]:
+                raise IncomparableError(
+                    f"different procedures: {key} = {ba[key]!r} and {bb[key]!r}"
+                )
+        shared = tuple(c for c in ba["controllers"] if c in bb["controllers"])
+        for c in shared:
+            va, vb = a["controllers"][c]["version"], b["controllers"][c]["version"]
+            if va != vb:
+                raise IncomparableError(
+                    f"controller {c}: code version {va} and version {vb} are different controllers"
+                )
+    except KeyError as exc:
+        raise IncomparableError(f"not a bench manifest: no {exc}") from None
+    return shared
