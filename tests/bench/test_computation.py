@@ -18,6 +18,7 @@ import pytest
 from wmrctl.bench import (
     BenchClaims,
     BenchResult,
+    BenchSettings,
     Pair,
     Scores,
     Tuned,
@@ -109,13 +110,15 @@ def test_no_bench_module_imports_the_reporting_layer_or_matplotlib():
 
 
 def test_run_bench_returns_its_dataclass_and_creates_no_file_or_figure(computed):
-    """run_bench returns a BenchResult whose scores, tuned gains and indistinguishable pairs
-    are typed, having opened no file to write and created no matplotlib figure."""
+    """run_bench returns a BenchResult whose settings, scores, tuned gains and
+    indistinguishable pairs are typed, having opened no file to write and created no
+    matplotlib figure."""
     result, attempts, folder = computed
     assert attempts == []
     assert sorted(p.name for p in folder.iterdir()) == ["tiny.toml"]
     assert isinstance(result, BenchResult) and dataclasses.is_dataclass(result)
     assert isinstance(result.scores, Scores)
+    assert isinstance(result.settings, BenchSettings) and not result.settings.tune
     assert all(isinstance(t, Tuned) for t in result.tuned.values())
     assert set(result.tuned) == set(result.controllers)
     assert all(isinstance(p, Pair) for p in result.scores.indistinguishable())

@@ -79,7 +79,7 @@ def test_bench_title_spells_out_the_suite_version():
     from wmrctl.reporting.bench_figure import ranking_title
 
     result = SimpleNamespace(
-        settings={"budget": 60, "tune": True},
+        settings=SimpleNamespace(budget=60, tune=True),
         suite=SimpleNamespace(name="wmr-track-v1", version=1),
     )
     title = ranking_title(result, 6, 14)

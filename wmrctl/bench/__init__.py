@@ -14,7 +14,14 @@ The computation only: every function returns a typed result and none draws or wr
 
 from .claims import BenchClaims, BenchReportError, bench_claims, result_claims
 from .manifest import IncomparableError, compare_manifests, manifest, read_manifest
-from .procedure import DEFAULT_BOOTSTRAP, DEFAULT_BUDGET, BenchResult, Tuned, run_bench
+from .procedure import (
+    DEFAULT_BOOTSTRAP,
+    DEFAULT_BUDGET,
+    BenchResult,
+    BenchSettings,
+    Tuned,
+    run_bench,
+)
 from .scoring import Pair, Scores
 from .suite import DEFAULT_SUITE, Suite, SuiteError, load_suite, shipped_suites
 
@@ -25,6 +32,7 @@ __all__ = [
     "BenchClaims",
     "BenchReportError",
     "BenchResult",
+    "BenchSettings",
     "IncomparableError",
     "Pair",
     "Scores",

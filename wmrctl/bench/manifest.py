@@ -49,7 +49,6 @@ def manifest(result) -> dict:
     import numpy
     import scipy
 
-    s = result.settings
     return {
         "bench": {
             "format": MANIFEST_FORMAT,
@@ -59,7 +58,7 @@ def manifest(result) -> dict:
             "controllers": list(result.controllers),
             "families": list(result.families),
             "skipped": list(result.skipped),
-            **s,
+            **result.settings.as_dict(),
         },
         "environment": {"numpy": numpy.__version__, "scipy": scipy.__version__},
         "controllers": {

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -56,6 +56,7 @@ __all__ = [
     "DEFAULT_BOOTSTRAP",
     "DEFAULT_BUDGET",
     "BenchResult",
+    "BenchSettings",
     "Tuned",
     "family_cases",
     "mujoco_available",
@@ -176,6 +177,39 @@ def _score_mujoco_case(scenario, controller, cases, i, objective):
     return costs
 
 
+@dataclass(frozen=True)
+class BenchSettings:
+    """The options a bench ran with (the same for every controller).
+
+    Attributes
+    ----------
+    budget : int
+        Candidate evaluations per controller.
+    population : int
+        Candidates per generation.
+    seed : int
+        Seed of the optimiser and of the bootstrap.
+    tune : bool
+        False with ``--no-tune``: the families' gains as given.
+    bootstrap : int
+        Bootstrap resamples.
+    effort_weight, limit_weight : float
+        The objective's weights (:class:`wmrctl.analysis.tuning.Objective`).
+    """
+
+    budget: int
+    population: int
+    seed: int
+    tune: bool
+    bootstrap: int
+    effort_weight: float
+    limit_weight: float
+
+    def as_dict(self) -> dict:
+        """The settings by name, in the order of the fields (the manifest's ``[bench]`` keys)."""
+        return asdict(self)
+
+
 @dataclass
 class BenchResult:
     """A finished bench.
@@ -192,9 +226,7 @@ class BenchResult:
         The held-out families scored.
     skipped : dict of str -> str
         Families not run, and why.
-    settings : dict
-        ``budget``, ``population``, ``seed``, ``tune``, ``bootstrap``, ``effort_weight``,
-        ``limit_weight``, in this order (the manifest's).
+    settings : BenchSettings
     scores : wmrctl.bench.scoring.Scores
         The scores of ``runs`` with their bootstrap intervals.
     wall_time : float
@@ -210,7 +242,7 @@ class BenchResult:
     runs: pd.DataFrame
     families: tuple
     skipped: dict
-    settings: dict
+    settings: BenchSettings
     scores: Scores
     wall_time: float = 0.0
     messages: dict = field(default_factory=dict)
@@ -383,15 +415,15 @@ def run_bench(
         )
         frames.append(pd.concat([head, costs.reset_index(drop=True)], axis=1))
     runs = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-    settings = {
-        "budget": int(budget),
-        "population": int(population),
-        "seed": int(seed),
-        "tune": bool(tune_gains),
-        "bootstrap": int(bootstrap),
-        "effort_weight": float(objective.effort_weight),
-        "limit_weight": float(objective.limit_weight),
-    }
+    settings = BenchSettings(
+        budget=int(budget),
+        population=int(population),
+        seed=int(seed),
+        tune=bool(tune_gains),
+        bootstrap=int(bootstrap),
+        effort_weight=float(objective.effort_weight),
+        limit_weight=float(objective.limit_weight),
+    )
     scored = tuple(f.name for f in families)
     scores = score(
         runs, controllers, scored, [f.name for f in suite.families], bootstrap, seed

@@ -21,7 +21,7 @@ def ranking_title(result, n_controllers, n_families) -> str:
     """The ranking figure's title. The suite's version is spelled out: a suite name may end in
     a version of its own (``wmr-track-v1``), and "wmr-track-v1 v1" read as a stutter."""
     s = result.settings
-    how = f"tuned with budget {s['budget']} each" if s["tune"] else "not tuned (--no-tune)"
+    how = f"tuned with budget {s.budget} each" if s.tune else "not tuned (--no-tune)"
     return (
         f"wmrctl bench: suite {result.suite.name} (version {result.suite.version}), "
         f"{n_controllers} controllers {how}, {n_families} held-out families"

@@ -77,7 +77,7 @@ def leaderboard_markdown(result) -> str:
     suite = result.suite
     sc = result.scores
     train = suite.training
-    obj = Objective(s["effort_weight"], s["limit_weight"])
+    obj = Objective(s.effort_weight, s.limit_weight)
     n_fam = len(result.families)
     cases = sorted({suite.family(f).runs for f in result.families})
     case_text = "/".join(str(c) for c in cases)
@@ -87,13 +87,13 @@ def leaderboard_markdown(result) -> str:
         markdown(suite.description),
         "",
     ]
-    if s["tune"]:
+    if s.tune:
         lines += [
             f"Every controller was tuned on the training family ({markdown(train.description)}; "
             f"{train.runs} Monte Carlo cases, seed {train.seed}) by differential evolution with "
-            f"the same objective, {obj.text()}, the same budget of **{s['budget']} candidate "
-            f"evaluations**, {s['population']} per generation, and the same optimiser seed "
-            f"{s['seed']}, whatever its number of parameters (column *params*).",
+            f"the same objective, {obj.text()}, the same budget of **{s.budget} candidate "
+            f"evaluations**, {s.population} per generation, and the same optimiser seed "
+            f"{s.seed}, whatever its number of parameters (column *params*).",
         ]
     else:
         lines += [
@@ -107,8 +107,8 @@ def leaderboard_markdown(result) -> str:
         "tuning objective J (a diverged run counts with its divergence penalty); *overall* is "
         "the geometric mean over the families of each controller's score divided by the best "
         f"score of that family (1 = best everywhere). Intervals: {100 * LEVEL:g} % percentile "
-        f"intervals of a paired bootstrap over the cases of each family ({s['bootstrap']} "
-        f"resamples, seed {s['seed']}). *wins*: families where the controller has the best "
+        f"intervals of a paired bootstrap over the cases of each family ({s.bootstrap} "
+        f"resamples, seed {s.seed}). *wins*: families where the controller has the best "
         "score; *failures*: its scored runs that are no result (diverged, or unstable or "
         "inaccurate by the checks of `wmrctl simulate`).",
         "",
