@@ -196,8 +196,8 @@ def _last_below(unstable):
 def figure(result):
     """The simulated map (mean steady-state RMS position error, diverged cells hatched) of every
     controller with the predicted boundary dt*(g) on top."""
-    from wmrctl.analysis.sweep import map_panels
     from wmrctl.reporting import plots
+    from wmrctl.reporting.sweep import map_panels
 
     fig, axes = map_panels(result.sweep, "rmse_ss_pos")
     sc = result.sweep.scenario

@@ -14,8 +14,9 @@ import argparse
 from pathlib import Path
 
 import wmrctl
-from wmrctl.analysis.montecarlo import distribution_figure, format_summary, run_study
+from wmrctl.analysis.montecarlo import run_study
 from wmrctl.reporting import plots
+from wmrctl.reporting.montecarlo import distribution_figure, format_summary
 
 params = {
     "runs": 100,  # cases, each run by every controller

@@ -14,8 +14,9 @@ import argparse
 from pathlib import Path
 
 import wmrctl
-from wmrctl.analysis.sweep import format_sweep, map_figure, run_sweep
+from wmrctl.analysis.sweep import run_sweep
 from wmrctl.reporting import plots
+from wmrctl.reporting.sweep import format_sweep, map_figure
 
 params = {
     "grids": (

@@ -11,8 +11,6 @@ import pytest
 from wmrctl import with_overrides
 from wmrctl.analysis.montecarlo import (
     STATISTICS,
-    metric_title,
-    metric_unit,
     percentile,
     run_study,
     sample_cases,
@@ -22,6 +20,7 @@ from wmrctl.cli import main as cli
 from wmrctl.controllers.spec import Controller
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
 from wmrctl.registry import register_controller, unregister_controller
+from wmrctl.reporting.montecarlo import metric_title, metric_unit
 from wmrctl.scenario import MonteCarlo, ScenarioError, parse_scenario, scenario_to_toml
 from wmrctl.scenario.schema import Section, _ge, key
 
@@ -259,7 +258,7 @@ def test_a_study_runs_any_registered_controllers_on_the_same_cases(tiny, proport
     """Controllers are resolved when the study runs: a plug-in registered after import runs beside
     a built-in on the very same cases, each controller's rows equal its own batch on those
     cases, and the figure and files are written with its label."""
-    from wmrctl.analysis.montecarlo import write_study
+    from wmrctl.reporting.montecarlo import write_study
     from wmrctl.engines.batch import run_batch
 
     study = run_study(tiny, runs=3, seed=2, controllers=[proportional.name, "backstepping"])
@@ -306,7 +305,7 @@ def test_distribution_figure_of_every_controller_is_readable(tiny):
     role such as "proposed") and no two tick labels of a panel overlap; runs that never settle
     are counted over their box ("n never settled"), as many as the runs table has."""
     from tests.figure_checks import legends_clear_of_data, made_outside_pyplot
-    from wmrctl.analysis.montecarlo import distribution_figure
+    from wmrctl.reporting.montecarlo import distribution_figure
     from wmrctl.registry import controller_names
 
     study = run_study(tiny, runs=2, seed=1, controllers="all", workers=1)

@@ -19,6 +19,7 @@ from wmrctl.analysis.tuning import (
 from wmrctl.cli.main import main
 from wmrctl.controllers.spec import Controller, Tunable
 from wmrctl.registry import default_controllers, register_controller, unregister_controller
+from wmrctl.reporting.tuning import format_tuning
 from wmrctl.scenario import load_scenario, parse_scenario, with_overrides
 from wmrctl.scenario.schema import Pair, Section, _ge, key
 
@@ -255,7 +256,8 @@ def test_tune_improves_the_objective_of_any_registered_controller(training, line
     tuned = r.scenario.controller_config(linear_law)
     assert tuned.k == (r.best[0], 1.0) and tuned.ktheta == r.best[1]
     np.testing.assert_array_equal(parameter_values(r.scenario, linear_law.name), r.best)
-    assert "kx" in r.summary() and "1/s" in r.summary()
+    summary = format_tuning(r)
+    assert "kx" in summary and "1/s" in summary
 
 
 def test_a_controller_without_tunables_is_a_clear_error(training):
@@ -280,7 +282,7 @@ def test_convergence_figure_is_made_outside_pyplot_and_keeps_the_bests_in_view(t
     import dataclasses
 
     from tests.figure_checks import legends_clear_of_data, made_outside_pyplot
-    from wmrctl.analysis.tuning import convergence_figure
+    from wmrctl.reporting.tuning import convergence_figure
 
     results = list(tuned.values())
     wild = results[0].history.copy()

@@ -315,12 +315,13 @@ def test_distributions_leave_never_settled_runs_out_and_drop_max_panels():
     mean but counted over it ("n never settled"); no max|·| panel (it is the initial offset,
     the same for every controller)."""
     from wmrctl.analysis import montecarlo
+    from wmrctl.reporting.montecarlo import distribution_figure
 
     sc = with_overrides(load_scenario(), {"simulation.duration": 2.0, "metrics.band": 0.001})
     study = montecarlo.run_study(sc, runs=3, seed=0, controllers=["backstepping"], workers=1)
     settle = study.runs["settle_err_x"].to_numpy()
     assert np.isinf(settle).all(), "the test needs never-settled runs"
-    fig = montecarlo.distribution_figure(study)
+    fig = distribution_figure(study)
     titles = [ax.get_title() for ax in fig.axes if ax.get_visible()]
     assert not any("max |·|" in t for t in titles)
     (ax,) = [a for a in fig.axes if a.get_title() == "settling time of x_ref − x"]
@@ -335,11 +336,12 @@ def test_sweep_map_says_none_diverged_and_ticks_round():
     ``log:`` grid's axis is labelled at round values, not at 0.646 and 1.39; the colour bar
     says in words what it shows, not the summary.csv column."""
     from wmrctl.analysis import sweep as sw
+    from wmrctl.reporting.sweep import map_figure
 
     sc = with_overrides(load_scenario(), {"simulation.duration": 1.0})
     result = sw.run_sweep(sc, ["fuzzy.kv=log:0.3:3:3", "fuzzy.kw=1,3"], controllers=["fuzzy"],
                           metrics=["diverged"], workers=1)  # fmt: skip
-    fig = sw.map_figure(result, "diverged")
+    fig = map_figure(result, "diverged")
     ax = fig.axes[0]
     assert any(t.get_text() == "none diverged" for t in ax.texts)
     for text in tick_labels(ax.xaxis):

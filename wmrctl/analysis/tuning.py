@@ -56,10 +56,11 @@ number of parameters:
   is ``section.key`` and the unit that of the key. Seeded: the same scenario, options and seeds
   give the same history, byte for byte.
 
-:func:`write_tuning` writes ``tuned.toml`` (the scenario with the tuned values, as
-:func:`wmrctl.scenario.scenario_to_toml` writes it, after a comment header saying how it was
-tuned), ``history.csv`` (one row per evaluated candidate) and ``convergence.png``. The command is
-``wmrctl tune``.
+:func:`tune` returns a :class:`TuningResult` and neither draws nor writes;
+:mod:`wmrctl.reporting.tuning` prints it and writes ``tuned.toml`` (the scenario with the tuned
+values, as :func:`wmrctl.scenario.scenario_to_toml` writes it, after the comment header of
+:func:`header` saying how it was tuned), ``history.csv`` (one row per evaluated candidate) and
+``convergence.png``. The command is ``wmrctl tune``.
 """
 
 from __future__ import annotations
@@ -76,7 +77,7 @@ from ..core.trajectory import make_reference
 from ..engines.batch import DEFAULT_CHUNK_SIZE, case_scenario, normalise_cases, run_batch
 from ..engines.direct import divergence_bound
 from ..registry import check_controller, get_controller
-from ..scenario import scenario_to_toml, with_overrides
+from ..scenario import with_overrides
 
 __all__ = [
     "DEFAULT_POPULATION",
@@ -85,15 +86,14 @@ __all__ = [
     "Objective",
     "Parameter",
     "TuningResult",
-    "convergence_figure",
     "evaluate_cases",
+    "header",
     "parameter_cases",
     "parameter_values",
     "parameters",
     "run_costs",
     "tune",
     "tuned_scenario",
-    "write_tuning",
 ]
 
 #: Candidates per generation (the same for every controller). 20 is more than twice the paper's
@@ -103,8 +103,6 @@ DEFAULT_POPULATION = 20
 MIN_POPULATION = 5
 #: Training cases drawn from [montecarlo] by default.
 DEFAULT_TRAINING_RUNS = 8
-
-_FLOAT_FORMAT = "%.12g"
 
 
 @dataclass(frozen=True)
@@ -519,31 +517,6 @@ class TuningResult:
     def best_objective(self) -> float:
         return float(self.history["objective"].min())
 
-    def summary(self) -> str:
-        """A few printable lines: the objective before and after, the values with their bounds."""
-        s = self.settings
-        lines = [
-            f"tuned {self.controller} on {self.base.name}: {s['budget']} candidates "
-            f"({s['population']} per generation, {_plural(s['generations'], 'generation')} "
-            f"after the initial population), seed {s['seed']}; training set "
-            f"{_plural(s['training_runs'], 'case')} "
-            f"(seed {s['training_seed']}), {self.base.simulation.duration:g} s each",
-            f"objective: {Objective(s['effort_weight'], s['limit_weight']).text()}",
-            f"start {self.start_objective:.6g} -> best {self.best_objective:.6g} "
-            f"({100 * (1 - self.best_objective / self.start_objective):.1f} % lower)",
-            f"{'parameter':<14}{'unit':<7}{'start':>10}{'tuned':>10}   bounds",
-        ]
-        for p, a, b in zip(self.parameters, self.start, self.best, strict=True):
-            scale = "log" if p.log else "lin"
-            lines.append(
-                f"{p.name:<14}{p.unit:<7}{a:>10.4g}{b:>10.4g}   [{p.lower:g}, {p.upper:g}] {scale}"
-            )
-        return "\n".join(lines)
-
-
-def _plural(n, word):
-    return f"{n} {word}" + ("" if n == 1 else "s")
-
 
 def _check_options(controller, budget, population, training_runs):
     spec = get_controller(controller)
@@ -731,98 +704,6 @@ def tune(
     )  # fmt: skip
 
 
-#: The convergence figure's objective axis stops at this factor times the largest start
-#: objective (:func:`convergence_figure`).
-VIEW_FACTOR = 20.0
-
-
-def convergence_figure(results):
-    """Objective of every evaluated candidate and the best so far, against evaluations.
-
-    Parameters
-    ----------
-    results : TuningResult or list of TuningResult
-        One tuning, or several (e.g. several controllers on the same budget) on one axes; each
-        is drawn with its controller's label and colour (:func:`wmrctl.reporting.plots.style`).
-        The legend is below the axes, one row per controller, so that it covers no candidate.
-    """
-    from matplotlib.ticker import MaxNLocator
-
-    from ..reporting import plots
-
-    results = [results] if isinstance(results, TuningResult) else list(results)
-    fig, ax = plots.subplots(figsize=(7.5, 4.9 + 0.22 * len(results)))
-    # One legend row per controller: matplotlib fills a legend column by column, so the
-    # entries go in by kind (candidates, bests, starts), each kind a column.
-    kinds = ([], [], [])
-    for r in results:
-        h = r.history
-        name = plots.label(r.controller)
-        style = plots.style(r.controller)
-        color = style["color"]
-        (cand,) = ax.semilogy(h["evaluation"], h["objective"], ".", color=color, alpha=0.3,
-                              markersize=4)  # fmt: skip
-        (best,) = ax.semilogy(h["evaluation"], h["best_so_far"], color=color,
-                              linestyle=style.get("linestyle", "-"), linewidth=1.8)  # fmt: skip
-        start = ax.axhline(r.start_objective, color=color, linestyle=":", linewidth=1.2)
-        kinds[0].append((cand, f"{name}: candidate"))
-        kinds[1].append((best, f"best so far, {r.best_objective:.4g}"))
-        kinds[2].append((start, f"start (scenario's gains), {r.start_objective:.4g}"))
-    handles, labels = zip(*(entry for kind in kinds for entry in kind), strict=True)
-    # A few wild candidates (J up to 1e5 where the bests are near 10) would squeeze every
-    # best-so-far curve into one band: the axis stops at 20 times the largest start, and the
-    # candidates above it are counted in the title.
-    top = VIEW_FACTOR * max(max(r.start_objective, r.best_objective) for r in results)
-    objectives = np.concatenate([r.history["objective"].to_numpy(dtype=float) for r in results])
-    finite = objectives[np.isfinite(objectives)]
-    above = int(np.sum(finite > top))
-    not_finite = int(objectives.size - finite.size)
-    if finite.size and finite.max() <= top:
-        top = None
-    bottom = 0.7 * min(r.best_objective for r in results)
-    ax.set_ylim(bottom if np.isfinite(bottom) and bottom > 0 else None,
-                top * 1.25 if top is not None else None)  # fmt: skip
-    # Round labels (1, 2, 5 × 10ⁿ) where the range is under three decades: matplotlib
-    # labelled one or two powers of ten.
-    plots.log_ticks(ax.yaxis, *ax.get_ylim())
-    hidden = []
-    if above:
-        hidden.append(f"{_plural(above, 'candidate')} above J = {top * 1.25:.3g} not shown, "
-                      f"the largest {finite.max():.3g}")  # fmt: skip
-    if not_finite:
-        hidden.append(f"{_plural(not_finite, 'candidate')} with J not finite not shown")
-    s = results[0].settings
-    pop = s["population"]
-    for g in range(1, s["generations"] + 1):
-        ax.axvline(g * pop - 0.5, color="0.88", linewidth=0.5, zorder=0)
-    # Candidates are counted: whole numbers only on the axis.
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    generations = (
-        f"generations of {pop}: thin vertical lines"
-        if s["generations"]
-        else f"one initial population of {pop}"
-    )
-    ax.set_xlabel(f"candidates evaluated [–] ({generations})")
-    ax.set_ylabel("training objective J [m·s²] (log scale)")
-    ax.grid(True, which="both", axis="y", alpha=0.3)
-    # Below the axes, one row of three entries per controller: inside, the legend covered the
-    # candidates of the first generations (they scatter over the whole height).
-    fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=7, frameon=False)
-    which = (
-        f"the {plots.label(results[0].controller)} controller"
-        if len(results) == 1
-        else f"{'both' if len(results) == 2 else len(results)} controllers "
-        "(same objective, budget and training set)"
-    )
-    ax.set_title(
-        f"Tuning of {which}\nbudget {s['budget']}, seed {s['seed']}, "
-        f"{_plural(s['training_runs'], 'training case')} (seed {s['training_seed']}) of "
-        f"{plots.text(results[0].base.name)}" + ("".join(f"\n({h})" for h in hidden)),
-        fontsize=10,
-    )
-    return fig
-
-
 def header(result) -> str:
     """TOML comment lines saying how a tuned scenario was obtained."""
     s = result.settings
@@ -841,16 +722,3 @@ def header(result) -> str:
             "",
         ]
     )
-
-
-def write_tuning(result, folder) -> None:
-    """Write ``tuned.toml``, ``history.csv`` and ``convergence.png`` into ``folder``."""
-    from pathlib import Path
-
-    from ..reporting import plots
-
-    folder = Path(folder)
-    text = header(result) + scenario_to_toml(result.scenario)
-    (folder / "tuned.toml").write_text(text, encoding="utf-8")
-    result.history.to_csv(folder / "history.csv", index=False, float_format=_FLOAT_FORMAT)
-    plots.save(convergence_figure(result), folder / "convergence.png")

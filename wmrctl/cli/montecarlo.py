@@ -2,7 +2,8 @@
 
 ``wmrctl montecarlo [SCENARIO] --runs N --seed S --out DIR [--controllers a,b | all]``: the
 controllers (default: the paper's pair) on the cases sampled from the scenario's
-``[montecarlo]`` ranges (:mod:`wmrctl.analysis.montecarlo`), simulated by the batch engine.
+``[montecarlo]`` ranges (:mod:`wmrctl.analysis.montecarlo`), simulated by the batch engine;
+the files and the printed table are :mod:`wmrctl.reporting.montecarlo`'s.
 Writes ``runs.csv``, ``summary.csv``, ``distributions.png`` and ``scenario.toml`` into a staged
 folder (all of it appears, or nothing) and prints the summary table. A tqdm progress bar runs on
 stderr when stderr is a terminal. Exit codes are :mod:`wmrctl.cli.common`'s: 2 for bad input
@@ -39,6 +40,7 @@ def cmd_montecarlo(sub):
         from ..analysis import montecarlo as mc
         from ..engines.budget import batch_estimate
         from ..output import staged_folder
+        from ..reporting import montecarlo as mc_report
 
         scenario = mc.configure(common.load(args.scenario), args.runs, args.seed)
         runs, samples = scenario.montecarlo.runs, scenario.n_samples
@@ -68,8 +70,8 @@ def cmd_montecarlo(sub):
                 tune_memory=True, prepare=prepared,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
-            mc.write_study(study, stage)
-        print(mc.format_summary(study))
+            mc_report.write_study(study, stage)
+        print(mc_report.format_summary(study))
         print(f"simulated in {study.wall_time:.1f} s; wrote {args.out}/")
         return common.finish_statuses(
             study.status_counts, scenario.montecarlo.runs, "status in runs.csv", study.messages

@@ -1,15 +1,15 @@
 """The ``sweep`` subcommand of ``wmrctl``.
 
-``wmrctl sweep [SCENARIO] --grid KEY=start:stop:count --grid KEY=a,b,c [--grid ...]
---controllers a,b --seeds N [--metric NAME ...] --out DIR``: robustness maps
-(:mod:`wmrctl.analysis.sweep`), every controller (default: the paper's pair) on every point of
-two or three grids, N runs per point on cases sampled from ``[montecarlo]`` (none for N = 0 or
-1). Writes ``points.csv``, ``summary.csv``, ``map_<metric>.png`` per chosen metric (default
-``rmse_ss_pos`` and ``diverged``) and ``scenario.toml`` into a staged folder (all of it appears,
-or nothing). A tqdm progress bar runs on stderr when stderr is a terminal. Exit codes are
-:mod:`wmrctl.cli.common`'s: 2 for bad input (one line), 3 when some runs diverged (they are
-counted in ``summary.csv``) or the checks of ``wmrctl simulate`` found them unstable or
-inaccurate (their ``status`` in ``points.csv``); the files are still written.
+``wmrctl sweep [SCENARIO] --grid KEY=start:stop:count --grid KEY=a,b,c [--grid ...] --controllers
+a,b --seeds N [--metric NAME ...] --out DIR``: robustness maps (:mod:`wmrctl.analysis.sweep`), every
+controller (default: the paper's pair) on every point of two or three grids, N runs per point on
+cases sampled from ``[montecarlo]`` (none for N = 0 or 1). Writes (:mod:`wmrctl.reporting.sweep`)
+``points.csv``, ``summary.csv``, ``map_<metric>.png`` per chosen metric (default ``rmse_ss_pos`` and
+``diverged``) and ``scenario.toml`` into a staged folder (all of it appears, or nothing). A tqdm
+progress bar runs on stderr when stderr is a terminal. Exit codes are :mod:`wmrctl.cli.common`'s: 2
+for bad input (one line), 3 when some runs diverged (they are counted in ``summary.csv``) or the
+checks of ``wmrctl simulate`` found them unstable or inaccurate (their ``status`` in
+``points.csv``); the files are still written.
 """
 
 from __future__ import annotations
@@ -52,6 +52,7 @@ def cmd_sweep(sub):
 
         from ..analysis import sweep as sw
         from ..output import staged_folder
+        from ..reporting import sweep as sw_report
 
         scenario = common.load(args.scenario)
         grids = [sw.parse_grid(g) for g in args.grid]
@@ -70,8 +71,8 @@ def cmd_sweep(sub):
                 progress=bar.update, tune_memory=True,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
-            sw.write_sweep(result, stage)
-        print(sw.format_sweep(result))
+            sw_report.write_sweep(result, stage)
+        print(sw_report.format_sweep(result))
         print(f"simulated in {result.wall_time:.1f} s; wrote {args.out}/")
         runs = len(result.points) // len(names)
         return common.finish_statuses(

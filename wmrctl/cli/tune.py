@@ -1,11 +1,11 @@
 """The ``tune`` subcommand of ``wmrctl``.
 
 ``wmrctl tune [SCENARIO] --controller NAME --budget N --seed S --out DIR``: tune one registered
-controller's tunable parameters (its ``Controller.tunables``) by differential evolution on the
-Monte Carlo training set of the scenario (:mod:`wmrctl.analysis.tuning`: the objective, the
-bounds and how the budget is counted). Writes ``tuned.toml``, ``history.csv`` and
-``convergence.png`` into a staged folder (all of it appears, or nothing) and prints the result.
-A tqdm progress bar runs on stderr when stderr is a terminal.
+controller's tunable parameters (its ``Controller.tunables``) by differential evolution on the Monte
+Carlo training set of the scenario (:mod:`wmrctl.analysis.tuning`: the objective, the bounds and how
+the budget is counted). Writes (:mod:`wmrctl.reporting.tuning`) ``tuned.toml``, ``history.csv`` and
+``convergence.png`` into a staged folder (all of it appears, or nothing) and prints the result. A
+tqdm progress bar runs on stderr when stderr is a terminal.
 
 Exit codes are :mod:`wmrctl.cli.common`'s: 2 for bad input (one line: an unknown controller, a
 budget below the population size, a malformed scenario), 3 when the tuned gains still diverge
@@ -76,6 +76,7 @@ def cmd_tune(sub):
 
         from ..analysis import tuning
         from ..output import staged_folder
+        from ..reporting import tuning as tuning_report
 
         defaults = tuning.Objective()
         population = common.integer(
@@ -137,8 +138,8 @@ def cmd_tune(sub):
                 workers=workers, progress=progress, tune_memory=True,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
-            tuning.write_tuning(result, stage)
-        print(result.summary())
+            tuning_report.write_tuning(result, stage)
+        print(tuning_report.format_tuning(result))
         print(f"wrote {args.out}/ (tuned.toml, history.csv, convergence.png)")
         best = result.history.loc[result.history["objective"].idxmin()]
         if best["diverged"]:
