@@ -109,7 +109,8 @@ def sample_cases(scenario, runs=None, seed=None):
 
 @dataclass
 class Study:
-    """A finished Monte Carlo study.
+    """A finished Monte Carlo study: what :func:`run_study` computes, drawn nothing and written
+    nowhere (:mod:`wmrctl.reporting.montecarlo` prints, draws and writes it).
 
     Attributes
     ----------
@@ -117,7 +118,7 @@ class Study:
         The scenario, with ``[montecarlo] runs`` and ``seed`` as run.
     cases : dict of str -> numpy.ndarray
         The sampled cases.
-    results : dict of str -> wmrctl.batch.BatchResult
+    results : dict of str -> wmrctl.engines.batch.BatchResult
         Per controller.
     runs : pandas.DataFrame
         ``runs.csv``.

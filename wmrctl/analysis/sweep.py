@@ -279,7 +279,8 @@ def check_grids(scenario, grids, controllers=None):
 
 @dataclass
 class Sweep:
-    """A finished sweep.
+    """A finished sweep: what :func:`run_sweep` computes, drawn nothing and written nowhere
+    (:mod:`wmrctl.reporting.sweep` draws its maps, prints and writes it).
 
     Attributes
     ----------
@@ -301,6 +302,9 @@ class Sweep:
         ``summary.csv``.
     wall_time : float
         Seconds of simulation (in no file).
+    messages : dict
+        ``{controller: {status: why}}`` for the statuses other than ``ok``: the first batch's
+        reason, prefixed with that batch's structural grid values.
     """
 
     scenario: object

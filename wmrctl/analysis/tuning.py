@@ -274,7 +274,7 @@ def evaluate_cases(
 
     Returns
     -------
-    batch : wmrctl.batch.BatchResult
+    batch : wmrctl.engines.batch.BatchResult
         The batch (its ``metrics`` hold every column of ``metrics.csv``).
     costs : pandas.DataFrame
         One row per run: ``status`` and :data:`COST_COLUMNS`: ``cost`` (J of the run), its parts
@@ -470,7 +470,8 @@ def tuned_scenario(scenario, controller, values, name=None):
 
 @dataclass
 class TuningResult:
-    """A finished tuning run.
+    """A finished tuning run: what :func:`tune` computes, drawn nothing and written nowhere
+    (:mod:`wmrctl.reporting.tuning` prints, draws and writes it).
 
     Attributes
     ----------
@@ -511,10 +512,12 @@ class TuningResult:
 
     @property
     def start_objective(self) -> float:
+        """The training objective of the start values (candidate 0)."""
         return float(self.history["objective"].iloc[0])
 
     @property
     def best_objective(self) -> float:
+        """The lowest training objective of every candidate evaluated."""
         return float(self.history["objective"].min())
 
 
@@ -705,7 +708,21 @@ def tune(
 
 
 def header(result) -> str:
-    """TOML comment lines saying how a tuned scenario was obtained."""
+    """TOML comment lines saying how a tuned scenario was obtained.
+
+    The provenance of a tuned scenario, written before it by
+    :func:`wmrctl.reporting.tuning.write_tuning` and by ``wmrctl bench``; here, below both, so
+    that the bench (a layer under reporting) writes the same header.
+
+    Parameters
+    ----------
+    result : TuningResult
+
+    Returns
+    -------
+    str
+        Three ``#`` lines and a line end.
+    """
     s = result.settings
     obj = Objective(s["effort_weight"], s["limit_weight"])
     names = ", ".join(
