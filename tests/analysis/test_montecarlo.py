@@ -258,8 +258,8 @@ def test_a_study_runs_any_registered_controllers_on_the_same_cases(tiny, proport
     """Controllers are resolved when the study runs: a plug-in registered after import runs beside
     a built-in on the very same cases, each controller's rows equal its own batch on those
     cases, and the figure and files are written with its label."""
-    from wmrctl.reporting.montecarlo import write_study
     from wmrctl.engines.batch import run_batch
+    from wmrctl.reporting.montecarlo import write_study
 
     study = run_study(tiny, runs=3, seed=2, controllers=[proportional.name, "backstepping"])
     assert list(study.results) == [proportional.name, "backstepping"]
@@ -305,8 +305,8 @@ def test_distribution_figure_of_every_controller_is_readable(tiny):
     role such as "proposed") and no two tick labels of a panel overlap; runs that never settle
     are counted over their box ("n never settled"), as many as the runs table has."""
     from tests.figure_checks import legends_clear_of_data, made_outside_pyplot
-    from wmrctl.reporting.montecarlo import distribution_figure
     from wmrctl.registry import controller_names
+    from wmrctl.reporting.montecarlo import distribution_figure
 
     study = run_study(tiny, runs=2, seed=1, controllers="all", workers=1)
     fig = made_outside_pyplot(lambda: distribution_figure(study))
