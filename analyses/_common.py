@@ -1,4 +1,5 @@
-"""Shared argument handling of the linearisation scripts (scenario path and output folder)."""
+"""Shared argument handling of the linearisation scripts (scenario path and output folder), and
+their terminal summary of a study result."""
 
 import argparse
 from pathlib import Path
@@ -16,3 +17,16 @@ def setup(description, default_out):
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     return load_scenario(args.scenario), out, args.quick
+
+
+def findings(result):
+    """A study result's numbers for the terminal: its fields, without tables and traces."""
+    import dataclasses
+
+    import pandas as pd
+
+    return {
+        f.name: getattr(result, f.name)
+        for f in dataclasses.fields(result)
+        if not isinstance(getattr(result, f.name), pd.DataFrame) and f.name != "traces"
+    }

@@ -8,12 +8,14 @@ PNG files into DIR (default `out/linearization`) and prints its summary. The com
 
 from pprint import pprint
 
-from _common import setup
+from _common import findings, setup
 
 from wmrctl.analysis import studies
+from wmrctl.reporting.studies import write_study
 
 if __name__ == "__main__":
     scenario, out, quick = setup(__doc__.split("\n\n")[0], "out/linearization")
-    summary = studies.sampled_data_study(scenario, out, quick)
-    pprint({k: v for k, v in summary.items() if k != "files"}, width=100)
-    print("wrote", ", ".join(str(out / f) for f in summary["files"]))
+    result = studies.sampled_data_study(scenario, quick=quick)
+    files = write_study(out, result)
+    pprint(findings(result), width=100)
+    print("wrote", ", ".join(str(out / f) for f in files))

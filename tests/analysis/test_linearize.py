@@ -21,6 +21,7 @@ from wmrctl.registry import (
     register_controller,
     unregister_controller,
 )
+from wmrctl.reporting.studies import study_outputs, summary_markdown
 from wmrctl.scenario import load_scenario, with_overrides
 from wmrctl.scenario.schema import Section, key
 
@@ -228,27 +229,27 @@ def test_controller_without_analytic_linearisation_is_linearised_by_control_line
     assert unstable.status == "unstable" and "nominal loop" in unstable.message
 
 
-def test_studies_run_for_a_controller_without_analytic_linearisation(paper, numeric_only, tmp_path):
+def test_studies_run_for_a_controller_without_analytic_linearisation(paper, numeric_only):
     """Studies 3 and 4 run for a numeric-only controller and give it one row and a boundary: on
     a line its e_x filter loop z⁺ = a z + (1−a) e, e⁺ = e − dt k_x z has a finite dt*."""
     line = with_overrides(paper, {"reference": {"kind": "line"}, "simulation.duration": 10.0})
     names = [numeric_only.name]
-    c = studies.closed_loop_study(line, tmp_path, quick=True, controllers=names)
-    assert c["controllers"][numeric_only.name]["model"] == "control.linearize"
-    assert c["controllers"][numeric_only.name]["max_real"] < 0
-    s = studies.sampled_data_study(line, tmp_path, quick=True, engine="direct", controllers=names)
-    assert np.isfinite(s["boundary"][numeric_only.name])
-    assert s["rho_at_dt"][numeric_only.name] < 1.0
-    assert s["loop_check_worst_small_dt"] < 1e-4
-    text = studies.summary_markdown(
-        {"plant": studies.plant_study(line, tmp_path, quick=True),
-         "error_dynamics": {"kind": "line", "min_rank_main": 3, "min_sv_main": 1.0,
-                            "stop_points": 1, "stop_dropped": 0, "stop_still": 0,
-                            "drop_exactly_where_still": True, "stop_time": 1.0,
-                            "stop_direction": None, "fd_worst_A": 0.0, "fd_worst_B": 0.0,
-                            "files": []},
-         "closed_loop": c, "sampled": s}
-    )  # fmt: skip
+    c = studies.closed_loop_study(line, quick=True, controllers=names)
+    assert c.controllers[numeric_only.name].model == "control.linearize"
+    assert c.controllers[numeric_only.name].max_real < 0
+    s = studies.sampled_data_study(line, quick=True, engine="direct", controllers=names)
+    assert np.isfinite(s.boundary[numeric_only.name])
+    assert s.rho_at_dt[numeric_only.name] < 1.0
+    assert s.loop_check_worst_small_dt < 1e-4
+    text = summary_markdown(
+        studies.Studies(
+            scenario_name=line.name,
+            plant=studies.plant_study(line, quick=True),
+            error_dynamics=studies.error_dynamics_study(line, quick=True),
+            closed_loop=c,
+            sampled=s,
+        )
+    )
     assert numeric_only.label in text
 
 
@@ -284,9 +285,7 @@ def test_perfect_tracking_of_a_circle_is_an_equilibrium_of_the_papers_pair(paper
         assert L.equilibrium_residual(circle, c, np.linspace(1.0, 50.0, 7)) < 1e-9
 
 
-def test_study_figures_are_made_outside_pyplot_with_legends_off_the_data(
-    paper, monkeypatch, tmp_path
-):
+def test_study_figures_are_made_outside_pyplot_with_legends_off_the_data(paper):
     """Every figure of the four studies is made without pyplot (backend unchanged, no figure
     left in pyplot, its own Agg canvas) and no legend lies over an axes that draws data, with
     every registered controller in study 3 and three in study 4 (a free cell of the grid then
@@ -296,20 +295,16 @@ def test_study_figures_are_made_outside_pyplot_with_legends_off_the_data(
     from tests.figure_checks import legends_clear_of_data, outside_pyplot
 
     line = with_overrides(paper, {"reference": {"kind": "line"}, "simulation.duration": 6.0})
-    figures = {}
-
-    def keep(fig, folder, name):
-        figures[name] = fig
-        return name
-
-    monkeypatch.setattr(studies, "_save", keep)
     three = ["backstepping", "linear", "integral_backstepping"]
+    figures = {}
     with outside_pyplot():
-        studies.plant_study(line, tmp_path, quick=True)
-        studies.error_dynamics_study(line, tmp_path, quick=True)
-        studies.closed_loop_study(line, tmp_path, quick=True)
-        studies.sampled_data_study(line, tmp_path, quick=True, engine="direct",
-                                   controllers=three)  # fmt: skip
+        for result in (
+            studies.plant_study(line, quick=True),
+            studies.error_dynamics_study(line, quick=True),
+            studies.closed_loop_study(line, quick=True),
+            studies.sampled_data_study(line, quick=True, engine="direct", controllers=three),
+        ):
+            figures |= study_outputs(result)[1]
     assert set(figures) == {"plant_jacobian.png", "error_dynamics.png",
                             "closed_loop_eigenvalues.png", "sampled_rho.png",
                             "sampled_confirmation.png"}  # fmt: skip

@@ -27,6 +27,7 @@ from wmrctl.cli.main import main
 from wmrctl.cli.report import boundary_lines
 from wmrctl.controllers import lqr
 from wmrctl.registry import get_controller
+from wmrctl.reporting import studies as written
 from wmrctl.scenario.schema import NoDesignError, ScenarioError
 
 BUILTIN = ("fuzzy", "backstepping", "linear", "pure_pursuit", "lqr", "integral_backstepping")
@@ -90,7 +91,7 @@ def _case_outcomes(sc, controller):
                            lambda: L.design_failures(sc, controller, times, missing))  # fmt: skip
         if failures is not None and sorted(failures) != sorted(missing.tolist()):
             problems.append(f"rho NaN at {missing} but design failures at {sorted(failures)}")
-        text = studies.boundary_text(dt_star, grid[-1])
+        text = written.boundary_text(dt_star, grid[-1])
         if "nan" in text:
             problems.append(f"boundary text {text!r}")
 
@@ -161,12 +162,18 @@ def test_loop_boundary_search_across_a_dt_without_design_gives_no_boundary():
     assert math.isnan(S.stability_boundary(sc, "lqr", [2.0], 0.5, 1.0))
 
 
-def _sampled_summary(boundary, missing):
-    return {
-        "dt": 0.01, "dt_max": 10.0, "boundary": boundary,
-        "rho_at_dt": dict.fromkeys(boundary, 0.99), "boundary_missing": missing,
+def _sampled_summary(boundary, missing, **fields):
+    """A study 4 result with the given findings and empty tables."""
+    values = {
+        "kind": "circle", "names": list(boundary), "dt": 0.01, "dt_max": 10.0,
+        "rho": pd.DataFrame(), "bounds": pd.DataFrame(), "loop_check": pd.DataFrame(),
+        "confirm": pd.DataFrame(), "traces": [], "boundary": boundary,
+        "boundary_missing": missing, "boundary_zoh": dict.fromkeys(boundary, float("nan")),
+        "rho_at_dt": dict.fromkeys(boundary, 0.99), "rho_zoh_at_dt": {}, "notes": {},
         "no_design": {"lqr": {10.0: "no stabilising LQR at dt = 10 s: the ZOH error model ..."}},
+        "loop_check_worst": float("nan"), "loop_check_worst_small_dt": float("nan"),
     }  # fmt: skip
+    return studies.SampledDataStudy(**(values | fields))
 
 
 def test_a_missing_boundary_never_reads_nan():
@@ -183,9 +190,9 @@ def test_a_missing_boundary_never_reads_nan():
     assert "stable for dt < 0.93 s" in lines[1]
     assert lines[2].startswith("lqr: no stabilising LQR at dt = 10 s")
     assert not any(re.search(r"\bnan\b", line) for line in lines)
-    assert studies.boundary_text(float("nan"), 10.0) == "none found up to 10 s"
-    assert studies.boundary_text(0.1234567, 10.0) == "0.1235 s"
-    assert studies._dt_star_text(float("nan")) == "no dt* up to 10 s"
+    assert written.boundary_text(float("nan"), 10.0) == "none found up to 10 s"
+    assert written.boundary_text(0.1234567, 10.0) == "0.1235 s"
+    assert written._dt_star_text(float("nan")) == "no dt* up to 10 s"
 
 
 def test_the_markdown_says_no_boundary_and_no_design_never_nan():
@@ -194,34 +201,39 @@ def test_the_markdown_says_no_boundary_and_no_design_never_nan():
     and study 4 say "no stabilising LQR at dt = 1 s"; "nan" appears nowhere."""
     nan = float("nan")
     why = "no stabilising LQR at dt = 1 s: the ZOH error model at ... is not stabilisable"
-    summary = {
-        "plant": {"points": 13, "files": [],
-                  "worst": {"max_abs_dA": 1e-9, "max_abs_dB": 1e-9, "max_abs_dBd": 0.0}},
-        "error_dynamics": {
-            "kind": "circle", "min_rank_main": 3, "min_sv_main": 0.1, "stop_points": 31,
-            "stop_dropped": 3, "stop_still": 3, "drop_exactly_where_still": True,
-            "stop_time": 10.0, "stop_direction": None, "fd_worst_A": 1e-6, "fd_worst_B": 1e-6,
-            "files": [],
-        },
-        "closed_loop": {"controllers": {}, "ct_check": {}, "no_design": {"lqr": why},
-                        "files": []},
-        "sampled": {
-            "dt": 1.0, "dt_max": 10.0, "boundary": {"lqr": nan, "backstepping": nan},
-            "boundary_zoh": {"lqr": nan, "backstepping": 1.92},
-            "boundary_missing": {
+    summary = studies.Studies(
+        scenario_name="fast circle",
+        plant=studies.PlantStudy(
+            table=pd.DataFrame(), points=13, within_tolerance=True,
+            worst={"max_abs_dA": 1e-9, "max_abs_dB": 1e-9, "max_abs_dBd": 0.0},
+        ),
+        error_dynamics=studies.ErrorDynamicsStudy(
+            kind="circle", main=pd.DataFrame(), stop=pd.DataFrame(), min_rank_main=3,
+            min_sv_main=0.1, stop_points=31, stop_dropped=3, stop_still=3,
+            drop_exactly_where_still=True, stop_time=10.0, stop_direction=None,
+            fd_worst_A=1e-6, fd_worst_B=1e-6,
+        ),
+        closed_loop=studies.ClosedLoopStudy(
+            kind="circle", table=pd.DataFrame(), controllers={}, ct_check={},
+            no_design={"lqr": why},
+        ),
+        sampled=_sampled_summary(
+            {"lqr": nan, "backstepping": nan},
+            {
                 "lqr": "no boundary found up to 10 s",
                 "backstepping": "no boundary found within 0.5–2 × the ZOH model's dt* = 1.92 s",
             },
-            "rho_at_dt": {"lqr": nan, "backstepping": 0.99}, "notes": {},
-            "bounds": pd.DataFrame({"controller": ["lqr", "backstepping"],
-                                    "gain_scale": [1.0, 1.0], "dt_star": [nan, 1.92]}),
-            "loop_check_worst": nan, "loop_check_worst_small_dt": nan,
-            "confirm": pd.DataFrame(columns=["controller", "factor", "growth", "observed",
-                                             "agrees"]),
-            "no_design": {"lqr": {1.0: why}}, "files": [],
-        },
-    }  # fmt: skip
-    text = studies.summary_markdown(summary)
+            dt=1.0,
+            boundary_zoh={"lqr": nan, "backstepping": 1.92},
+            rho_at_dt={"lqr": nan, "backstepping": 0.99},
+            bounds=pd.DataFrame({"controller": ["lqr", "backstepping"],
+                                 "gain_scale": [1.0, 1.0], "dt_star": [nan, 1.92]}),
+            confirm=pd.DataFrame(columns=["controller", "factor", "growth", "observed",
+                                          "agrees"]),
+            no_design={"lqr": {1.0: why}},
+        ),
+    )  # fmt: skip
+    text = written.summary_markdown(summary)
     assert not re.search(r"\bnan\b", text), text
     label = get_controller("lqr").label
     assert f"| {label} | {why} at the scenario's dt: no loop to linearise |" in text

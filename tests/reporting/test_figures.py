@@ -224,7 +224,7 @@ def _rho_inputs(with_hole):
     table = pd.DataFrame(rows)
     bounds = pd.DataFrame({"controller": ["fuzzy"] * 3, "gain_scale": [0.5, 1.0, 2.0],
                            "dt_star": [0.2, 0.1, 0.05]})  # fmt: skip
-    return table, bounds, {"fuzzy": 0.1}, 0.01, load_scenario(), ["fuzzy"]
+    return table, bounds, {"fuzzy": 0.1}, 0.01, load_scenario().reference.kind, ["fuzzy"]
 
 
 def test_rho_map_no_data_is_not_the_colour_of_rho_one():
@@ -232,7 +232,7 @@ def test_rho_map_no_data_is_not_the_colour_of_rho_one():
     no data differ clearly, and the colour bar says what the grey is when there is one."""
     from matplotlib.collections import QuadMesh
 
-    from wmrctl.analysis import studies
+    from wmrctl.reporting import studies
 
     fig = studies._rho_figure(*_rho_inputs(with_hole=True))
     maps = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
@@ -252,7 +252,7 @@ def test_confirmation_title_is_computed_from_its_runs():
     run agrees; with 9 of 48 disagreeing it says so (the title claimed agreement)."""
     import pandas as pd
 
-    from wmrctl.analysis import studies
+    from wmrctl.reporting import studies
 
     ok = pd.DataFrame({"controller": ["fuzzy"] * 48, "agrees": [True] * 48})
     assert "in all 48 runs" in studies.confirmation_title(ok)
@@ -268,7 +268,7 @@ def test_eigenvalue_figure_one_plane_per_controller_with_the_boundary():
     hid each other), each drawing Re λ = 0 in view; the real-part panel draws it too."""
     import pandas as pd
 
-    from wmrctl.analysis import studies
+    from wmrctl.reporting import studies
 
     names = list(controller_names())
     rng = np.random.default_rng(0)
@@ -351,9 +351,9 @@ def test_sweep_map_says_none_diverged_and_ticks_round():
 
 def test_plant_comparison_paths_are_equal_aspect(six):
     """physics/plants.png: every path panel draws one metre in x as long as one in y."""
-    from wmrctl.analysis import physics_report
+    from wmrctl.reporting import physics
 
-    fig = physics_report.comparison_figure(six[:3])
+    fig = physics.comparison_figure(six[:3])
     paths = [ax for ax in fig.axes if ax.get_visible() and ax.get_xlabel() == "x [m]"]
     assert len(paths) == 3
     for ax in paths:

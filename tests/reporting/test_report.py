@@ -15,6 +15,7 @@ import pandas as pd
 import pytest
 from PIL import Image
 
+from wmrctl.analysis import claims as judged
 from wmrctl.cli.main import main
 from wmrctl.controllers import Controller
 from wmrctl.core.metrics import trapezoid
@@ -123,10 +124,10 @@ def test_claim_rules():
     roles = paper_roles()
     proposed, baseline = roles["proposed"], roles["baseline"]
     good, bad = _fake(proposed, fast, fast, 2.0), _fake(baseline, slow, slow, 6.0)
-    assert [c.verdict for c in report.assess_claims([good, bad])] == ["holds"] * 3
+    assert [c.verdict for c in judged.assess_claims([good, bad])] == ["holds"] * 3
     swapped = [dataclasses.replace(bad, controller=proposed),
                dataclasses.replace(good, controller=baseline)]  # fmt: skip
-    verdicts = [c.verdict for c in report.assess_claims(swapped)]
+    verdicts = [c.verdict for c in judged.assess_claims(swapped)]
     assert verdicts[:2] == ["does not hold", "does not hold"]
     assert verdicts[2].startswith("holds approximately")
 
@@ -215,7 +216,9 @@ def test_every_controller_is_shown_beside_the_pair_and_claims_are_about_the_role
     roles = paper_roles()
     names = [extra.name, roles["proposed"], roles["baseline"]]
     runs = _runs(sc, names)
-    claims = report.write_report(tmp_path, runs, quick=True, linearization=False)
+    reason = report.provisional_reason(sc)
+    report.write_report(tmp_path, runs, judged.judge(runs, reason), quick=True)
+    claims = judged.judge(runs, reason).claims
     table = pd.read_csv(tmp_path / report.COMPARISON)
     assert list(table["controller"]) == names
     assert list(table["role"].fillna("")) == ["", "proposed", "baseline"]
@@ -226,8 +229,7 @@ def test_every_controller_is_shown_beside_the_pair_and_claims_are_about_the_role
     assert "Provisional verdicts" in text and "Fair comparison" not in text
     assert all("provisional" in c.verdict and "--quick" in str(c) for c in claims)
     pair = {n: runs[n] for n in (roles["proposed"], roles["baseline"])}
-    reason = report.provisional_reason(sc)
-    assert claims == report.assess_claims(pair, reason)
+    assert list(claims) == judged.assess_claims(pair, reason)
     fig = plots.path_figure(list(runs.values()))
     legend = [t.get_text() for t in fig.legends[0].get_texts()]
     assert {plots.label(n) for n in names} <= set(legend)
@@ -259,8 +261,7 @@ def test_paper_figures_are_left_out_when_the_proposed_role_is_another_controller
     written = report.write_figures(tmp_path, runs)
     assert set(written) == {n for n, _ in report.FIGURES} - report.PAPER_FIGURES
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(written)
-    claims = report.assess_claims(runs)
-    text = report.readme_text(runs[baseline].scenario, runs, claims, written, "a.gif")
+    text = report.readme_text(runs[baseline].scenario, runs, judged.judge(runs), written, "a.gif")
     assert "they are left out" in text and "Table sign" not in text
 
 
@@ -270,17 +271,17 @@ def test_runs_without_a_role_or_of_two_scenarios_are_refused_in_one_line():
     roles = paper_roles()
     sc = _short()
     base = simulate(sc, roles["baseline"], engine="direct")
-    with pytest.raises(report.ReportError, match=f"no run of '{roles['proposed']}'") as err:
-        report.assess_claims([base])
+    with pytest.raises(judged.ReportError, match=f"no run of '{roles['proposed']}'") as err:
+        judged.assess_claims([base])
     assert "\n" not in str(err.value) and isinstance(err.value, ValueError)
-    with pytest.raises(report.ReportError, match="holds a run of"):
-        report.as_runs({roles["proposed"]: base})
+    with pytest.raises(judged.ReportError, match="holds a run of"):
+        judged.as_runs({roles["proposed"]: base})
     other = simulate(with_overrides(sc, {"simulation.duration": 1.0}), roles["proposed"],
                      engine="direct")  # fmt: skip
-    with pytest.raises(report.ReportError, match="one scenario"):
-        report.as_runs([other, base])
-    with pytest.raises(report.ReportError, match="folder must be a path"):
-        report.write_report({base.controller: base}, "out")
+    with pytest.raises(judged.ReportError, match="one scenario"):
+        judged.as_runs([other, base])
+    with pytest.raises(judged.ReportError, match="folder must be a path"):
+        report.write_report({base.controller: base}, "out", None)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -293,13 +294,14 @@ def test_only_quick_verdicts_are_marked_provisional():
     sc = report.quick_scenario(load_scenario(), duration=1.0)
     runs = _runs(sc, paper_roles().values())
     reason = report.provisional_reason(sc)
-    quick = report.assess_claims(runs, reason)
+    quick = judged.assess_claims(runs, reason)
     assert all(f"{c.claim}: {c.verdict}" == str(c) and reason in str(c) for c in quick)
-    assert "Provisional verdicts" in report.readme_text(sc, runs, quick, [], "a.gif", None, reason)
-    final = report.assess_claims(runs)
+    text = report.readme_text(sc, runs, judged.judge(runs, reason), [], "a.gif")
+    assert "Provisional verdicts" in text
+    final = judged.assess_claims(runs)
     assert [c.outcome for c in final] == [c.outcome for c in quick]
     assert not any("provisional" in str(c) for c in final)
-    assert "rovisional" not in report.readme_text(sc, runs, final, [], "a.gif")
+    assert "rovisional" not in report.readme_text(sc, runs, judged.judge(runs), [], "a.gif")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -361,16 +363,19 @@ def test_firing_figure_labels_a_clipped_input_as_clipped():
 def test_the_claims_are_also_judged_against_every_other_opponent(paper):
     """Each controller shown beside the pair gets a row of verdicts by the same rules, with it as
     the opponent; the steady-state claim (about the proposed controller alone) cannot move."""
+    from wmrctl.analysis.claims import assess_claims, judge
     from wmrctl.cli.common import run_controllers
-    from wmrctl.reporting.report import assess_claims, opponent_table
+    from wmrctl.reporting.report import opponent_table
 
     sc = with_overrides(paper, {"simulation.duration": 6.0})
     pair = run_controllers(sc, ["fuzzy", "backstepping"], "direct", parallel=False)
-    assert opponent_table(pair, assess_claims(pair)) == ""
+    assert opponent_table(judge(pair)) == ""
     runs = run_controllers(sc, ["fuzzy", "backstepping", "integral_backstepping", "lqr"],
                            "direct", parallel=False)  # fmt: skip
-    claims = assess_claims(runs)
-    text = opponent_table(runs, claims)
+    verdicts = judge(runs)
+    claims = verdicts.claims
+    assert list(verdicts.opponents) == ["integral_backstepping", "lqr"]
+    text = opponent_table(verdicts)
     rows = [line for line in text.splitlines() if line.startswith("| ")]
     assert len(rows) == 1 + 3  # header, the paper's baseline, two other opponents
     assert "`integral_backstepping`" in text and "`lqr`" in text

@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from wmrctl.analysis.claims import judge
 from wmrctl.cli.main import main
 from wmrctl.registry import paper_roles
 from wmrctl.reporting import bench_claims as bc
@@ -89,7 +90,9 @@ def test_the_report_includes_the_bench_section_and_one_more_claim(bench, tmp_pat
     runs = {n: simulate(sc, n) for n in paper_roles().values()}
     folder = tmp_path / "report"
     folder.mkdir()
-    claims = report.write_report(folder, runs, linearization=False, bench=bench)
+    verdicts = judge(runs, bench=bc.bench_claims(bench))
+    report.write_report(folder, runs, verdicts, bench=bench)
+    claims = verdicts.claims
     text = (folder / "README.md").read_text()
     assert "## The claims under the suite's gains: bench tiny (version 1)" in text
     assert "| line_offset |" in text and "| circle |" in text

@@ -10,6 +10,7 @@ import re
 
 import pytest
 
+from wmrctl.analysis.claims import judge
 from wmrctl.cli.main import main
 from wmrctl.engines.simulate import simulate
 from wmrctl.registry import paper_roles
@@ -73,8 +74,7 @@ def test_report_readme_escapes_the_scenario_name(hostile_runs):
     """The report's README with a hostile scenario name: no markup from it anywhere, and every
     table row has as many columns as its header."""
     sc = next(iter(hostile_runs.values())).scenario
-    claims = report.assess_claims(hostile_runs)
-    md = report.readme_text(sc, hostile_runs, claims, [], "animation.gif")
+    md = report.readme_text(sc, hostile_runs, judge(hostile_runs), [], "animation.gif")
     own = md.replace("![animation](animation.gif)", "").replace("(animation.gif)", "")
     own = re.sub(r"\[`[\w./]+`\]\([\w./]+\)", "", own)  # wmrctl's own links to its files
     _no_markup_from_user_text(own)

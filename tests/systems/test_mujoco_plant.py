@@ -23,7 +23,8 @@ from wmrctl.cli.main import main
 from wmrctl.controllers.spec import Controller
 from wmrctl.core.disturbance import make_disturbance
 from wmrctl.engines import mujoco as mujoco_engine
-from wmrctl.registry import register_controller, unregister_controller
+from wmrctl.registry import get_controller, register_controller, unregister_controller
+from wmrctl.reporting import physics
 from wmrctl.scenario import ScenarioError, StepConfig, with_overrides
 from wmrctl.scenario.schema import Section, _ge, key
 from wmrctl.systems import mujoco_plant
@@ -297,13 +298,14 @@ def test_without_mujoco_the_plant_says_the_extra_is_missing(paper, tmp_path, mon
 
 
 def test_report_section_runs_the_other_plant_and_links_its_files(mujoco, paper, tmp_path):
-    """The report's section: given runs on one plant, it runs the other, writes, links, tabulates.
+    """The report's section: given runs on one plant, compare_plants runs the other and the
+    section writes, links and tabulates them.
 
     Without the extra it says so in one line instead of failing the report.
     """
     sc = with_overrides(paper, {"simulation.duration": 1.0})
     kin = [wmrctl.simulate(sc, c, engine="direct") for c in ("fuzzy", "backstepping")]
-    text = physics_report.report_section(tmp_path, kin)
+    text = physics.report_section(tmp_path, physics_report.compare_plants(kin))
     assert text.startswith("## Kinematic vs MuJoCo physics plant")
     assert "](physics/plants.png)" in text and (tmp_path / "physics" / "plants.png").exists()
     rows = [line for line in text.splitlines() if line.startswith("| fuzzy") or "| backst" in line]
@@ -318,7 +320,9 @@ def test_report_section_without_mujoco_says_so(paper, tmp_path, monkeypatch):
     try:
         sc = with_overrides(paper, {"simulation.duration": 0.5})
         kin = [wmrctl.simulate(sc, "backstepping", engine="direct")]
-        text = physics_report.report_section(tmp_path, kin)
+        plants = physics_report.compare_plants(kin)
+        assert plants.results == () and "wmrctl[mujoco]" in plants.not_run
+        text = physics.report_section(tmp_path, plants)
         assert "Not run" in text and "wmrctl[mujoco]" in text
         assert not (tmp_path / "physics").exists()
     finally:
@@ -421,7 +425,7 @@ def test_physics_comparison_orders_any_controllers_by_registry(mujoco, paper, in
         (integral_law.name, "mujoco"),
     ]
     assert (table["status"] == "ok").all()
-    fig = physics_report.comparison_figure(results)
+    fig = physics.comparison_figure(results)
     titles = [ax.get_title() for ax in fig.axes]
     assert integral_law.label in titles and "backstepping" in titles
 
@@ -436,17 +440,17 @@ def test_physics_comparison_figure_wraps_many_controllers_and_keeps_its_legend_o
     sc = with_overrides(paper, {"simulation.duration": 0.5})
     names = ["fuzzy", "backstepping", "linear", "lqr"]
     results = physics_report.run_comparison(sc, names)
-    fig = made_outside_pyplot(lambda: physics_report.comparison_figure(results))
+    fig = made_outside_pyplot(lambda: physics.comparison_figure(results))
     assert legends_clear_of_data(fig) == 1
     shown = [ax for ax in fig.axes if ax.get_visible()]
     assert len(shown) == 3 * len(names)
-    assert fig.get_figwidth() <= physics_report.FIGURE_COLUMNS * 5.2
+    assert fig.get_figwidth() <= physics.FIGURE_COLUMNS * 5.2
     # The grid's columns (an equal-aspect path panel shrinks inside its cell, so the panels'
     # left edges no longer line up with the error panels').
     columns = {ax.get_subplotspec().colspan.start for ax in shown}
-    assert len(columns) == physics_report.FIGURE_COLUMNS
+    assert len(columns) == physics.FIGURE_COLUMNS
     for ylabel in ("position error |q_ref − q| [m]", "sideways speed [m/s]"):
         limits = {ax.get_ylim() for ax in shown if ax.get_ylabel() == ylabel}
         assert len(limits) == 1, ylabel
     titles = [ax.get_title() for ax in shown if ax.get_title()]
-    assert titles == [physics_report.get_controller(n).label for n in names]
+    assert titles == [get_controller(n).label for n in names]

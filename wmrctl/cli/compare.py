@@ -135,6 +135,7 @@ def _compare_plants(args, scenario, names, say=None):
     """compare on the MuJoCo plant, and on the kinematic plant beside it (physics_report)."""
     from ..analysis import physics_report
     from ..output import staged_folder
+    from ..reporting import physics
     from ..systems.mujoco_plant import MujocoPlant
 
     MujocoPlant(scenario)  # fail now, in one line, without mujoco or with a bad [mujoco] timestep
@@ -152,11 +153,11 @@ def _compare_plants(args, scenario, names, say=None):
         for r in reference:
             path = stage / f"timeseries_{r.controller}_kinematic.csv"
             r.timeseries.to_csv(path, index=False, float_format="%.10g")
-        table = physics_report.write_comparison(stage, results + reference)
+        table = physics.write_comparison(stage, results + reference)
     if say:
         say.done()
     print(f"scenario: {scenario.name} (MuJoCo plant, kinematic plant beside it)")
-    print(physics_report.summary(table))
+    print(physics.summary(table))
     print(f"wrote {args.out}/")
     for r in reference:
         if not r.ok:

@@ -5,15 +5,18 @@ a run that is not a result (diverged, unstable, inaccurate) still writes its fil
 
 * ``wmrctl report [SCENARIO] --out DIR`` (``--out`` required): every registered controller
   (or ``--controllers``; the paper's pair is always included, since the report's claims are
-  about its two roles) simulated, then :func:`wmrctl.reporting.report.write_report` into a
-  staged folder (all of it appears, or nothing). ``--quick`` cuts the runs to
+  about its two roles) simulated, the claims judged (:func:`wmrctl.analysis.claims.judge`),
+  the studies run (:func:`wmrctl.analysis.studies.run_all`) and the runs repeated on the other
+  plant (:func:`wmrctl.analysis.physics_report.compare_plants`); then
+  :func:`wmrctl.reporting.report.write_report` writes the results into a staged folder (all
+  of it appears, or nothing). ``--quick`` cuts the runs to
   :data:`wmrctl.reporting.report.QUICK_DURATION_S` seconds and coarsens the studies (for tests;
   every file is still written, and the verdicts are provisional). ``--bench DIR`` adds the
   claims under equal tuning from a ``wmrctl bench`` result.
 * ``wmrctl animate [SCENARIO] --out FILE.gif``: the controllers (default: the paper's pair)
   simulated, then :func:`wmrctl.reporting.animation.animate`.
 * ``wmrctl linearize [SCENARIO] --out DIR``: the four studies of :mod:`wmrctl.analysis.studies`
-  (default: every registered controller).
+  (default: every registered controller), written by :mod:`wmrctl.reporting.studies`.
 """
 
 from __future__ import annotations
@@ -61,18 +64,19 @@ def cmd_report(sub):
 
     def run(args):
         names = report_controllers(args)
-        extra = {}
+        bench = None
         if args.bench is not None:
             from ..reporting.bench_claims import BenchReportError, bench_claims
 
             # Refused before the simulations, not after them.
             try:
-                bench_claims(Path(args.bench))
+                bench = (Path(args.bench), bench_claims(Path(args.bench)))
             except BenchReportError as exc:
                 raise common.CommandError(str(exc)) from None
-            extra["bench"] = Path(args.bench)
+        from ..analysis.claims import judge
+        from ..analysis.physics_report import compare_plants
         from ..output import staged_folder
-        from ..reporting.report import quick_scenario, write_report
+        from ..reporting.report import provisional_reason, quick_scenario, write_report
 
         scenario = common.load(args.scenario)
         if args.quick:
@@ -80,17 +84,30 @@ def cmd_report(sub):
         say = common.progress(args.quiet)
         results = common.run_controllers(scenario, names, args.engine, progress=say)
         runs = {r.controller: r for r in results}
+        # Everything the report shows is computed here; the writer only draws and writes.
+        provisional = provisional_reason(scenario) if args.quick else ""
+        verdicts = judge(runs, provisional, bench=bench[1] if bench else None)
+        found = None
+        if args.linearization:
+            from ..analysis import studies
+
+            if say:
+                say("linearisation studies")
+            found = studies.run_all(scenario, quick=args.quick, progress=say)
+        if say:
+            say("kinematic vs MuJoCo plant")
+        plants = compare_plants(list(runs.values()))
         # merge: reports/ also holds the benchmarks, hardening, bench and stability-map results.
         with staged_folder(args.out, args.force, merge=True) as stage:
-            claims = write_report(
-                stage, runs, quick=args.quick, linearization=args.linearization, progress=say,
-                **extra,
+            write_report(
+                stage, runs, verdicts, quick=args.quick, studies=found, plants=plants,
+                bench=bench[0] if bench else None, progress=say,
             )  # fmt: skip
         if say:
             say.done()
         if args.quick:
             print("verdicts of a --quick report (short runs) are provisional:")
-        for c in claims:
+        for c in verdicts.claims:
             print(f"{c.claim}: {c.verdict}")
         print(f"wrote {args.out}/ (README.md)")
         return common.finish(results)
@@ -156,6 +173,7 @@ def cmd_linearize(sub):
             extra["controllers"] = common.controllers(args)
         from ..analysis import studies
         from ..output import staged_folder
+        from ..reporting.studies import write_studies
 
         scenario = common.load(args.scenario)
         if scenario.plant.model != "kinematic":
@@ -165,12 +183,13 @@ def cmd_linearize(sub):
             )
         say = common.progress(args.quiet)
         with staged_folder(args.out, args.force) as stage:
-            summary = studies.run_all(
-                scenario, stage, quick=args.quick, engine=args.engine, progress=say, **extra,
+            found = studies.run_all(
+                scenario, quick=args.quick, engine=args.engine, progress=say, **extra,
             )  # fmt: skip
+            write_studies(stage, found)
         if say:
             say.done()
-        for line in boundary_lines(summary["sampled"]):
+        for line in boundary_lines(found.sampled):
             print(line)
         print(f"wrote {args.out}/ (README.md)")
         return common.EXIT_OK
@@ -179,26 +198,27 @@ def cmd_linearize(sub):
 
 
 def boundary_lines(sampled):
-    """The terminal lines of study 4: each controller's boundary, then the dt of no design.
+    """The terminal lines of study 4 (a :class:`wmrctl.analysis.studies.SampledDataStudy`):
+    each controller's boundary, then the dt of no design.
 
     A missing boundary reads "no boundary found up to ... s" (never "dt < nan s"), and a ρ
     that does not exist (no design at the scenario's dt) "n/a".
     """
-    from ..analysis import studies
+    from ..reporting.studies import no_design_lines
 
     out = []
-    for name, dt_star in sampled["boundary"].items():
-        rho = sampled["rho_at_dt"][name]
+    for name, dt_star in sampled.boundary.items():
+        rho = sampled.rho_at_dt[name]
         rho_text = f"{rho:.6f}" if math.isfinite(rho) else "n/a"
         if math.isfinite(dt_star):
             where = f"stable for dt < {dt_star:.4g} s"
         else:
-            where = sampled["boundary_missing"][name]
+            where = sampled.boundary_missing[name]
         out.append(
             f"{name}: sampled loop, linearised about zero error, {where} "
-            f"(rho_max at dt = {sampled['dt']:g} s: {rho_text})"
+            f"(rho_max at dt = {sampled.dt:g} s: {rho_text})"
         )
-    return out + studies.no_design_lines(sampled["no_design"])
+    return out + no_design_lines(sampled.no_design)
 
 
 COMMANDS = (cmd_report, cmd_animate, cmd_linearize)

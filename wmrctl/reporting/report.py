@@ -1,10 +1,12 @@
 """The paper-reproduction report (``wmrctl report``): figures, tables and verdicts from real runs.
 
-:func:`write_report` takes the simulated runs of every controller to show on one scenario and
-writes, into a folder: the paper's Figs. 4-7 and the extra signals as PNG
-(:mod:`wmrctl.reporting.figures`), the FLCs made visible, an animation
+:func:`write_report` takes the simulated runs of every controller to show on one scenario, the
+verdicts on the paper's claims, the linearisation studies and the runs on the other plant, all
+computed beforehand (``wmrctl report`` computes them), and writes, into a folder: the paper's
+Figs. 4-7 and the extra signals as PNG (:mod:`wmrctl.reporting.figures`), the FLCs made
+visible, an animation
 (:mod:`wmrctl.reporting.animation`), ``comparison.csv`` (the metric table), ``scenario.toml``
-(the scenario as run), the linearisation studies (:mod:`wmrctl.analysis.studies`, in
+(the scenario as run), the linearisation studies (:mod:`wmrctl.reporting.studies`, in
 ``linearization/``) and a ``README.md`` that is generated entirely from these runs: the
 scenario's values, the paper-reading choices, the metric table, links to every file, and whether
 the paper's claims hold, with the numbers that decide it.
@@ -21,24 +23,11 @@ controller.
 
 How the claims are decided
 --------------------------
-The paper claims the proposed controller has (1) better transient behaviour, (2) faster error
-convergence and (3) zero steady-state error. On the world-frame position errors of Fig. 7
-(``err_x = x_r − x``, ``err_y = y_r − y``):
-
-1. *Transient*: IAE (∫|err| dt) and overshoot (the largest excursion to the side opposite to
-   the initial error) of err_x and err_y; the claim holds if the proposed controller is better
-   than the baseline on all four numbers, does not hold if on none, and holds partly otherwise.
-2. *Convergence*: the settling time into the ``[metrics] band`` (the first time after which
-   |err| stays within the band); same rule over err_x and err_y.
-3. *Zero steady-state error*: the largest |err| over the final ``[metrics] steady_fraction``
-   of the run; it holds if below :data:`ZERO_TOLERANCE_M` (zero to the millimetre), holds
-   approximately if below the band, and does not hold otherwise. A persistent disturbance
-   d(t) makes an exactly zero error impossible for any controller, so the baseline's value
-   is printed beside it.
-
-Verdicts of a ``quick`` report (runs cut to :data:`QUICK_DURATION_S` s) are *provisional*:
-each verdict says so (:attr:`Claim.verdict`, what the command line prints), and so does the
-README.
+Not here: :mod:`wmrctl.analysis.claims` judges them (:func:`~wmrctl.analysis.claims.judge`,
+its module docstring gives the rules) and this module shows the verdicts it is given. Verdicts
+of a ``quick`` report (runs cut to :data:`QUICK_DURATION_S` s) are *provisional*: each verdict
+says so (:attr:`wmrctl.analysis.claims.Claim.verdict`, what the command line prints), and so
+does the README.
 
 None of this says which controller is better in general: all use the scenario's gains, not
 gains tuned by a common procedure. The claims under equal tuning (every controller tuned by the
@@ -52,12 +41,9 @@ import dataclasses
 import math
 import os
 import sys
-from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from ..analysis.claims import CLAIMS, ZERO_TOLERANCE_M, ReportError, as_runs, number_text
 from ..controllers import fuzzy as paper_controller
 from ..engines.simulate import metrics_table
 from ..registry import get_controller, paper_roles
@@ -65,8 +51,6 @@ from ..scenario import SECTIONS, scenario_to_toml, with_overrides
 from . import figures, plots
 from .text import markdown, table_cell
 
-#: Below this steady-state error [m] the error counts as zero.
-ZERO_TOLERANCE_M = 1e-3
 #: Duration [s] of the runs of ``--quick`` (the test's report; every file is still written).
 QUICK_DURATION_S = 6.0
 #: Frames of the quick report's animation.
@@ -114,44 +98,6 @@ README_METRICS = (
     ("effort_w", "effort ∫w² dt", "rad²/s"),
 )
 
-CLAIMS = ("better transient behaviour", "faster error convergence", "zero steady-state error")
-
-
-class ReportError(ValueError):
-    """Input the report cannot be made from (one line naming the problem)."""
-
-
-@dataclass(frozen=True)
-class Claim:
-    """One of the paper's claims, its verdict on the scenario, and the numbers deciding it.
-
-    Attributes
-    ----------
-    claim : str
-    outcome : str
-        ``"holds"``, ``"holds partly"``, ``"holds approximately (...)"``, ``"does not hold"``
-        or ``"cannot be assessed"``.
-    evidence : str
-        The numbers that decide it (proposed vs baseline).
-    provisional : str
-        Why the outcome is not final (runs cut short by ``--quick``); empty when it is.
-    """
-
-    claim: str
-    outcome: str
-    evidence: str
-    provisional: str = ""
-
-    @property
-    def verdict(self) -> str:
-        """The outcome, marked ``(provisional: ...)`` when it is not final."""
-        if self.provisional:
-            return f"{self.outcome} (provisional: {self.provisional})"
-        return self.outcome
-
-    def __str__(self) -> str:
-        return f"{self.claim}: {self.verdict}"
-
 
 def quick_scenario(scenario, duration=QUICK_DURATION_S):
     """``scenario`` cut to about ``duration`` seconds (a whole number of samples)."""
@@ -172,53 +118,6 @@ def provisional_reason(scenario) -> str:
 # The runs
 
 
-def as_runs(results) -> dict:
-    """The runs as an ordered dict name -> result, checked.
-
-    Parameters
-    ----------
-    results : mapping name -> SimulationResult, or sequence of SimulationResult
-        One run per registered controller to show, all of one scenario, including the paper's
-        two roles (:func:`wmrctl.registry.paper_roles`). Order is kept (tables, legends).
-
-    Raises
-    ------
-    ReportError
-        If a key is not its run's controller, a controller is listed twice, the runs are of
-        different scenarios, or a role of the paper's claims has no run.
-    wmrctl.registry.UnknownControllerError
-        If a run's controller is not registered.
-    """
-    if isinstance(results, Mapping):
-        items = list(results.items())
-        for name, r in items:
-            if name != r.controller:
-                raise ReportError(f"runs: key {name!r} holds a run of {r.controller!r}")
-    else:
-        items = [(r.controller, r) for r in results]
-    runs = {}
-    for name, r in items:
-        get_controller(name)
-        if name in runs:
-            raise ReportError(f"runs: controller {name!r} listed twice")
-        runs[name] = r
-    if not runs:
-        raise ReportError("runs: no runs to report")
-    first = next(iter(runs.values())).scenario
-    for name, r in runs.items():
-        if r.scenario != first:
-            raise ReportError(
-                f"runs: {name!r} ran scenario {r.scenario.name!r}, not {first.name!r} like "
-                f"{next(iter(runs))!r}: a report shows one scenario"
-            )
-    for role, name in paper_roles().items():
-        if name not in runs:
-            raise ReportError(
-                f"runs: no run of {name!r}, the paper's {role} controller (runs: {', '.join(runs)})"
-            )
-    return runs
-
-
 def _role_of(name) -> str:
     for role, n in paper_roles().items():
         if n == name:
@@ -235,146 +134,19 @@ def is_paper_controller(name) -> bool:
 # Claims
 
 
-def overshoot(err):
-    """Largest excursion [m] of ``err`` to the side opposite to its initial value (0 if none)."""
-    err = np.asarray(err, dtype=float)
-    sign = np.sign(err[0]) if err[0] != 0 else 1.0
-    return float(max(0.0, np.nanmax(-sign * err)))
-
-
-def steady_max(result):
-    """Largest |err_x| and |err_y| [m] over the final ``steady_fraction`` of the run."""
-    ts = result.timeseries
-    t = ts["time"].to_numpy()
-    frac = result.scenario.metrics.steady_fraction
-    steady = t >= t[-1] - frac * (t[-1] - t[0])
-    return tuple(float(np.nanmax(np.abs(ts[c].to_numpy()[steady]))) for c in ("err_x", "err_y"))
-
-
-def claim_numbers(result) -> dict:
-    """The numbers the claims are decided on, for one run (NaN for a run that is not ok)."""
-    keys = ("iae_err_x", "iae_err_y", "overshoot_err_x", "overshoot_err_y", "settle_err_x",
-            "settle_err_y", "steady_max_err_x", "steady_max_err_y")  # fmt: skip
-    if not result.ok:
-        return dict.fromkeys(keys, math.nan)
-    m, ts = result.metrics, result.timeseries
-    ss = steady_max(result)
-    return {
-        "iae_err_x": float(m["iae_err_x"]),
-        "iae_err_y": float(m["iae_err_y"]),
-        "overshoot_err_x": overshoot(ts["err_x"]),
-        "overshoot_err_y": overshoot(ts["err_y"]),
-        "settle_err_x": float(m["settle_err_x"]),
-        "settle_err_y": float(m["settle_err_y"]),
-        "steady_max_err_x": ss[0],
-        "steady_max_err_y": ss[1],
-    }
-
-
-def _better(pairs):
-    """Verdict of "proposed better" over (proposed, baseline) pairs (lower is better)."""
-    wins = sum(p < b for p, b in pairs)
-    if wins == len(pairs):
-        return "holds"
-    return "does not hold" if wins == 0 else "holds partly"
-
-
-def _fmt(v, unit=""):
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return "n/a"
-    if isinstance(v, float) and math.isinf(v):
-        return "never"
-    return f"{v:.4g}{' ' + unit if unit else ''}"
-
-
-def assess_claims(results, provisional="", baseline=None):
-    """Verdicts on the paper's three claims (module docstring): proposed vs baseline role.
-
-    Parameters
-    ----------
-    results : mapping name -> SimulationResult, or sequence of SimulationResult
-        Runs of one scenario, including both roles of :func:`wmrctl.registry.paper_roles`
-        (other controllers' runs may be present; the claims are not about them).
-    provisional : str
-        Why the verdicts are not final (see :func:`provisional_reason`); empty for final ones.
-    baseline : str, optional
-        Judge the proposed controller against this controller of ``results`` instead of the
-        baseline role (the same rules, another opponent: :func:`opponent_table`).
-
-    Returns
-    -------
-    list of Claim
-    """
-    runs = as_runs(results)
-    roles = paper_roles()
-    pr, bl = runs[roles["proposed"]], runs[baseline or roles["baseline"]]
-    # Raw labels: the claims are terminal text, escaped where they become Markdown.
-    lab = {r.controller: get_controller(r.controller).label for r in (pr, bl)}
-    vs = f"({lab[pr.controller]} vs {lab[bl.controller]})"
-    if not (pr.ok and bl.ok):
-        why = "; ".join(f"{r.controller}: {r.message}" for r in (pr, bl) if not r.ok)
-        return [
-            Claim(c, "cannot be assessed", f"a run is not a result ({why})", provisional)
-            for c in CLAIMS
-        ]
-    np_, nb = claim_numbers(pr), claim_numbers(bl)
-    claims = []
-
-    pairs, parts = [], []
-    for col, axis in (("err_x", "x"), ("err_y", "y")):
-        iae = (np_[f"iae_{col}"], nb[f"iae_{col}"])
-        ovs = (np_[f"overshoot_{col}"], nb[f"overshoot_{col}"])
-        pairs += [iae, ovs]
-        parts.append(
-            f"IAE {axis}: {_fmt(iae[0], 'm·s')} vs {_fmt(iae[1], 'm·s')}; "
-            f"overshoot {axis}: {_fmt(ovs[0], 'm')} vs {_fmt(ovs[1], 'm')}"
-        )
-    claims.append(Claim(CLAIMS[0], _better(pairs), "; ".join(parts) + f" {vs}", provisional))
-
-    pairs = [(np_[f"settle_{c}"], nb[f"settle_{c}"]) for c in ("err_x", "err_y")]
-    band = pr.scenario.metrics.band
-    evidence = "; ".join(
-        f"settling time into ±{band:g} m, {axis}: {_fmt(p, 's')} vs {_fmt(b, 's')}"
-        for axis, (p, b) in zip("xy", pairs, strict=True)
-    )
-    claims.append(Claim(CLAIMS[1], _better(pairs), f"{evidence} {vs}", provisional))
-
-    ss_p = (np_["steady_max_err_x"], np_["steady_max_err_y"])
-    ss_b = (nb["steady_max_err_x"], nb["steady_max_err_y"])
-    worst = max(ss_p)
-    if worst < ZERO_TOLERANCE_M:
-        outcome = "holds"
-    elif worst < band:
-        outcome = f"holds approximately (within ±{band:g} m, not zero)"
-    else:
-        outcome = "does not hold"
-    frac = pr.scenario.metrics.steady_fraction
-    evidence = (
-        f"largest |error| over the final {frac:.0%} of the run, x: {_fmt(ss_p[0], 'm')}, "
-        f"y: {_fmt(ss_p[1], 'm')} ({lab[bl.controller]} {_fmt(ss_b[0], 'm')}, "
-        f"{_fmt(ss_b[1], 'm')}); steady-state RMS x: {_fmt(pr.metrics['rmse_ss_err_x'], 'm')}, "
-        f"y: {_fmt(pr.metrics['rmse_ss_err_y'], 'm')}; zero means below "
-        f"{ZERO_TOLERANCE_M * 1e3:g} mm"
-    )
-    claims.append(Claim(CLAIMS[2], outcome, evidence, provisional))
-    return claims
-
-
-def opponent_table(results, claims, provisional=""):
+def opponent_table(verdicts):
     """The paper's claims with every other controller shown as the opponent, as Markdown.
 
     The paper compares its controller with a baseline whose gains it never gives and which has
     neither integral action nor a feed-forward of the realised velocity, so a constant Δ alone
-    leaves the baseline a steady error. Judging the proposed controller by the same rules
-    against each other controller shown says which verdicts rest on that choice of opponent.
-    Empty when only the paper's pair is shown.
+    leaves the baseline a steady error. The verdicts against each other controller shown
+    (:attr:`wmrctl.analysis.claims.Verdicts.opponents`) say which verdicts rest on that choice
+    of opponent. Empty when only the paper's pair is shown.
     """
-    runs = as_runs(results)
     roles = paper_roles()
-    others = [n for n in runs if n not in roles.values()]
-    if not others:
+    if not verdicts.opponents:
         return ""
-    base = {c.claim: c.outcome for c in claims}
+    base = {c.claim: c.outcome for c in verdicts.claims}
     rows = ["| opponent | " + " | ".join(CLAIMS) + " |", "|---" * (len(CLAIMS) + 1) + "|"]
     rows.append(
         f"| {_header(roles['baseline'])} (the paper's) | "
@@ -382,10 +154,10 @@ def opponent_table(results, claims, provisional=""):
         + " |"
     )
     changes = []
-    for name in others:
-        mine = {c.claim: c.outcome for c in assess_claims(runs, provisional, baseline=name)}
+    for name, judged in verdicts.opponents.items():
+        mine = {c.claim: c.outcome for c in judged}
         rows.append(f"| {_header(name)} | " + " | ".join(mine[c] for c in CLAIMS) + " |")
-        moved = [f"{c}: {base[c]} → {mine[c]}" for c in CLAIMS if mine[c] != base[c]]
+        moved = [f"{c}: {was} → {now}" for c, was, now in verdicts.moved(name)]
         if moved:
             changes.append(f"against {_label(name)} (`{name}`): " + "; ".join(moved))
     text = "\n".join(rows) + "\n\n"
@@ -634,12 +406,12 @@ def _metric_rows(runs):
     lines = [head, "|---|---|" + "---|" * len(order)]
     lines.append("| status | | " + " | ".join(runs[c].status for c in order) + " |")
     for col, label, unit in README_METRICS:
-        vals = " | ".join(_fmt(float(runs[c].metrics.get(col, math.nan))) for c in order)
+        vals = " | ".join(number_text(float(runs[c].metrics.get(col, math.nan))) for c in order)
         lines.append(f"| {_cell(label)} (`{col}`) | {unit} | {vals} |")
     return "\n".join(lines)
 
 
-def _claim_number_rows(runs):
+def _claim_number_rows(numbers):
     cols = (("iae_err_x", "IAE x", "m·s"), ("iae_err_y", "IAE y", "m·s"),
             ("overshoot_err_x", "overshoot x", "m"), ("overshoot_err_y", "overshoot y", "m"),
             ("settle_err_x", "settling x", "s"), ("settle_err_y", "settling y", "s"),
@@ -649,19 +421,33 @@ def _claim_number_rows(runs):
         "| controller | " + " | ".join(f"{lab} [{u}]" for _, lab, u in cols) + " |",
         "|---|" + "---|" * len(cols),
     ]
-    for name, r in runs.items():
-        nums = claim_numbers(r)
+    for name, nums in numbers.items():
         lines.append(
-            f"| {_cell(_header(name))} | " + " | ".join(_fmt(nums[k]) for k, _, _ in cols) + " |"
+            f"| {_cell(_header(name))} | "
+            + " | ".join(number_text(nums[k]) for k, _, _ in cols)
+            + " |"
         )
     return "\n".join(lines)
 
 
-def readme_text(
-    scenario, results, claims, figure_files, animation, linearization=None, provisional=""
-):
-    """The report's README.md (see the module docstring), as a string."""
+def readme_text(scenario, results, verdicts, figure_files, animation, linearization=None):
+    """The report's README.md (see the module docstring), as a string.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    results : mapping name -> SimulationResult, or sequence of SimulationResult
+    verdicts : wmrctl.analysis.claims.Verdicts
+        The claims judged on ``results`` (:func:`wmrctl.analysis.claims.judge`).
+    figure_files : sequence of str
+        The figures written (:func:`write_figures`).
+    animation : str
+        The animation's file name.
+    linearization : str, optional
+        The studies' Markdown (:func:`wmrctl.reporting.studies.summary_markdown`).
+    """
     runs = as_runs(results)
+    claims, provisional = verdicts.claims, verdicts.provisional
     roles = paper_roles()
     sim = scenario.simulation
     engine_note = ", ".join(f"{c}: {r.status}" for c, r in runs.items())
@@ -713,10 +499,10 @@ def readme_text(
         "",
         "The numbers the claims are decided on, for every controller shown:",
         "",
-        _claim_number_rows(runs),
+        _claim_number_rows(verdicts.numbers),
         "",
     ]
-    opponents = opponent_table(runs, claims, provisional)
+    opponents = opponent_table(verdicts)
     if opponents:
         out += [
             "### The same claims against every other opponent",
@@ -784,8 +570,13 @@ def readme_text(
 # The whole report
 
 
-def write_report(folder, runs, *, quick=False, linearization=True, progress=None, bench=None):
-    """Write the whole report into ``folder`` (an existing, empty folder).
+def write_report(
+    folder, runs, verdicts, *, quick=False, studies=None, plants=None, bench=None, progress=None
+):
+    """Write the whole report into ``folder`` (an existing, empty folder) from computed results.
+
+    Nothing is simulated or judged here: the runs, the verdicts, the studies and the other
+    plant's runs come computed (``wmrctl report`` computes them, :mod:`wmrctl.cli.report`).
 
     Parameters
     ----------
@@ -795,34 +586,30 @@ def write_report(folder, runs, *, quick=False, linearization=True, progress=None
         always including both roles of :func:`wmrctl.registry.paper_roles` (the claims compare
         those two; the others are shown beside them). See :func:`quick_scenario` for the quick
         variant.
+    verdicts : wmrctl.analysis.claims.Verdicts
+        The claims judged on ``runs`` (:func:`wmrctl.analysis.claims.judge`; provisional for
+        quick runs, with the bench claim when ``bench`` is given).
     quick : bool
-        The runs are of :func:`quick_scenario`: the verdicts are marked provisional (returned
-        claims and README); fewer animation frames and coarser linearisation grids. Every file
-        is still written.
-    linearization : bool
-        Run the four linearisation studies into ``folder/linearization``.
+        Fewer animation frames (the runs are of :func:`quick_scenario`). Every file is still
+        written.
+    studies : wmrctl.analysis.studies.Studies, optional
+        The four linearisation studies of the runs' scenario, written into
+        ``folder/linearization``; None leaves them out.
+    plants : wmrctl.analysis.physics_report.PlantComparison, optional
+        The runs on the other plant too (:func:`wmrctl.analysis.physics_report.compare_plants`),
+        the "kinematic vs MuJoCo" section; None leaves it out.
+    bench : path-like, optional
+        The ``wmrctl bench`` result folder ``verdicts.bench`` judged: its section (figure and
+        leaderboard copied in).
     progress : callable, optional
         ``progress(message)`` before each step.
-    bench : path-like, optional
-        A ``wmrctl bench`` result folder: the claims under equal tuning
-        (:func:`wmrctl.reporting.bench_claims.bench_section`) as their own section and one more
-        returned claim. Default: none (a report shows only results of its own scenario).
-
-    Returns
-    -------
-    list of Claim
-        One per claim; ``str(claim)`` (or ``f"{c.claim}: {c.verdict}"``) is the terminal line,
-        marked provisional for a quick report.
 
     Raises
     ------
     ReportError
-        If ``runs`` lacks a role or mixes scenarios (checked before any file is written).
-    wmrctl.reporting.bench_claims.BenchReportError
-        If ``bench`` is not a bench result including both roles (checked before any file is
-        written).
+        If ``runs`` lacks a role or mixes scenarios, or ``bench`` and ``verdicts.bench`` do not
+        come together (checked before any file is written).
     """
-    from ..analysis import physics_report
     from .animation import animate, frame_step
 
     if not isinstance(folder, str | os.PathLike):
@@ -832,15 +619,13 @@ def write_report(folder, runs, *, quick=False, linearization=True, progress=None
     folder = Path(folder)
     say = progress or (lambda msg: None)
     runs = as_runs(runs)
+    if (bench is None) != (verdicts.bench is None):
+        raise ReportError(
+            "write_report: bench (the result folder) and verdicts.bench (its judgement) come "
+            "together"
+        )
     ordered = list(runs.values())
     scenario = ordered[0].scenario
-    bench_judged = None
-    if bench is not None:
-        from .bench_claims import bench_claims
-
-        # First, so that an unusable result is refused before anything is written.
-        bench_judged = bench_claims(bench)
-    provisional = provisional_reason(scenario) if quick else ""
     say("figures")
     figure_files = write_figures(folder, runs)
     say("animation")
@@ -851,35 +636,23 @@ def write_report(folder, runs, *, quick=False, linearization=True, progress=None
     table.to_csv(folder / COMPARISON, index=False, float_format="%.10g")
     (folder / "scenario.toml").write_text(scenario_to_toml(scenario), encoding="utf-8")
     lin_text = None
-    if linearization:
-        from ..analysis import studies
+    if studies is not None:
+        from .studies import summary_markdown, write_studies
 
         say("linearisation studies")
-        lin = studies.run_all(scenario, folder / LINEARIZATION_DIR, quick=quick, progress=say)
-        lin_text = studies.summary_markdown(lin, prefix=f"{LINEARIZATION_DIR}/")
-    claims = assess_claims(runs, provisional)
+        write_studies(folder / LINEARIZATION_DIR, studies)
+        lin_text = summary_markdown(studies, prefix=f"{LINEARIZATION_DIR}/")
     bench_text = ""
-    if bench_judged is not None:
+    if bench is not None:
         from .bench_claims import bench_section
 
-        bench_text, judged = bench_section(folder, bench, bench_judged)
-        claims.append(
-            Claim(
-                f"better than the baseline under {judged.condition} "
-                f"(bench suite {judged.suite}, version {judged.suite_version}, overall)",
-                {"better": "holds", "worse": "does not hold"}.get(
-                    judged.verdict, "cannot be decided (not distinguishable)"
-                ),
-                f"overall score ratio proposed / baseline {judged.overall[0]:.3g} "
-                f"(95 % interval {judged.overall[1]:.3g} to {judged.overall[2]:.3g})",
-            )
-        )
-    text = readme_text(
-        scenario, runs, claims, figure_files, ANIMATION, lin_text, provisional=provisional
-    )
-    say("kinematic vs MuJoCo plant")
-    # Every controller on the other plant too, side by side (a one-line note without mujoco).
-    text += "\n" + physics_report.report_section(folder, ordered)
+        bench_text, _ = bench_section(folder, bench, verdicts.bench)
+    text = readme_text(scenario, runs, verdicts, figure_files, ANIMATION, lin_text)
+    if plants is not None:
+        from .physics import report_section
+
+        say("kinematic vs MuJoCo plant")
+        # Every controller on the other plant too, side by side (a one-line note without mujoco).
+        text += "\n" + report_section(folder, plants)
     text += bench_text
     (folder / "README.md").write_text(text, encoding="utf-8")
-    return claims
