@@ -257,6 +257,7 @@ def test_paper_figures_are_left_out_when_the_proposed_role_is_another_controller
     baseline = paper_roles()["baseline"]
     roles = {"proposed": extra.name, "baseline": baseline}
     monkeypatch.setattr(report, "paper_roles", lambda: roles)
+    monkeypatch.setattr(judged, "paper_roles", lambda: roles)
     runs = _runs(_short(), [extra.name, baseline])
     written = report.write_figures(tmp_path, runs)
     assert set(written) == {n for n, _ in report.FIGURES} - report.PAPER_FIGURES
