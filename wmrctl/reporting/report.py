@@ -639,7 +639,7 @@ def write_report(
     if studies is not None:
         from .studies import summary_markdown, write_studies
 
-        say("linearisation studies")
+        say("writing the linearisation studies")
         write_studies(folder / LINEARIZATION_DIR, studies)
         lin_text = summary_markdown(studies, prefix=f"{LINEARIZATION_DIR}/")
     bench_text = ""
@@ -651,7 +651,7 @@ def write_report(
     if plants is not None:
         from .physics import report_section
 
-        say("kinematic vs MuJoCo plant")
+        say("writing the kinematic vs MuJoCo section")
         # Every controller on the other plant too, side by side (a one-line note without mujoco).
         text += "\n" + report_section(folder, plants)
     text += bench_text
