@@ -268,7 +268,8 @@ def bench_components(scenario, repeat):
     from wmrctl.core.disturbance import make_disturbance
     from wmrctl.core.plant import stage_times, unicycle_step
     from wmrctl.core.posture import posture_error
-    from wmrctl.engines.batch import _case_scenarios, _engine_inputs, prefer_heap_memory
+    from wmrctl.engines.batch import _case_scenarios, _engine_inputs
+    from wmrctl.engines.memory import prefer_heap_memory
     from wmrctl.registry import get_controller
 
     print("   where the time goes (1,000 runs, per sample)", flush=True)

@@ -71,6 +71,7 @@ from wmrctl.engines.execution import (  # noqa: E402
     Task,
     ThreadedWorkersWarning,
 )
+from wmrctl.engines.memory import prefer_heap_memory  # noqa: E402
 from wmrctl.registry import default_controllers  # noqa: E402
 
 TASK_OVERHEAD_S = 1e-3  # Dask's documented scheduler cost per task
@@ -112,6 +113,7 @@ def wall(fn, *args, **kwargs):
 def timed_chunk(args):
     """``batch._run_chunk(*args)`` measured where it runs (pickled by value to Dask workers)."""
     from wmrctl.engines import batch as b
+    from wmrctl.engines import memory
 
     r0 = resource.getrusage(resource.RUSAGE_SELF)
     t0, c0 = time.perf_counter(), time.thread_time()
@@ -122,7 +124,7 @@ def timed_chunk(args):
         "wall": t1 - t0,
         "cpu": c1 - c0,
         "minflt": r1.ru_minflt - r0.ru_minflt,
-        "tuned": b._HEAP_TUNED,
+        "tuned": memory._HEAP_TUNED,
         "thread": threading.current_thread().name,
     }
 
@@ -172,7 +174,7 @@ def bench_chunk(base, args):
     try:
         with DaskExecutor(c1.scheduler_address) as dex:
             dex.run([task[names[-1]]])  # warm: imports in the worker
-            batch.prefer_heap_memory()  # this process too, as the command line does
+            prefer_heap_memory()  # this process too, as the command line does
             places = (
                 ("in-process", lambda t: [timed_chunk(*t.args)]),
                 ("local pool worker", lambda t: pool.run([t, filler])[:1]),
@@ -258,7 +260,7 @@ def bench_scaling(base, args):
         small = configure(base, 20, 1)
         for ex in executors.values():
             run_batches(small, names, sample_cases(small), executor=ex)  # warm
-        batch.prefer_heap_memory()  # in-process runs: tuned as the command line does
+        prefer_heap_memory()  # in-process runs: tuned as the command line does
         for _ in range(args.scaling_repeat):
             for key, ex in (
                 ("dask 1", executors[1]),

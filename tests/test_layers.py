@@ -134,27 +134,6 @@ def test_each_cli_module_imports_first(module):
     assert proc.returncode == 0, proc.stderr
 
 
-def test_lower_layers_import_nothing_above_them():
-    """The NumPy core imports no other part of wmrctl; the scenario package only the core and
-    the registry (a leaf): imports point one way, from the upper layers down."""
-    allowed = {
-        "core": ("wmrctl.core",),
-        "scenario": ("wmrctl.core", "wmrctl.scenario", "wmrctl.registry"),
-    }
-    for layer, prefixes in allowed.items():
-        for path in sorted((PACKAGE / layer).glob("*.py")):
-            for module, names in _imports(path):
-                if module == "wmrctl":  # from .. import x: the target is wmrctl.x
-                    targets = {f"wmrctl.{n}" for n in names}
-                elif module.startswith("wmrctl."):
-                    targets = {module}
-                else:
-                    continue
-                for target in targets:
-                    ok = any(target == p or target.startswith(p + ".") for p in prefixes)
-                    assert ok, f"{layer}/{path.name} imports {target}"
-
-
 def test_cli_sets_no_matplotlib_backend():
     """No module of the command line (nor the package's __init__) calls ``matplotlib.use``:
     choosing a backend is a global side effect on the user's process."""
@@ -180,3 +159,265 @@ def test_bench_sits_below_the_command_line_and_loads_suites_light():
             assert not any(t.startswith("wmrctl.cli") for t in targets), f"bench/{path.name}"
     found = _imported_after("import wmrctl.bench\nwmrctl.bench.load_suite()")
     assert "control" not in found and "matplotlib" not in found, found
+
+
+# --------------------------------------------------------------------------------------------------
+# Every internal import, checked against the layer order
+
+#: The layers, bottom to top: a module imports only its own layer or the layers below it.
+#: ``wmrctl.output`` is core-level utilities; ``wmrctl.registry`` sits with the controllers;
+#: the package itself (its lazy ``__init__``) and ``__main__`` are on top.
+LAYERS = (
+    ("core", ("wmrctl.core", "wmrctl.output")),
+    ("scenario", ("wmrctl.scenario",)),
+    ("controllers", ("wmrctl.controllers", "wmrctl.registry")),
+    ("systems", ("wmrctl.systems",)),
+    ("engines", ("wmrctl.engines",)),
+    ("analysis", ("wmrctl.analysis",)),
+    ("bench", ("wmrctl.bench",)),
+    ("reporting", ("wmrctl.reporting",)),
+    ("cli", ("wmrctl.cli",)),
+    ("package", ("wmrctl.__main__", "wmrctl")),
+)
+
+#: Upward edges (module -> imported module) that other work of issue 19 removes. An entry is
+#: there only while the edge exists (a stale entry fails), so the list can only shrink; the
+#: lead empties it after merging.
+ALLOWED_UPWARD = {
+    # h19-studies removes these: presentation moves out of analysis/ into reporting/.
+    ("wmrctl.analysis.physics_report", "wmrctl.reporting.figures"),
+    ("wmrctl.analysis.physics_report", "wmrctl.reporting.plots"),
+    ("wmrctl.analysis.studies", "wmrctl.reporting.figures"),
+    ("wmrctl.analysis.studies", "wmrctl.reporting.plots"),
+    ("wmrctl.analysis.studies", "wmrctl.reporting.text"),
+    # h19-batchstudies removes these: Monte Carlo, sweep and tuning return results, reporting/
+    # draws and writes them.
+    ("wmrctl.analysis.montecarlo", "wmrctl.reporting.figures"),
+    ("wmrctl.analysis.montecarlo", "wmrctl.reporting.plots"),
+    ("wmrctl.analysis.sweep", "wmrctl.reporting.plots"),
+    ("wmrctl.analysis.tuning", "wmrctl.reporting.plots"),
+    # h19-bench removes this: the bench's claims move into bench/.
+    ("wmrctl.reporting.bench_claims", "wmrctl.bench.output"),
+}
+
+#: Modules whose ``importlib.import_module`` call takes a name that is not a literal, and why
+#: the checker may skip it (any other such call fails: the checker must see every import).
+DYNAMIC_IMPORTS = {
+    "wmrctl": "the lazy _EXPORTS table, read as imports below",
+    "wmrctl.registry": "load_plugin imports the user's module, named on the command line",
+}
+
+
+def _module_name(root, path):
+    parts = list(path.relative_to(root.parent).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _resolve(root, base, name, package):
+    """The module a (possibly relative) ``name`` imported from ``package`` refers to."""
+    level = len(name) - len(name.lstrip("."))
+    if level:
+        pkg = package.split(".")
+        base = pkg[: len(pkg) - level + 1]
+        rest = name[level:]
+        return ".".join([*base, *([rest] if rest else [])])
+    return name
+
+
+def _is_module(root, dotted):
+    """Whether ``dotted`` names a module or package of the tree at ``root``."""
+    rel = Path(*dotted.split(".")[1:]) if "." in dotted else Path()
+    where = root / rel
+    return dotted.split(".")[0] == root.name and (
+        where.with_suffix(".py").is_file() or (where / "__init__.py").is_file()
+    )
+
+
+def _call_name(func):
+    if isinstance(func, ast.Attribute):
+        return func.attr
+    return func.id if isinstance(func, ast.Name) else ""
+
+
+def import_edges(root):
+    """``{module: {imported module, ...}}`` for every module of the package at ``root``.
+
+    Every import statement counts, at the top of a module or deferred inside a function;
+    relative imports are resolved; ``from P import n`` is an import of the module ``P.n`` when
+    that is a module, else of ``P``; an ``importlib.import_module`` call with a literal name
+    counts, and so does the lazy ``_EXPORTS`` table of a package ``__init__`` (public name ->
+    relative module). Only modules of the package itself are kept.
+    """
+    edges = {}
+    for path in sorted(root.rglob("*.py")):
+        module = _module_name(root, path)
+        package = module if path.stem == "__init__" else module.rpartition(".")[0]
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        found = set()
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Import):
+                found |= {a.name for a in node.names}
+            elif isinstance(node, ast.ImportFrom):
+                source = _resolve(root, None, "." * node.level + (node.module or ""), package)
+                for a in node.names:
+                    sub = f"{source}.{a.name}"
+                    found.add(sub if _is_module(root, sub) else source)
+            elif isinstance(node, ast.Call) and _call_name(node.func) == "import_module":
+                arg = node.args[0] if node.args else None
+                if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+                    found.add(_resolve(root, None, arg.value, package))
+                elif module not in DYNAMIC_IMPORTS:
+                    raise AssertionError(
+                        f"{module}, line {node.lineno}: import_module of a name that is not a "
+                        "literal (the layer check cannot see it)"
+                    )
+            elif (
+                isinstance(node, ast.Assign)
+                and any(isinstance(t, ast.Name) and t.id == "_EXPORTS" for t in node.targets)
+                and isinstance(node.value, ast.Dict)
+            ):
+                for v in node.value.values:
+                    if isinstance(v, ast.Constant) and isinstance(v.value, str):
+                        found.add(_resolve(root, None, v.value, package))
+        edges[module] = {m for m in found if _is_module(root, m) and m != module}
+    return edges
+
+
+def layer_of(module, layers=LAYERS):
+    """Index of the layer of ``module`` (the longest matching prefix decides)."""
+    best = None
+    for i, (_, prefixes) in enumerate(layers):
+        for p in prefixes:
+            if (module == p or module.startswith(p + ".")) and (best is None or len(p) > best[1]):
+                best = (i, len(p))
+    if best is None:
+        raise AssertionError(f"{module} is in no layer: add it to LAYERS")
+    return best[0]
+
+
+def upward_edges(edges, layers=LAYERS):
+    """Sorted ``(module, imported)`` pairs that import a higher layer."""
+    return sorted(
+        (m, t)
+        for m, targets in edges.items()
+        for t in targets
+        if layer_of(t, layers) > layer_of(m, layers)
+    )
+
+
+def import_cycles(edges):
+    """Every import cycle, one per strongly connected component (Tarjan), as a module path
+    ``[a, b, ..., a]`` found inside the component."""
+    index, low, stack, on_stack, components = {}, {}, [], set(), []
+
+    def visit(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(edges.get(v, ())):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = set()
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.add(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                components.append(comp)
+
+    for v in sorted(edges):
+        if v not in index:
+            visit(v)
+    cycles = []
+    for comp in components:
+        # The shortest cycle through the component's first module (breadth-first search).
+        start = min(comp)
+        paths = {start: [start]}
+        queue = [start]
+        while queue:
+            v = queue.pop(0)
+            for w in sorted(edges[v] & comp):
+                if w == start:
+                    cycles.append([*paths[v], start])
+                    queue = []
+                    break
+                if w not in paths:
+                    paths[w] = [*paths[v], w]
+                    queue.append(w)
+    return sorted(cycles)
+
+
+def layer_problems(root, layers=LAYERS, allowed=frozenset()):
+    """Every breach of the layer order in the package at ``root``, one line each."""
+    edges = import_edges(root)
+    up = upward_edges(edges, layers)
+    names = [n for n, _ in layers]
+    problems = [
+        f"upward import {m} ({names[layer_of(m, layers)]}) -> {t} ({names[layer_of(t, layers)]})"
+        for m, t in up
+        if (m, t) not in allowed
+    ]
+    problems += [f"import cycle: {' -> '.join(c)}" for c in import_cycles(edges)]
+    problems += [
+        f"allow-list entry no longer needed (remove it): {m} -> {t}"
+        for m, t in sorted(set(allowed) - set(up))
+    ]
+    return problems
+
+
+def test_every_import_follows_the_layer_order():
+    """Every internal import of wmrctl (top-level or deferred, relative or absolute, and the
+    lazy exports) points to its own layer or one below, no modules import each other in a
+    cycle, and every allow-list entry is still needed (the list can only shrink)."""
+    problems = layer_problems(PACKAGE, allowed=ALLOWED_UPWARD)
+    assert not problems, "\n".join(problems)
+
+
+def _tree(tmp_path, files):
+    root = tmp_path / "wmrctl"
+    for name, text in {"__init__.py": "", **files}.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        (path.parent / "__init__.py").touch()
+        path.write_text(text, encoding="utf-8")
+    return root
+
+
+def test_checker_catches_an_upward_import_a_cycle_and_a_stale_allowance(tmp_path):
+    """On a small planted package the checker reports a deferred upward import, an
+    ``import_module`` with a literal name, a three-module cycle inside one layer and an
+    allow-list entry nothing needs; a clean tree has no problem."""
+    clean = _tree(
+        tmp_path / "clean",
+        {
+            "core/a.py": "import numpy\n",
+            "engines/b.py": "from ..core import a\nfrom . import c\n",
+            "engines/c.py": "from ..core.a import x\n",
+        },
+    )
+    assert layer_problems(clean) == []
+    root = _tree(
+        tmp_path / "bad",
+        {
+            "core/a.py": "def f():\n    from ..engines import b\n",
+            "core/lazy.py": "import importlib\nimportlib.import_module('wmrctl.cli.main')\n",
+            "cli/main.py": "",
+            "engines/b.py": "from .c import x\n",
+            "engines/c.py": "from . import d\n",
+            "engines/d.py": "import wmrctl.engines.b\n",
+        },
+    )
+    problems = layer_problems(root, allowed={("wmrctl.engines.b", "wmrctl.cli.main")})
+    assert problems == [
+        "upward import wmrctl.core.a (core) -> wmrctl.engines.b (engines)",
+        "upward import wmrctl.core.lazy (core) -> wmrctl.cli.main (cli)",
+        "import cycle: wmrctl.engines.b -> wmrctl.engines.c -> wmrctl.engines.d -> "
+        "wmrctl.engines.b",
+        "allow-list entry no longer needed (remove it): wmrctl.engines.b -> wmrctl.cli.main",
+    ], problems

@@ -431,7 +431,7 @@ def test_dask_workers_run_chunks_with_the_allocator_tuned(cluster, small):
             state = client.run(
                 lambda: (
                     os.getpid(),
-                    __import__("wmrctl.engines.batch", fromlist=["_"])._HEAP_TUNED,
+                    __import__("wmrctl.engines.memory", fromlist=["_"])._HEAP_TUNED,
                 )
             )
     tuned = dict(state.values())

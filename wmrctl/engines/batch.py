@@ -46,19 +46,16 @@ the metrics need are logged unless ``record`` asks for more. See ``benchmarks/``
 ``reports/benchmarks.md`` for measured numbers.
 
 Worker processes tune glibc's allocator for the engine's many short-lived arrays
-(:func:`prefer_heap_memory`); the caller's own process is left alone unless it asks for the same
-with ``tune_memory=True`` (the command line does: it is the whole process).
+(:func:`~wmrctl.engines.memory.prefer_heap_memory`); the caller's own process is left alone
+unless it asks for the same with ``tune_memory=True`` (the command line does: it is the whole
+process).
 
 This module is NumPy only: it does not import python-control (nor does anything it imports).
 """
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import ctypes.util
 import dataclasses
-import platform
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -78,6 +75,7 @@ from ..scenario import ScenarioError, with_overrides
 from . import batch_checks
 from .direct import divergence_bound, run_loop
 from .execution import Task, current_executor
+from .memory import prefer_heap_memory
 
 __all__ = [
     "COMMON_BATCH_KEYS",
@@ -673,33 +671,3 @@ def run_batch(scenario, controller, cases=None, **options) -> BatchResult:
     """
     name = check_controller(controller)
     return run_batches(scenario, [name], cases, **options)[name]
-
-
-_HEAP_TUNED = False
-
-
-def prefer_heap_memory():
-    """Keep NumPy's per-step temporaries on the heap instead of fresh ``mmap`` pages (glibc).
-
-    A batch step allocates and frees dozens of arrays of ~100-200 kB. glibc serves blocks above
-    its mmap threshold (128 kB, adapting upward) with fresh pages and returns them on free, so
-    every step pays page faults, which are expensive in a virtual machine: measured here, a
-    ``B*B + C*C`` on (9, 3, 1000) arrays took ~450 µs instead of ~45 µs. Raising the mmap and
-    trim thresholds (to 32 and 128 MiB) lets freed blocks be reused (memory is reused, not
-    leaked); a no-op off glibc.
-
-    It is a global setting of the process that calls it: the batch engine calls it in its
-    worker processes only, and in the caller's process only when asked
-    (``run_batches(..., tune_memory=True)``). Once per process.
-    """
-    global _HEAP_TUNED
-    if _HEAP_TUNED:
-        return
-    _HEAP_TUNED = True
-    if platform.system() != "Linux" or platform.libc_ver()[0] != "glibc":
-        return
-    with contextlib.suppress(OSError, AttributeError):
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        m_trim_threshold, m_mmap_threshold = -1, -3
-        libc.mallopt(m_mmap_threshold, 32 * 1024 * 1024)
-        libc.mallopt(m_trim_threshold, 128 * 1024 * 1024)

@@ -28,7 +28,7 @@ controller runs in a fresh worker process just as in this one. On a remote clust
 files must exist at the same paths on the workers.
 
 Every worker process, of the pool or of Dask, tunes glibc's allocator for the engine's
-short-lived arrays at its first task (:func:`wmrctl.engines.batch.prefer_heap_memory`: the
+short-lived arrays at its first task (:func:`wmrctl.engines.memory.prefer_heap_memory`: the
 first step of :func:`_execute`), so a chunk costs the same in either; the caller's process is
 tuned only when it asks (the command line does).
 
@@ -68,6 +68,7 @@ import warnings
 from dataclasses import dataclass
 
 from . import interrupts
+from .memory import prefer_heap_memory
 
 __all__ = [
     "ChunkError",
@@ -202,8 +203,6 @@ def _one_line(exc):
 
 def _execute(plugins, fn, payload, label):
     """Run one task in a worker process: load the plug-ins, unpickle the arguments, call."""
-    from .batch import prefer_heap_memory
-
     prefer_heap_memory()  # a worker is the batch's own process; only the speed depends on it
     try:
         _load_plugins(plugins)
