@@ -18,9 +18,9 @@ import control as ct
 import numpy as np
 
 import wmrctl
-from wmrctl.analysis.stability import at_sample_time, sampled_error_map, spectral_radius
 from wmrctl.reporting import plots
 from wmrctl.systems.blocks import continuous_plant_block
+from wmrctl.systems.stability import at_sample_time, sampled_error_map, spectral_radius
 
 params = {
     "t_point": 7.5,  # s, the point of the reference where the loop is linearised

@@ -10,8 +10,8 @@ from scipy.linalg import expm
 
 import wmrctl
 from wmrctl.analysis import linearize as L
-from wmrctl.analysis import stability as S
 from wmrctl.analysis import studies
+from wmrctl.analysis.stability import stability_boundary
 from wmrctl.controllers import Controller
 from wmrctl.controllers.fuzzy import make_flcs
 from wmrctl.core.trajectory import make_reference
@@ -23,6 +23,7 @@ from wmrctl.registry import (
 )
 from wmrctl.scenario import load_scenario, with_overrides
 from wmrctl.scenario.schema import Section, key
+from wmrctl.systems import stability as S
 
 ANALYTIC = [n for n in controller_names() if get_controller(n).linearization is not None]
 
@@ -258,7 +259,7 @@ def test_loop_map_boundary_has_the_closed_form_on_a_line(line):
     linearised error dynamics (nilpotent A) exactly, so loop map and ZOH model coincide."""
     bs, v = line.backstepping, line.reference.speed
     expected = min(2.0 / bs.kx, 2.0 * bs.ktheta / (v * bs.ky))
-    dt_star = S.stability_boundary(line, "backstepping", [20.0], 0.8 * expected, 1.25 * expected)
+    dt_star = stability_boundary(line, "backstepping", [20.0], 0.8 * expected, 1.25 * expected)
     assert dt_star == pytest.approx(expected, rel=1e-5)
 
 

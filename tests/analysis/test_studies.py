@@ -21,13 +21,14 @@ import pytest
 
 from wmrctl import load_scenario, with_overrides
 from wmrctl.analysis import linearize as L
-from wmrctl.analysis import stability as S
 from wmrctl.analysis import studies
+from wmrctl.analysis.stability import stability_boundary
 from wmrctl.cli.main import main
 from wmrctl.cli.report import boundary_lines
 from wmrctl.controllers import lqr
 from wmrctl.registry import get_controller
 from wmrctl.scenario.schema import NoDesignError, ScenarioError
+from wmrctl.systems import stability as S
 
 BUILTIN = ("fuzzy", "backstepping", "linear", "pure_pursuit", "lqr", "integral_backstepping")
 
@@ -158,7 +159,7 @@ def test_loop_boundary_search_across_a_dt_without_design_gives_no_boundary():
     """The loop map's boundary search whose bracket ends at a dt without an LQR design returns
     NaN (no boundary found), not a traceback."""
     sc = scenario_of({"kind": "circle", "radius": 1.0, "period": 2.0}, 0.05)
-    assert math.isnan(S.stability_boundary(sc, "lqr", [2.0], 0.5, 1.0))
+    assert math.isnan(stability_boundary(sc, "lqr", [2.0], 0.5, 1.0))
 
 
 def _sampled_summary(boundary, missing):

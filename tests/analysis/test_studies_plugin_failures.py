@@ -12,7 +12,6 @@ from pathlib import Path
 import pytest
 
 from wmrctl.analysis import linearize as L
-from wmrctl.analysis import stability as S
 from wmrctl.cli.common import EXIT_BAD_INPUT, EXIT_USER_CODE
 from wmrctl.cli.main import main
 from wmrctl.registry import (
@@ -21,6 +20,7 @@ from wmrctl.registry import (
     get_controller,
 )
 from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.systems import stability as S
 
 from ..helpers import one_line_error, plugin_registered
 

@@ -18,7 +18,6 @@ import pytest
 
 import wmrctl
 from wmrctl.analysis.montecarlo import run_study, sample_cases
-from wmrctl.analysis.stability import sampled_stability
 from wmrctl.cli.main import main
 from wmrctl.core.sensor import PoseNoise, make_sensor, standard_normal
 from wmrctl.engines.batch import batch_keys, case_scenario, run_batch
@@ -31,6 +30,7 @@ from wmrctl.scenario import (
     with_overrides,
 )
 from wmrctl.systems.diagram import closed_loop, initial_state
+from wmrctl.systems.stability import sampled_stability
 
 from ..conftest import nominal, on_reference
 

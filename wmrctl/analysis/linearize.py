@@ -1,7 +1,7 @@
 """Linearisations of the plant, the error dynamics and every registered controller's loop.
 
 Everything here is about small errors around perfect tracking of the reference by the *nominal*
-loop (Δ = 0, d = 0; :func:`wmrctl.analysis.stability.nominal`), the one operating point of
+loop (Δ = 0, d = 0; :func:`wmrctl.systems.stability.nominal`), the one operating point of
 wmrctl's linearisations: it is the only point at which perfect tracking is an actual solution
 of the loop, so a Jacobian there is the variational equation along a true trajectory (what Δ
 and d do is a robustness question, for Monte Carlo and the sweeps). Points along the reference
@@ -24,7 +24,7 @@ are studied *frozen in time*: the reference's v_r, w_r are held at their values 
   ``control.linearize`` of its python-control block (:func:`numeric_linearization`: the
   generated block of :func:`wmrctl.systems.blocks.controller_block`, which calls the same
   ``law``/``update`` as every engine), at the operating point
-  (:func:`wmrctl.analysis.stability.tracking_state`), with the pose and the controller's pose
+  (:func:`wmrctl.systems.stability.tracking_state`), with the pose and the controller's pose
   states mapped to error coordinates and the command sent fed back into the state update.
 * Closed loops, continuous (frozen time): ``[[A + B D, B H], [G_c, F_c]]`` with the
   controller's ``F_c, G_c`` (or (F − I)/dt, G/dt).
@@ -32,7 +32,7 @@ are studied *frozen in time*: the reference's v_r, w_r are held at their values 
   ``e_{k+1} = A_d e_k + B_d δu_k`` with ``[A_d, B_d] = expm([[A, B], [0, 0]]·dt)``, closed with
   the discrete controller model: Φ = ``[[A_d + B_d D, B_d H], [G, F]]``. Its spectral radius ρ
   decides local stability at that point (ρ < 1). The one linearisation of the sampled loop
-  itself, :func:`wmrctl.analysis.stability.sampled_error_map` (``control.linearize`` of the
+  itself, :func:`wmrctl.systems.stability.sampled_error_map` (``control.linearize`` of the
   python-control closed loop, the map behind the ``unstable`` run status), checks this model at
   the same operating point.
 
@@ -56,8 +56,8 @@ from ..core.trajectory import make_reference
 from ..registry import get_controller
 from ..scenario.schema import NoDesignError
 from ..systems import blocks
-from . import stability as S
-from .stability import nominal  # noqa: F401  (part of this module's API)
+from ..systems import stability as S
+from ..systems.stability import nominal  # noqa: F401  (part of this module's API)
 
 
 def reference_of(scenario, horizon=None):
@@ -302,7 +302,7 @@ def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=N
     ``control.linearize`` of the controller's generated python-control block
     (:func:`wmrctl.systems.blocks.controller_block`) at the operating point: posture error 0,
     the reference sample at t, the robot on the reference pose and the controller in its
-    tracking state (:func:`wmrctl.analysis.stability.tracking_state`), the command sent equal
+    tracking state (:func:`wmrctl.systems.stability.tracking_state`), the command sent equal
     to the command (the actuator limits are inactive at perfect tracking of a reference within
     them). In error coordinates: the measured pose is q(δe) (eq. 4 inverted, δq = E⁻¹ δe) and
     each pose state triple of ``spec.pose_states`` is the posture error of the pose it holds
@@ -727,7 +727,7 @@ def stability_boundary(scenario, controller, times, dt_grid, gain_scale=1.0, ref
 
 
 def loop_error_map(scenario, controller, t, loop=None):
-    """:func:`wmrctl.analysis.stability.sampled_error_map` at the sample nearest time ``t``."""
+    """:func:`wmrctl.systems.stability.sampled_error_map` at the sample nearest time ``t``."""
     k = int(round(t / scenario.simulation.dt))
     return S.sampled_error_map(nominal(scenario), controller, k, loop=loop)
 

@@ -15,7 +15,7 @@ and its file names):
    frequency and damping.
 4. :func:`sampled_data_study`: the ZOH closed loop's spectral radius against dt and a common
    gain factor, the dt beyond which each controller loses local stability, a check against the
-   one linearisation of the sampled loop (:func:`wmrctl.analysis.stability.sampled_error_map`,
+   one linearisation of the sampled loop (:func:`wmrctl.systems.stability.sampled_error_map`,
    the map of the ``unstable`` run status, same operating point: perfect tracking by the
    nominal loop), and simulations on both sides of the boundary.
 
@@ -58,9 +58,10 @@ from ..reporting import plots
 from ..reporting.text import markdown
 from ..scenario import with_overrides
 from ..scenario.schema import NoDesignError
+from ..systems import stability as S
 from ..systems.diagram import closed_loop
 from . import linearize as L
-from . import stability as S
+from .stability import stability_boundary
 
 #: Initial pose offset [m, m, rad] of the perturbed confirmation run: every coordinate, so that
 #: every mode is excited (on a straight reference e_x decouples from e_y, e_θ).
@@ -492,7 +493,7 @@ def _loop_boundary(scenario, controller, times, dt_zoh):
             pick = np.linspace(0, inner.size - 1, NUMERIC_POINTS).round().astype(int)
             extremes = [np.argmax(v), np.argmin(v), np.argmax(w), np.argmax(v * w)]
             inner = inner[np.unique(np.concatenate([pick, extremes]))]
-        dt_star = S.stability_boundary(scenario, controller, inner, lo, hi)
+        dt_star = stability_boundary(scenario, controller, inner, lo, hi)
         if np.isfinite(dt_star):
             return dt_star
     return float("nan")
@@ -507,7 +508,7 @@ def sampled_data_study(scenario, folder, quick=False, engine="interconnect", con
     gives the gain-sweep boundaries and a first dt*. The boundary dt* reported (``boundary``)
     and ρ at the scenario's dt are those of the one linearisation of the sampled loop
     (:func:`wmrctl.analysis.stability.stability_boundary`, searched around the ZOH dt*;
-    :func:`wmrctl.analysis.stability.sampled_stability`, the number behind the ``unstable`` run
+    :func:`wmrctl.systems.stability.sampled_stability`, the number behind the ``unstable`` run
     status); the ZOH dt* is ``boundary_zoh``, and the ZOH model is checked against the loop map
     at the scenario's dt and at 0.8·dt*.
     """

@@ -8,7 +8,7 @@ differently, according to what their verdicts depend on.
 
 **Sampled stability: once per class.** The check linearises the *nominal* loop (Δ = 0, d = 0,
 no pose noise) about perfect tracking of the reference
-(:func:`wmrctl.analysis.stability.nominal`), so its verdict depends on the reference, dt,
+(:func:`wmrctl.systems.stability.nominal`), so its verdict depends on the reference, dt,
 substeps and the controller's settings, which a batch shares, and on the per-run keys that reach
 that loop: the controller's own gains (its section's keys) and the actuator limits
 (``robot.v_max``, ``robot.w_max``: a saturated command has no slope). It does not depend on the

@@ -6,12 +6,12 @@
   A reference of absurd size or speed (``radius = 1e308``, ``period = 1e-300``, waypoints whose
   knot times collapse) is bad input, a :class:`~wmrctl.scenario.ScenarioError` naming the
   ``[reference]`` section, not a "diverged" run or a traceback from deep inside the loop.
-* :func:`sampled_stability <wmrctl.analysis.stability.sampled_stability>` (after the run): a
+* :func:`sampled_stability <wmrctl.systems.stability.sampled_stability>` (after the run): a
   dt too large for the gains makes the sampled loop locally unstable even when the run stays
   bounded. Such a run gets ``status = "unstable"``. The check linearises the *nominal* loop
   (Δ = 0, d = 0) about perfect tracking of the reference, the one operating point of wmrctl's
   linearisations (the same map as the ``wmrctl linearize`` studies; see
-  :mod:`wmrctl.analysis.stability`), for any registered controller.
+  :mod:`wmrctl.systems.stability`), for any registered controller.
 * :func:`integration_error` (after the run): the plant's RK4 step over the samples where it is
   hardest (largest |w|, |v|) is compared with ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10)
   from the same pose with the same held command and disturbance. A per-sample error above
@@ -349,7 +349,7 @@ def instability_message(stability, scenario, controller, params=None):
     tracking) and a loop that is unstable at the smaller dt too (a gain of the wrong sign, a
     law that pushes errors up) say so instead.
     """
-    from ..analysis.stability import OPERATING_POINT, RHO_TOLERANCE, max_rho
+    from ..systems.stability import OPERATING_POINT, RHO_TOLERANCE, max_rho
 
     rho = np.asarray(stability.rho, dtype=float)
     if not np.isfinite(rho).all():
@@ -425,7 +425,7 @@ class StabilityVerdict:
 def stability_verdict(scenario, controller, params=None) -> StabilityVerdict:
     """Run the sampled-stability check of ``controller`` on ``scenario`` (:func:`verify_run`'s).
 
-    It depends on the nominal loop only (:func:`wmrctl.analysis.stability.nominal`): the
+    It depends on the nominal loop only (:func:`wmrctl.systems.stability.nominal`): the
     reference, dt, substeps, the controller's settings and gains and the actuator limits, not
     on Δ, the disturbance, the sensor noise or the initial pose; the batch engine runs it once
     per class of runs that share those (:mod:`wmrctl.engines.batch_checks`).
@@ -433,7 +433,7 @@ def stability_verdict(scenario, controller, params=None) -> StabilityVerdict:
     with np.errstate(all="ignore"):
         # Imported here: the stability check builds python-control systems, and preflight (the
         # check before any run, also used by `wmrctl scenario`) must not import python-control.
-        from ..analysis.stability import sampled_stability
+        from ..systems.stability import sampled_stability
 
         stability = sampled_stability(scenario, controller, params)
     if stability is None:
