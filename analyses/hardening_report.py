@@ -32,9 +32,10 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import wmrctl  # noqa: E402
 from wmrctl.cli import main as cli  # noqa: E402
+from wmrctl.controllers.scenarios import load_scenario  # noqa: E402
 from wmrctl.core.trajectory import make_reference  # noqa: E402
 from wmrctl.registry import default_controllers, resolve_names  # noqa: E402
-from wmrctl.scenario import load_scenario, with_overrides  # noqa: E402
+from wmrctl.scenario import with_overrides  # noqa: E402
 
 NOMINAL = {"plant.uncertainty": 0.0, "disturbance": {"kind": "none"}}
 SQUARE = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]

@@ -5,8 +5,9 @@ import logging
 import numpy as np
 import pytest
 
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.core.trajectory import make_reference
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 
 
 @pytest.fixture(scope="session")

@@ -43,8 +43,9 @@ def test_numpy_core_scenario_and_controllers_import_neither_control_nor_matplotl
         [f"import {m}" for m in _modules("core")]
         + [
             "import wmrctl.scenario, wmrctl.controllers, wmrctl.registry",
+            "import wmrctl.controllers.scenarios",
             "assert len(wmrctl.registry.controller_names()) >= 2",
-            "wmrctl.scenario.load_scenario()",
+            "wmrctl.controllers.scenarios.load_scenario()",
             "import wmrctl",
             "wmrctl.Controller, wmrctl.register_controller, wmrctl.load_scenario",
         ]
@@ -165,12 +166,13 @@ def test_bench_sits_below_the_command_line_and_loads_suites_light():
 # Every internal import, checked against the layer order
 
 #: The layers, bottom to top: a module imports only its own layer or the layers below it.
-#: ``wmrctl.output`` is core-level utilities; ``wmrctl.registry`` sits with the controllers;
-#: the package itself (its lazy ``__init__``) and ``__main__`` are on top.
+#: ``wmrctl.output`` and ``wmrctl._version`` are core-level utilities; the registry and the
+#: controllers' errors sit with the controllers; the package itself (its lazy ``__init__``) and
+#: ``__main__`` are on top.
 LAYERS = (
-    ("core", ("wmrctl.core", "wmrctl.output")),
+    ("core", ("wmrctl.core", "wmrctl.output", "wmrctl._version")),
     ("scenario", ("wmrctl.scenario",)),
-    ("controllers", ("wmrctl.controllers", "wmrctl.registry")),
+    ("controllers", ("wmrctl.controllers", "wmrctl.registry", "wmrctl.controller_errors")),
     ("systems", ("wmrctl.systems",)),
     ("engines", ("wmrctl.engines",)),
     ("analysis", ("wmrctl.analysis",)),
@@ -185,19 +187,18 @@ LAYERS = (
 #: lead empties it after merging.
 ALLOWED_UPWARD = {
     # h19-studies removes these: presentation moves out of analysis/ into reporting/.
-    ("wmrctl.analysis.physics_report", "wmrctl.reporting.figures"),
     ("wmrctl.analysis.physics_report", "wmrctl.reporting.plots"),
-    ("wmrctl.analysis.studies", "wmrctl.reporting.figures"),
     ("wmrctl.analysis.studies", "wmrctl.reporting.plots"),
     ("wmrctl.analysis.studies", "wmrctl.reporting.text"),
-    # h19-batchstudies removes these: Monte Carlo, sweep and tuning return results, reporting/
+    # h19-batchstudies removes these: Monte Carlo, sweep and tuning return results; reporting/
     # draws and writes them.
-    ("wmrctl.analysis.montecarlo", "wmrctl.reporting.figures"),
     ("wmrctl.analysis.montecarlo", "wmrctl.reporting.plots"),
     ("wmrctl.analysis.sweep", "wmrctl.reporting.plots"),
     ("wmrctl.analysis.tuning", "wmrctl.reporting.plots"),
-    # h19-bench removes this: the bench's claims move into bench/.
-    ("wmrctl.reporting.bench_claims", "wmrctl.bench.output"),
+    # h19-bench removes these: the bench's claims and records move into bench/, their figures
+    # and markdown into reporting/.
+    ("wmrctl.bench.output", "wmrctl.reporting.plots"),
+    ("wmrctl.bench.output", "wmrctl.reporting.text"),
 }
 
 #: Modules whose ``importlib.import_module`` call takes a name that is not a literal, and why

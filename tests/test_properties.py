@@ -19,6 +19,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from wmrctl.controllers import fuzzy as law
+from wmrctl.controllers.scenarios import SECTIONS, load_scenario, parse_scenario
 from wmrctl.core.fuzzy import FLC, TABLE_I, TABLE_II
 from wmrctl.core.metrics import COLUMNS, tracking_metrics
 from wmrctl.core.plant import unicycle_rhs, unicycle_step
@@ -27,11 +28,8 @@ from wmrctl.scenario import (
     DISTURBANCE_KINDS,
     MAX_SAMPLES,
     REFERENCE_KINDS,
-    SECTIONS,
     Scenario,
     ScenarioError,
-    load_scenario,
-    parse_scenario,
     with_overrides,
 )
 

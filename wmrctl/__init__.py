@@ -21,24 +21,24 @@ from __future__ import annotations
 
 import importlib
 
-__version__ = "0.1.0"
+from ._version import __version__  # noqa: F401  (wmrctl.__version__)
 
 # public name -> module that defines it (relative to this package)
 _EXPORTS = {
     # scenario files (NumPy only)
     "Scenario": ".scenario",
     "ScenarioError": ".scenario",
-    "load_scenario": ".scenario",
-    "parse_scenario": ".scenario",
+    "load_scenario": ".controllers.scenarios",
+    "parse_scenario": ".controllers.scenarios",
     "scenario_to_toml": ".scenario",
     "with_overrides": ".scenario",
     # the controller interface and the registry (NumPy only)
     "Controller": ".controllers.spec",
     "Linearization": ".controllers.spec",
     "Tunable": ".controllers.spec",
-    "PluginError": ".registry",
-    "UnknownControllerError": ".registry",
-    "UserCodeError": ".registry",
+    "PluginError": ".controller_errors",
+    "UnknownControllerError": ".controller_errors",
+    "UserCodeError": ".controller_errors",
     "controller_names": ".registry",
     "default_controllers": ".registry",
     "get_controller": ".registry",

@@ -17,8 +17,9 @@ Three ways in:
 * A plain file or module, from the command line: ``wmrctl --plugin my_law.py compare ...``
   (:func:`load_plugin`).
 
-This module is a leaf: it imports nothing of wmrctl at import time, so that the scenario schema
-(which lays out one TOML section per registered controller) and the controllers can both use it.
+The registry sits with the controllers, above the scenario: it imports the controllers'
+interface and the built-ins, which import nothing of it (its errors are
+:mod:`wmrctl.controller_errors`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ import importlib
 import importlib.util
 import sys
 from pathlib import Path
+
+from .controller_errors import PluginError, UnknownControllerError, UserCodeError
+from .scenario.suggest import suggest
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -42,7 +46,6 @@ __all__ = [
     "get_controller",
     "load_plugin",
     "register_controller",
-    "suggest",
     "unregister_controller",
 ]
 
@@ -54,77 +57,14 @@ _STATE = {"builtins": False, "entry_points": False}
 _BUILTINS: dict = {}  # name -> the built-in controller object (a replacement warns)
 
 
-class UnknownControllerError(ValueError):
-    """A controller name that is not registered; the message names the registered ones."""
-
-
-class PluginError(ValueError):
-    """A plug-in that cannot be loaded, or a controller that breaks the contract."""
-
-
-class UserCodeError(RuntimeError):
-    """A controller's own code failed while it ran: its law, update, setup or initial state.
-
-    Raised by the guarded calls of :mod:`wmrctl.controllers.guarded` (every engine calls the
-    controller through them) when the code raises (``SystemExit`` and a ``KeyboardInterrupt``
-    of its own included) or returns what the contract forbids, at any sample. The message is one
-    line naming the controller, the run(s), the sample time, what failed and where in the
-    user's file; ``traceback`` keeps the full traceback text for ``wmrctl --debug`` (text, so
-    that the error crosses a process boundary intact).
-
-    Parameters
-    ----------
-    controller : str
-        The controller's name.
-    what : str
-        Which function and what went wrong (``"law raised ZeroDivisionError: ..."``).
-    t : float, optional
-        Sample time [s] (None: not at a sample, e.g. ``setup``).
-    where : str, optional
-        ``file:line`` of the user's code, when known.
-    traceback : str, optional
-        The formatted traceback.
-    runs : str, optional
-        Which runs (``"run 0"``, ``"runs 0-999"``); set by the execution layer from the task.
-    raised : str, optional
-        Name of the exception the code raised; empty when it returned what the contract forbids.
-    """
-
-    def __init__(self, controller, what, t=None, where="", traceback="", runs="", raised=""):
-        self.controller, self.what, self.t = controller, what, t
-        self.where, self.traceback, self.runs = where, traceback, runs
-        self.raised = raised
-        super().__init__(self._message())
-
-    def _message(self):
-        head = f"controller {self.controller!r}"
-        if self.runs:
-            head += f", {self.runs}"
-        if self.t is not None:
-            head += f", t = {self.t:.6g} s"
-        tail = f" ({self.where})" if self.where else ""
-        return f"{head}: {self.what}{tail}"
-
-    def in_task(self, label):
-        """This error with the runs of the task ``label`` (``"<controller> runs 0-999"``)."""
-        prefix = f"{self.controller} "
-        if not self.runs and label.startswith(prefix):
-            self.runs = label[len(prefix) :]
-            self.args = (self._message(),)
-        return self
-
-    def __reduce__(self):
-        fields = (self.controller, self.what, self.t, self.where, self.traceback, self.runs)
-        return (type(self), (*fields, self.raised))
-
-
 def _ensure_loaded():
     # The built-ins first (their order is the default order of tables and figures), then any
-    # installed third-party package's controllers. Imported here, not at the top, because the
-    # controllers import the scenario schema, which imports this module.
+    # installed third-party package's controllers. Imported at first use, not at the top, so
+    # that importing the registry stays light (the built-ins import their laws' modules).
     if not _STATE["builtins"]:
         _STATE["builtins"] = True
-        importlib.import_module("wmrctl.controllers.builtin")
+        for spec in importlib.import_module("wmrctl.controllers.builtin").BUILTINS:
+            register_controller(spec)
         _BUILTINS.update(_REGISTRY)
     if not _STATE["entry_points"]:
         _STATE["entry_points"] = True
@@ -223,7 +163,8 @@ def register_controller(spec, *, replace=False):
             f"({old.label}); results named {spec.name!r} are now the plug-in's",
             stacklevel=2,
         )
-    if spec.section in STATIC_SECTIONS or spec.section == "name":
+    # "name" is the file's top-level key; the others are attributes of every Scenario.
+    if spec.section in STATIC_SECTIONS or spec.section in ("name", "gains", "controllers", "sections"):
         raise PluginError(
             f"controller {spec.name!r}: section [{spec.section}] is a built-in scenario section"
         )
@@ -250,23 +191,6 @@ def unregister_controller(name):
     if name not in _REGISTRY:
         raise UnknownControllerError(_unknown(name))
     del _REGISTRY[name]
-
-
-def suggest(name, choices):
-    """``"; did you mean 'x'?"`` for the choice closest to ``name`` (case and typos), or "".
-
-    For every "unknown name" message: controllers, sections, keys, kinds.
-    """
-    import difflib
-
-    choices = [str(c) for c in choices]
-    text = str(name)
-    same_case = [c for c in choices if c.lower() == text.lower()]
-    if same_case:
-        return f"; did you mean {same_case[0]!r}?"
-    lowered = {c.lower(): c for c in choices}
-    close = difflib.get_close_matches(text.lower(), list(lowered), n=1, cutoff=0.7)
-    return f"; did you mean {lowered[close[0]]!r}?" if close else ""
 
 
 def _unknown(name):

@@ -1,7 +1,7 @@
 """Sphinx extension: write the scenario reference and the controller pages from wmrctl itself.
 
 The pages are generated at every build (``builder-inited``) from the scenario schema
-(:data:`wmrctl.scenario.model.SECTIONS`, the ``key(...)`` metadata: unit, description, checks,
+(:data:`wmrctl.controllers.scenarios.SECTIONS`, the ``key(...)`` metadata: unit, description, checks,
 choices) and from the controller registry, so they cannot drift from the code. They are committed
 too (``docs/generated/``), so that the manual's links resolve on GitHub; ``tests/test_links.py``
 checks that the committed pages are current, and ``python docs/_ext/wmrctl_reference.py``
@@ -63,7 +63,7 @@ def _type_text(hint: Any) -> str:
 
 def sections() -> list[tuple[str, str, type]]:
     """Every (section, kind, dataclass) of a scenario file, in file order (kind "" if none)."""
-    from wmrctl.scenario.model import SECTIONS
+    from wmrctl.controllers.scenarios import SECTIONS
 
     out = []
     for name, spec in SECTIONS.items():

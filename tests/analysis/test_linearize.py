@@ -14,6 +14,7 @@ from wmrctl.analysis import studies
 from wmrctl.analysis.stability import stability_boundary
 from wmrctl.controllers import Controller
 from wmrctl.controllers.fuzzy import make_flcs
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.core.trajectory import make_reference
 from wmrctl.registry import (
     controller_names,
@@ -21,7 +22,7 @@ from wmrctl.registry import (
     register_controller,
     unregister_controller,
 )
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 from wmrctl.scenario.schema import Section, key
 from wmrctl.systems import stability as S
 

@@ -19,10 +19,11 @@ from wmrctl.analysis.montecarlo import (
     summary_table,
 )
 from wmrctl.cli import main as cli
+from wmrctl.controllers.scenarios import parse_scenario
 from wmrctl.controllers.spec import Controller
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
 from wmrctl.registry import register_controller, unregister_controller
-from wmrctl.scenario import MonteCarlo, ScenarioError, parse_scenario, scenario_to_toml
+from wmrctl.scenario import MonteCarlo, ScenarioError, scenario_to_toml
 from wmrctl.scenario.schema import Section, _ge, key
 
 FILES = ("runs.csv", "summary.csv", "distributions.png", "scenario.toml")

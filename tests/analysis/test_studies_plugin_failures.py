@@ -14,12 +14,13 @@ import pytest
 from wmrctl.analysis import linearize as L
 from wmrctl.cli.common import EXIT_BAD_INPUT, EXIT_USER_CODE
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.registry import (
     PluginError,
     UserCodeError,
     get_controller,
 )
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 from wmrctl.systems import stability as S
 
 from ..helpers import one_line_error, plugin_registered

@@ -17,9 +17,10 @@ from wmrctl.analysis.tuning import (
     tune,
 )
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import load_scenario, parse_scenario
 from wmrctl.controllers.spec import Controller, Tunable
 from wmrctl.registry import default_controllers, register_controller, unregister_controller
-from wmrctl.scenario import load_scenario, parse_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 from wmrctl.scenario.schema import Pair, Section, _ge, key
 
 PAIR = default_controllers()

@@ -8,9 +8,9 @@ import pandas as pd
 import pytest
 
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import parse_scenario
 from wmrctl.core.metrics import COLUMNS
 from wmrctl.engines.simulate import TIMESERIES_COLUMNS
-from wmrctl.scenario import parse_scenario
 
 from ..helpers import one_line_error
 
@@ -338,8 +338,8 @@ def test_public_names_of_the_package():
     import wmrctl
     from wmrctl import registry
     from wmrctl.controllers import spec
+    from wmrctl.controllers.scenarios import load_scenario
     from wmrctl.engines import simulate as sim
-    from wmrctl.scenario import load_scenario
 
     for name in wmrctl.__all__:
         assert getattr(wmrctl, name) is not None, name

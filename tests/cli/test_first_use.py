@@ -56,7 +56,8 @@ def test_scenario_output_does_not_claim_it_was_run(capsys, argv):
 def test_run_folders_keep_the_as_run_header():
     """The scenario.toml beside a run's results keeps its "as run" first line (committed reports
     stay byte-identical)."""
-    from wmrctl.scenario import load_scenario, scenario_to_toml
+    from wmrctl.controllers.scenarios import load_scenario
+    from wmrctl.scenario import scenario_to_toml
 
     assert scenario_to_toml(load_scenario()).startswith("# wmrctl scenario (as run).")
 

@@ -23,9 +23,10 @@ import scipy.linalg
 import wmrctl
 from wmrctl.cli import common
 from wmrctl.cli import main as cli
+from wmrctl.controllers.scenarios import load_scenario, parse_scenario
 from wmrctl.engines.checks import INTEGRATION_TOLERANCE, integration_error, preflight
 from wmrctl.output import MARKER, OutputError, staged_folder
-from wmrctl.scenario import ScenarioError, load_scenario, parse_scenario, with_overrides
+from wmrctl.scenario import ScenarioError, with_overrides
 from wmrctl.systems.stability import RHO_TOLERANCE, error_map, sampled_stability
 
 from ..helpers import default_sigint

@@ -16,9 +16,10 @@ import pandas as pd
 import pytest
 
 import wmrctl
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.core.trajectory import make_reference
 from wmrctl.engines.checks import INTEGRATION_TOLERANCE
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 
 NOMINAL = {"plant.uncertainty": 0.0, "disturbance": {"kind": "none"}}
 

@@ -19,13 +19,13 @@ import pytest
 import wmrctl
 from wmrctl.analysis.montecarlo import run_study, sample_cases
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import parse_scenario
 from wmrctl.core.sensor import PoseNoise, make_sensor, standard_normal
 from wmrctl.engines.batch import batch_keys, case_scenario, run_batch
 from wmrctl.scenario import (
     NoSensorConfig,
     PoseNoiseConfig,
     ScenarioError,
-    parse_scenario,
     scenario_to_toml,
     with_overrides,
 )

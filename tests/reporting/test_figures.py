@@ -9,9 +9,10 @@ Runs are short (a few seconds of simulated time) and made once per module.
 import numpy as np
 import pytest
 
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.engines.simulate import simulate
 from wmrctl.registry import controller_names
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 
 from ..figure_checks import equal_aspect, inside_figure, made_outside_pyplot, tick_labels
 

@@ -17,6 +17,7 @@ from PIL import Image
 
 from wmrctl.cli.main import main
 from wmrctl.controllers import Controller
+from wmrctl.controllers.scenarios import SECTIONS, load_scenario
 from wmrctl.core.metrics import trapezoid
 from wmrctl.engines.simulate import SimulationResult, simulate
 from wmrctl.registry import (
@@ -26,7 +27,7 @@ from wmrctl.registry import (
     unregister_controller,
 )
 from wmrctl.reporting import figures, plots, report
-from wmrctl.scenario import SECTIONS, Section, key, load_scenario, with_overrides
+from wmrctl.scenario import Section, key, with_overrides
 
 REPORTS = Path(__file__).resolve().parents[2] / "reports"
 STUDY_FILES = {
@@ -315,7 +316,8 @@ import matplotlib
 before = matplotlib.get_backend()
 from wmrctl.reporting import animation, figures, plots, report
 from wmrctl.engines.simulate import simulate
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
+from wmrctl.controllers.scenarios import load_scenario
 sc = with_overrides(load_scenario(), {{"simulation.duration": 0.5}})
 runs = [simulate(sc, "backstepping", engine="direct")]
 plots.save(plots.path_figure(runs), r"{tmp_path / "p.png"}")

@@ -13,10 +13,10 @@ import pandas as pd
 import pytest
 
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.registry import paper_roles
 from wmrctl.reporting import bench_claims as bc
 from wmrctl.reporting import report
-from wmrctl.scenario import load_scenario
 
 from ..bench.test_bench import TINY
 

@@ -11,10 +11,11 @@ import re
 import pytest
 
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.engines.simulate import simulate
 from wmrctl.registry import paper_roles
 from wmrctl.reporting import report, text
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 
 # A scenario name is at most 200 characters.
 HOSTILE = (

@@ -11,10 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from wmrctl import scenario as sc
+from wmrctl.controllers.scenarios import SECTIONS, load_scenario, parse_scenario, scenario_from_dict
 from wmrctl.scenario import (
     DISTURBANCE_KINDS,
     REFERENCE_KINDS,
-    SECTIONS,
     CircleConfig,
     LemniscateConfig,
     NoiseConfig,
@@ -23,9 +23,6 @@ from wmrctl.scenario import (
     Simulation,
     SinusoidConfig,
     WaypointsConfig,
-    load_scenario,
-    parse_scenario,
-    scenario_from_dict,
     scenario_to_toml,
     with_overrides,
 )
@@ -457,7 +454,7 @@ def _full_rebuild(scenario, overrides):
             data[name].pop(k, None)
         else:
             data[name][k] = value
-    return sc.scenario_from_dict(data, "<overrides>")
+    return scenario_from_dict(data, "<overrides>")
 
 
 @pytest.mark.parametrize(

@@ -480,7 +480,7 @@ def state_labels(controller, scenario=None):
     """States of the linearised error-space loop: e, then the controller's linear states."""
     spec = get_controller(controller)
     if spec.linearization is not None:
-        from ..scenario import load_scenario
+        from ..controllers.scenarios import load_scenario
 
         sc = scenario or load_scenario()
         states = controller_model(sc, spec, [0.0]).states

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..analysis.tuning import Objective
 from ..registry import get_controller
 from ..reporting.text import markdown

@@ -27,7 +27,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..scenario import ScenarioError, scenario_from_dict
+from ..controllers.scenarios import scenario_from_dict
+from ..scenario import ScenarioError
 
 __all__ = [
     "DEFAULT_SUITE",

@@ -105,7 +105,7 @@ def version() -> str:
     try:
         return dist_version("wmrctl")
     except PackageNotFoundError:  # run from a source tree that was never installed
-        from .. import __version__
+        from .._version import __version__
 
         return __version__
 
@@ -339,8 +339,8 @@ def controller(args, required=False):
 
 def load(path):
     """The scenario of ``path`` (None: the built-in one), preflighted (a one-line error if bad)."""
+    from ..controllers.scenarios import load_scenario
     from ..engines.checks import preflight
-    from ..scenario import load_scenario
 
     scenario = load_scenario(path)
     # A reference that is not finite is bad input: say so, naming the file, before any run.

@@ -71,7 +71,7 @@ def overrides(args):
         if value is None:
             continue
         if value not in kinds[option]:
-            from ..registry import suggest
+            from ..scenario.suggest import suggest
 
             valid = ", ".join(kinds[option])
             raise common.CommandError(
@@ -103,8 +103,8 @@ def cmd_scenario(sub):
         if not changes:
             sys.stdout.write(scenario_to_toml(common.load(args.scenario), header=HEADER))
             return common.EXIT_OK
+        from ..controllers.scenarios import load_scenario
         from ..engines.checks import preflight
-        from ..scenario import load_scenario
 
         scenario = load_scenario(args.scenario)
         # with_overrides starts a section whose kind changes from the new kind's defaults, and

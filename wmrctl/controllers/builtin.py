@@ -1,6 +1,5 @@
-"""Registers the built-in controllers, exactly as a user's plug-in registers itself."""
+"""The built-in controllers, which the registry registers as it registers a user's plug-in."""
 
-from ..registry import register_controller
 from . import backstepping, fuzzy, integral_backstepping, linear, lqr, pure_pursuit
 
 #: The paper's comparison: its proposed controller and the baseline it compares against. The
@@ -8,7 +7,9 @@ from . import backstepping, fuzzy, integral_backstepping, linear, lqr, pure_purs
 #: about these two roles); every other registered controller is shown beside them on request.
 PAPER_PAIR = (fuzzy.CONTROLLER.name, backstepping.CONTROLLER.name)
 
-# Registration order is the default order of tables, legends and `--controllers all`: the
-# paper's pair first.
-for _module in (fuzzy, backstepping, linear, pure_pursuit, lqr, integral_backstepping):
-    register_controller(_module.CONTROLLER)
+#: The built-ins in registration order, the default order of tables, legends and
+#: ``--controllers all``: the paper's pair first. A list, not registrations, so that this module
+#: imports nothing of the registry (:func:`wmrctl.registry.controllers` registers them).
+BUILTINS = tuple(
+    m.CONTROLLER for m in (fuzzy, backstepping, linear, pure_pursuit, lqr, integral_backstepping)
+)

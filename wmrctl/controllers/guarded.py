@@ -23,8 +23,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from ..controller_errors import UserCodeError
 from ..core.exceptions import DivergedError, SignalInterrupt
-from ..registry import UserCodeError
 
 __all__ = [
     "DOCS",

@@ -47,9 +47,9 @@ from typing import Any
 
 import numpy as np
 
+from ..controller_errors import PluginError, UserCodeError
 from ..core.posture import posture_error
 from ..core.sensor import SENSOR_SIGNALS
-from ..registry import PluginError, UserCodeError
 from .guarded import (
     DOCS,
     call_initial_state,

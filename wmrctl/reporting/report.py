@@ -59,9 +59,10 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers import fuzzy as paper_controller
+from ..controllers.scenarios import SECTIONS
 from ..engines.simulate import metrics_table
 from ..registry import get_controller, paper_roles
-from ..scenario import SECTIONS, scenario_to_toml, with_overrides
+from ..scenario import scenario_to_toml, with_overrides
 from . import figures, plots
 from .text import markdown, table_cell
 

@@ -12,7 +12,7 @@ Layout of a file (every section and every key is optional; omitted ones take the
     [reference]    kind = "lemniscate" | "circle" | "line" | "waypoints", then that kind's keys
     [plant]        model, uncertainty
     [disturbance]  kind = "none" | "sinusoid" | "step" | "noise", then that kind's keys
-    [<controller>] one section per registered controller: [fuzzy], [backstepping], ...
+    [<controller>] one section per controller it is given: [fuzzy], [backstepping], ...
     [sensor]       kind = "none" | "noise" (position_rms, heading_rms, seed): the measured pose
     [robot]        v_max, w_max
     [metrics]      band, steady_fraction
@@ -22,6 +22,11 @@ Layout of a file (every section and every key is optional; omitted ones take the
 Modules: :mod:`~wmrctl.scenario.schema` (the key/section machinery and errors),
 :mod:`~wmrctl.scenario.sections` (the scenario's own sections), :mod:`~wmrctl.scenario.model`
 (:class:`Scenario`) and :mod:`~wmrctl.scenario.io` (reading, writing, overrides).
+
+The scenario reads no registry: it is given the controllers whose sections it has (a
+:class:`ControllerCatalogue`, the ``controllers`` argument of the readers); the readers with the
+registered controllers' sections, what ``wmrctl.load_scenario`` and the command line use, are
+:mod:`wmrctl.controllers.scenarios`, in the controllers' layer above this one.
 """
 
 from .io import (
@@ -32,7 +37,7 @@ from .io import (
     scenario_to_toml,
     with_overrides,
 )
-from .model import SECTIONS, STATIC_SECTIONS, ControllerSections, Scenario
+from .model import STATIC_SECTIONS, ControllerCatalogue, ControllerSections, Scenario, Sections
 from .schema import Pair, Quad, ScenarioError, Section, Triple, key, section
 from .sections import (
     DISTURBANCE_KINDS,
@@ -73,9 +78,9 @@ __all__ = [
     "PLANT_MODELS",
     "REFERENCE_KINDS",
     "SENSOR_KINDS",
-    "SECTIONS",
     "STATIC_SECTIONS",
     "CircleConfig",
+    "ControllerCatalogue",
     "ControllerSections",
     "Disturbance",
     "LemniscateConfig",
@@ -95,6 +100,7 @@ __all__ = [
     "Scenario",
     "ScenarioError",
     "Section",
+    "Sections",
     "Sensor",
     "Simulation",
     "SinusoidConfig",

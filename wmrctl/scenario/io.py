@@ -8,9 +8,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..registry import suggest
-from .model import SECTIONS, STATIC_SECTIONS, Scenario, _SectionSpec
+from .model import STATIC_SECTIONS, ControllerCatalogue, Scenario, Sections, _SectionSpec
 from .schema import ScenarioError, _choices, _got, _toml_value
+from .suggest import suggest
 
 _BUILTIN_FILE = "paper.toml"
 
@@ -57,7 +57,20 @@ def _default_name(source: str) -> str:
     return stem or "unnamed"
 
 
-def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
+def _catalogue(controllers: Any) -> ControllerCatalogue:
+    if isinstance(controllers, ControllerCatalogue):
+        return controllers
+    if isinstance(controllers, Mapping):
+        return ControllerCatalogue(controllers)
+    raise TypeError(
+        "controllers: expected a ControllerCatalogue or a mapping section -> section class, "
+        f"got {type(controllers).__name__}"
+    )
+
+
+def scenario_from_dict(
+    data: Mapping[str, Any], source: str = "<dict>", *, controllers: Any
+) -> Scenario:
     """Build and validate a scenario from the nested dict of a parsed TOML file.
 
     Parameters
@@ -68,6 +81,9 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         ``"unnamed"``.
     source : str
         Where the data came from, used in error messages.
+    controllers : ControllerCatalogue or mapping
+        The controllers whose sections the scenario has (section name -> section class); the
+        registered controllers' with :func:`wmrctl.controllers.scenarios.scenario_from_dict`.
 
     Returns
     -------
@@ -78,15 +94,17 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     ScenarioError
         On any unknown section or key, wrong type or out-of-domain value.
     """
+    catalogue = _catalogue(controllers)
+    known = Sections(catalogue)
     try:
         if not isinstance(data, Mapping):
             raise ScenarioError(f"expected a table at the top level, {_got(data)}")
         for k, v in data.items():
-            if k != "name" and k not in SECTIONS:
-                expected = ", ".join(SECTIONS)
+            if k != "name" and k not in known:
+                expected = ", ".join(known)
                 if isinstance(v, Mapping):
                     # A controller's section exists only once its plug-in is loaded.
-                    hint = suggest(k, SECTIONS) or (
+                    hint = suggest(k, known) or (
                         "; a plug-in controller may define it: load it with --plugin FILE.py"
                     )
                     raise ScenarioError(
@@ -97,17 +115,18 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
                 )
         sections = {
             name: _build_section(name, spec, data[name])
-            for name, spec in SECTIONS.items()
+            for name, spec in known.items()
             if name in data
         }
         own = {k: v for k, v in sections.items() if k in STATIC_SECTIONS}
         gains = {k: v for k, v in sections.items() if k not in STATIC_SECTIONS}
-        return Scenario(name=data.get("name", _default_name(source)), gains=gains, **own)
+        name = data.get("name", _default_name(source))
+        return Scenario(name=name, gains=gains, controllers=catalogue, **own)
     except ScenarioError as err:
         raise err.located(source) from None
 
 
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+def parse_scenario(text: str, source: str = "<string>", *, controllers: Any) -> Scenario:
     """Parse and validate a scenario from TOML text.
 
     Parameters
@@ -116,6 +135,8 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         TOML document.
     source : str
         Name used in error messages (normally the file name).
+    controllers : ControllerCatalogue or mapping
+        The controllers whose sections the scenario has (:func:`scenario_from_dict`).
 
     Returns
     -------
@@ -135,16 +156,19 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     except RecursionError:
         # tomllib parses nested arrays and inline tables recursively.
         raise ScenarioError("invalid TOML: values nested too deeply", source=source) from None
-    return scenario_from_dict(data, source)
+    return scenario_from_dict(data, source, controllers=controllers)
 
 
-def load_scenario(path: str | Path | None = None) -> Scenario:
+def load_scenario(path: str | Path | None = None, *, controllers: Any) -> Scenario:
     """Load a scenario file, or the built-in paper scenario.
 
     Parameters
     ----------
     path : str or path-like, optional
         TOML file. When omitted, ``wmrctl/data/paper.toml`` (the paper's lemniscate scenario).
+    controllers : ControllerCatalogue or mapping
+        The controllers whose sections the scenario has (:func:`scenario_from_dict`); the
+        registered controllers' with :func:`wmrctl.load_scenario`.
 
     Returns
     -------
@@ -170,7 +194,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         raise ScenarioError(f"invalid TOML: not UTF-8 ({err.reason})", source=source) from None
-    return parse_scenario(text, source)
+    return parse_scenario(text, source, controllers=controllers)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -191,7 +215,7 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     Tuples stay tuples; the dict is a fresh copy that the caller may modify.
     """
     out: dict[str, Any] = {"name": scenario.name}
-    for name in SECTIONS:
+    for name in scenario.sections:
         out[name] = _section_to_dict(getattr(scenario, name))
     return out
 
@@ -240,7 +264,7 @@ def scenario_to_toml(scenario: Scenario, header: str = AS_RUN_HEADER) -> str:
         header,
         f"name = {_toml_value(scenario.name)}  # scenario name",
     ]
-    for name, spec in SECTIONS.items():
+    for name, spec in scenario.sections.items():
         obj = getattr(scenario, name)
         lines += ["", f"# {_first_line(type(obj))}", f"[{name}]"]
         for f in dataclasses.fields(obj):
@@ -265,10 +289,10 @@ def scenario_to_toml(scenario: Scenario, header: str = AS_RUN_HEADER) -> str:
 # Overrides
 
 
-def _section_key(dotted) -> bool:
+def _section_key(dotted, sections) -> bool:
     """Whether ``dotted`` is a ``<section>.<key>`` override of a known section."""
     parts = str(dotted).split(".")
-    return len(parts) == 2 and parts[0] in SECTIONS
+    return len(parts) == 2 and parts[0] in sections
 
 
 def _set_key(tables, name, k, value) -> None:
@@ -292,11 +316,12 @@ def _with_keys(scenario: Scenario, ordered, source: str) -> Scenario:
             tables[name] = _section_to_dict(getattr(scenario, name))
         _set_key(tables, name, k, value)
     try:
-        built = {name: _build_section(name, SECTIONS[name], t) for name, t in tables.items()}
+        sections = scenario.sections
+        built = {name: _build_section(name, sections[name], t) for name, t in tables.items()}
         own = {name: built.get(name, getattr(scenario, name)) for name in STATIC_SECTIONS}
         gains = {**scenario.gains, **{k: v for k, v in built.items() if k not in STATIC_SECTIONS}}
         # Scenario() repeats the checks across sections (e.g. [mujoco] timestep against dt).
-        return Scenario(name=scenario.name, gains=gains, **own)
+        return Scenario(name=scenario.name, gains=gains, controllers=scenario.controllers, **own)
     except ScenarioError as err:
         raise err.located(source) from None
 
@@ -329,28 +354,29 @@ def with_overrides(
     """
     # Apply kind changes first so that the other keys of that section land on the new kind.
     ordered = sorted(overrides.items(), key=lambda kv: not str(kv[0]).endswith(".kind"))
-    if all(_section_key(dotted) for dotted, _ in ordered):
+    known = scenario.sections
+    if all(_section_key(dotted, known) for dotted, _ in ordered):
         return _with_keys(scenario, ordered, source)
     data = scenario_to_dict(scenario)
     for dotted, value in ordered:
         parts = str(dotted).split(".")
         if len(parts) == 1:
             name = parts[0]
-            if name != "name" and name in SECTIONS and not isinstance(value, Mapping):
+            if name != "name" and name in known and not isinstance(value, Mapping):
                 raise ScenarioError(
                     f"expected a table [{name}], {_got(value)}", source=source, key=name
                 )
             data[name] = dict(value) if isinstance(value, Mapping) else value
             continue
-        if len(parts) != 2 or parts[0] not in SECTIONS:
-            expected = ", ".join(SECTIONS)
+        if len(parts) != 2 or parts[0] not in known:
+            expected = ", ".join(known)
             raise ScenarioError(
                 f"override key must be 'name', '<section>' or '<section>.<key>' with a section "
-                f"of: {expected}{suggest(parts[0], SECTIONS)}",
+                f"of: {expected}{suggest(parts[0], known)}",
                 source=source,
                 key=str(dotted),
             )
         name, k = parts
         data.setdefault(name, {})
         _set_key(data, name, k, value)
-    return scenario_from_dict(data, source)
+    return scenario_from_dict(data, source, controllers=scenario.controllers)

@@ -37,10 +37,12 @@ from .sections import (
 class Scenario:
     """A complete, validated scenario. Each field after `name` is one TOML section.
 
-    The fields are the scenario's own sections; ``gains`` holds one section per registered
-    controller (:mod:`wmrctl.registry`), keyed by the controller's section name, each also
-    readable as an attribute (``scenario.fuzzy``, ``scenario.backstepping``, ...).
-    :data:`SECTIONS` lists both, in file order.
+    The fields are the scenario's own sections; ``gains`` holds one section per controller of
+    ``controllers`` (the :class:`ControllerCatalogue` the scenario is given: the registered
+    controllers' when it is read by :func:`wmrctl.load_scenario`), keyed by the controller's
+    section name, each also readable as an attribute (``scenario.fuzzy``, ...).
+    :attr:`sections` lists both, in file order. The scenario reads no registry: what its
+    controllers are is what it was given.
     """
 
     name: str
@@ -58,6 +60,9 @@ class Scenario:
     mujoco: MujocoConfig = section(MujocoConfig)
     montecarlo: MonteCarlo = section(MonteCarlo)
     gains: Mapping[str, Any] = field(default_factory=dict)
+    controllers: ControllerCatalogue = field(
+        default_factory=lambda: ControllerCatalogue(), compare=False, repr=False
+    )
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -74,7 +79,9 @@ class Scenario:
             raise ScenarioError(
                 f"must be at most {MAX_NAME_LENGTH} characters, got {len(self.name)}", key="name"
             )
-        object.__setattr__(self, "gains", _controller_sections(self.gains))
+        if not isinstance(self.controllers, ControllerCatalogue):
+            object.__setattr__(self, "controllers", ControllerCatalogue(self.controllers))
+        object.__setattr__(self, "gains", _controller_sections(self.gains, self.controllers))
         for name, spec in STATIC_SECTIONS.items():
             value = getattr(self, name)
             allowed = tuple(spec.kinds.values()) if spec.kinds else (spec.cls,)
@@ -96,27 +103,31 @@ class Scenario:
 
     def __getattr__(self, name: str) -> Any:
         # Only called when normal lookup fails: a controller's section by its name.
-        if name.startswith("_") or name == "gains":
+        if name.startswith("_") or name in ("gains", "controllers"):
             raise AttributeError(name)
         gains = self.__dict__.get("gains")
         if gains is not None and name in gains:
             return gains[name]
-        spec = _controller_by_section().get(name)
-        if spec is not None:
-            return spec.config()
+        catalogue = self.__dict__.get("controllers")
+        config = catalogue.sections().get(name) if catalogue is not None else None
+        if config is not None:
+            return config()
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def controller_config(self, controller: Any) -> Any:
         """The section of ``controller`` (a name or a Controller): its gains in this scenario.
 
-        A scenario made before the controller was registered has no such section stored; its
-        defaults apply.
+        ``controller`` is resolved by the scenario's :attr:`controllers`. A scenario made before
+        the controller was registered has no such section stored; its defaults apply.
         """
-        from ..registry import get_controller
+        section_name, config = self.controllers.config_of(controller)
+        stored = self.gains.get(section_name)
+        return stored if stored is not None else config()
 
-        spec = get_controller(controller)
-        stored = self.gains.get(spec.section)
-        return stored if stored is not None else spec.config()
+    @property
+    def sections(self) -> Mapping[str, _SectionSpec]:
+        """Every section of this scenario, in file order: its own and its controllers'."""
+        return Sections(self.controllers)
 
     @property
     def n_samples(self) -> int:
@@ -151,10 +162,46 @@ MAX_NAME_LENGTH = 200
 _CONTROLLERS_AFTER = "disturbance"
 
 
-def _controller_by_section() -> dict[str, Any]:
-    from ..registry import controllers
+class ControllerCatalogue:
+    """The controllers' sections a scenario is given: section name -> section class, in order.
 
-    return {spec.section: spec for spec in controllers()}
+    The scenario layer knows no registry: whoever builds a scenario passes the catalogue of its
+    controllers. This one is fixed (a mapping, e.g. ``{"fuzzy": FuzzyConfig}``); the registered
+    controllers' catalogue, which follows the registry, is
+    :data:`wmrctl.controllers.scenarios.REGISTERED`.
+
+    Parameters
+    ----------
+    sections : mapping, optional
+        Section name -> section class (a frozen dataclass deriving from
+        :class:`~wmrctl.scenario.Section`), in file order.
+    """
+
+    def __init__(self, sections: Mapping[str, type] | None = None) -> None:
+        self._sections = dict(sections or {})
+
+    def sections(self) -> dict[str, type]:
+        """Section name -> section class of every controller, in file order."""
+        return dict(self._sections)
+
+    def config_of(self, controller: Any) -> tuple[str, type]:
+        """``(section name, section class)`` of ``controller``: a section name here, or an
+        object with ``section`` and ``config`` (a :class:`~wmrctl.controllers.Controller`).
+
+        Raises
+        ------
+        KeyError
+            For a name that is not a section of this catalogue.
+        """
+        if isinstance(controller, str):
+            if controller not in self._sections:
+                known = ", ".join(self._sections) or "none"
+                raise KeyError(f"unknown controller section {controller!r} (sections: {known})")
+            return controller, self._sections[controller]
+        return controller.section, controller.config
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self._sections!r})"
 
 
 class ControllerSections(Mapping):
@@ -184,44 +231,55 @@ class ControllerSections(Mapping):
         return f"ControllerSections({self._items!r})"
 
 
-def _controller_sections(given: Mapping[str, Any]) -> ControllerSections:
-    """Every registered controller's section (defaults where not given), in registry order."""
-    by_section = _controller_by_section()
+def _controller_sections(
+    given: Mapping[str, Any], catalogue: ControllerCatalogue
+) -> ControllerSections:
+    """Every section of the catalogue's controllers (defaults where not given), in its order."""
+    by_section = catalogue.sections()
     if not isinstance(given, Mapping):
         raise ScenarioError(f"expected a table of controller sections, {_got(given)}", key="gains")
     for name, value in given.items():
-        spec = by_section.get(name)
-        if spec is None:
+        config = by_section.get(name)
+        if config is None:
             known = ", ".join(by_section) or "none"
             raise ScenarioError(
                 f"not the section of a registered controller (controllers' sections: {known})",
                 key=str(name),
                 owner="Scenario",
             )
-        if not isinstance(value, spec.config):
+        if not isinstance(value, config):
             raise ScenarioError(
-                f"expected {spec.config.__name__}, got {type(value).__name__}",
+                f"expected {config.__name__}, got {type(value).__name__}",
                 key=name,
                 owner="Scenario",
             )
     return ControllerSections(
-        {name: given.get(name) or spec.config() for name, spec in by_section.items()}
+        {name: given.get(name) or config() for name, config in by_section.items()}
     )
 
 
-class _Sections(Mapping):
+class Sections(Mapping):
     """Every section of a scenario file, in file order: the scenario's own and the controllers'.
 
-    Resolved at each use, so that a controller registered later has its section here too.
+    Resolved from ``controllers`` at each use, so that a catalogue that grows (the registered
+    controllers') has every section here.
+
+    Parameters
+    ----------
+    controllers : ControllerCatalogue
+        The controllers whose sections the file has.
     """
+
+    def __init__(self, controllers: ControllerCatalogue) -> None:
+        self.controllers = controllers
 
     def _all(self) -> dict[str, _SectionSpec]:
         out: dict[str, _SectionSpec] = {}
         for name, spec in STATIC_SECTIONS.items():
             out[name] = spec
             if name == _CONTROLLERS_AFTER:
-                for section_name, ctrl in _controller_by_section().items():
-                    out[section_name] = _SectionSpec(ctrl.config, None, "")
+                for section_name, config in self.controllers.sections().items():
+                    out[section_name] = _SectionSpec(config, None, "")
         return out
 
     def __getitem__(self, key: str) -> _SectionSpec:
@@ -234,11 +292,7 @@ class _Sections(Mapping):
         return len(self._all())
 
     def __contains__(self, key: object) -> bool:
-        return key in STATIC_SECTIONS or key in _controller_by_section()
-
-
-#: Sections in file order: name -> spec. A live view: it includes every registered controller.
-SECTIONS: Mapping[str, _SectionSpec] = _Sections()
+        return key in STATIC_SECTIONS or key in self.controllers.sections()
 
 
 # --------------------------------------------------------------------------------------------------
