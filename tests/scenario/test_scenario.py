@@ -492,3 +492,30 @@ def test_section_key_overrides_refuse_as_a_full_rebuild_does(paper, overrides, w
         _full_rebuild(paper, overrides)
     assert str(fast.value) == str(full.value)
     assert words in str(fast.value) and "\n" not in str(fast.value)
+
+
+# --------------------------------------------------------------------------------------------------
+# The scenario is given its controllers' sections
+
+
+def test_a_scenario_has_the_controllers_it_is_given():
+    """The scenario layer's readers take the controllers' sections as an argument and read no
+    registry: with ``{"fuzzy": FuzzyConfig}`` a scenario has the [fuzzy] section only, though
+    every built-in is registered; another controller's section is unknown in a file and in an
+    override, and the scenario round-trips and overrides with what it was given."""
+    from wmrctl.controllers.fuzzy import FuzzyConfig
+    from wmrctl.scenario import io
+
+    given = {"fuzzy": FuzzyConfig}
+    s = io.parse_scenario('name = "x"\n[fuzzy]\nkv = 0.5\n', controllers=given)
+    assert s.fuzzy.kv == 0.5 and list(s.gains) == ["fuzzy"]
+    assert [n for n in s.sections if n not in sc.STATIC_SECTIONS] == ["fuzzy"]
+    with pytest.raises(AttributeError):
+        s.backstepping  # noqa: B018  (registered, but not given)
+    with pytest.raises(ScenarioError, match=r"unknown section \[backstepping\]"):
+        io.parse_scenario("[backstepping]\nkx = 1.0\n", controllers=given)
+    with pytest.raises(ScenarioError, match="backstepping.kx"):
+        with_overrides(s, {"backstepping.kx": 1.0})
+    assert io.parse_scenario(scenario_to_toml(s), controllers=given) == s
+    assert with_overrides(s, {"fuzzy.kv": 2.0}).fuzzy.kv == 2.0
+    assert "[backstepping]" not in scenario_to_toml(s)
