@@ -214,15 +214,14 @@ def _module_name(root, path):
     return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
 
 
-def _resolve(root, base, name, package):
+def _resolve(name, package):
     """The module a (possibly relative) ``name`` imported from ``package`` refers to."""
     level = len(name) - len(name.lstrip("."))
-    if level:
-        pkg = package.split(".")
-        base = pkg[: len(pkg) - level + 1]
-        rest = name[level:]
-        return ".".join([*base, *([rest] if rest else [])])
-    return name
+    if not level:
+        return name
+    pkg = package.split(".")
+    rest = name[level:]
+    return ".".join([*pkg[: len(pkg) - level + 1], *([rest] if rest else [])])
 
 
 def _is_module(root, dotted):
@@ -259,14 +258,14 @@ def import_edges(root):
             if isinstance(node, ast.Import):
                 found |= {a.name for a in node.names}
             elif isinstance(node, ast.ImportFrom):
-                source = _resolve(root, None, "." * node.level + (node.module or ""), package)
+                source = _resolve("." * node.level + (node.module or ""), package)
                 for a in node.names:
                     sub = f"{source}.{a.name}"
                     found.add(sub if _is_module(root, sub) else source)
             elif isinstance(node, ast.Call) and _call_name(node.func) == "import_module":
                 arg = node.args[0] if node.args else None
                 if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
-                    found.add(_resolve(root, None, arg.value, package))
+                    found.add(_resolve(arg.value, package))
                 elif module not in DYNAMIC_IMPORTS:
                     raise AssertionError(
                         f"{module}, line {node.lineno}: import_module of a name that is not a "
@@ -279,7 +278,7 @@ def import_edges(root):
             ):
                 for v in node.value.values:
                     if isinstance(v, ast.Constant) and isinstance(v.value, str):
-                        found.add(_resolve(root, None, v.value, package))
+                        found.add(_resolve(v.value, package))
         edges[module] = {m for m in found if _is_module(root, m) and m != module}
     return edges
 
