@@ -3,7 +3,7 @@
 import argparse
 from pathlib import Path
 
-from wmrctl.controllers.scenarios import load_scenario
+from wmrctl import load_scenario
 
 
 def setup(description, default_out):

@@ -31,8 +31,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 import wmrctl  # noqa: E402
+from wmrctl import load_scenario  # noqa: E402
 from wmrctl.cli import main as cli  # noqa: E402
-from wmrctl.controllers.scenarios import load_scenario  # noqa: E402
 from wmrctl.core.trajectory import make_reference  # noqa: E402
 from wmrctl.registry import default_controllers, resolve_names  # noqa: E402
 from wmrctl.scenario import with_overrides  # noqa: E402

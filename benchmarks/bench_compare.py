@@ -36,8 +36,8 @@ def time_compare(repeat: int) -> list[float]:
 
 
 def time_flc_pair(number: int = 20000) -> float:
+    from wmrctl import load_scenario
     from wmrctl.controllers.fuzzy import make_flcs
-    from wmrctl.controllers.scenarios import load_scenario
 
     flc_v, flc_w = make_flcs(load_scenario().fuzzy)
 
