@@ -1,7 +1,9 @@
 """The scenario's own sections: time grid, reference, plant, disturbance, sensor, limits, ...
 
 The controllers' sections (their gains) are defined by the controllers themselves
-(:mod:`wmrctl.controllers`) and laid out in the scenario by the registry.
+(:mod:`wmrctl.controllers`); a scenario is given them
+(:class:`~wmrctl.scenario.ControllerCatalogue`; the registered controllers' through
+:mod:`wmrctl.controllers.scenarios`).
 
 Extending
 ---------
