@@ -164,7 +164,8 @@ def register_controller(spec, *, replace=False):
             stacklevel=2,
         )
     # "name" is the file's top-level key; the others are attributes of every Scenario.
-    if spec.section in STATIC_SECTIONS or spec.section in ("name", "gains", "controllers", "sections"):
+    reserved = ("name", "gains", "controllers", "sections")
+    if spec.section in STATIC_SECTIONS or spec.section in reserved:
         raise PluginError(
             f"controller {spec.name!r}: section [{spec.section}] is a built-in scenario section"
         )

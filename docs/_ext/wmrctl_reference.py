@@ -1,14 +1,15 @@
 """Sphinx extension: write the scenario reference and the controller pages from wmrctl itself.
 
 The pages are generated at every build (``builder-inited``) from the scenario schema
-(:data:`wmrctl.controllers.scenarios.SECTIONS`, the ``key(...)`` metadata: unit, description, checks,
-choices) and from the controller registry, so they cannot drift from the code. They are committed
-too (``docs/generated/``), so that the manual's links resolve on GitHub; ``tests/test_links.py``
-checks that the committed pages are current, and ``python docs/_ext/wmrctl_reference.py``
-rewrites them. A controller registered by a plug-in before the build (``WMRCTL_DOCS_PLUGINS``, a
-path list) gets its section and its page too (a local build then changes the committed pages).
-:func:`missing_documentation` is the check ``tests/test_docs.py`` runs: a key without a
-description, or a real-valued key without a unit that is not declared dimensionless.
+(:data:`wmrctl.controllers.scenarios.SECTIONS`, the ``key(...)`` metadata: unit, description,
+checks, choices) and from the controller registry, so they cannot drift from the code. They are
+committed too (``docs/generated/``), so that the manual's links resolve on GitHub;
+``tests/test_links.py`` checks that the committed pages are current, and
+``python docs/_ext/wmrctl_reference.py`` rewrites them. A controller registered by a plug-in
+before the build (``WMRCTL_DOCS_PLUGINS``, a path list) gets its section and its page too (a
+local build then changes the committed pages). :func:`missing_documentation` is the check
+``tests/test_docs.py`` runs: a key without a description, or a real-valued key without a unit
+that is not declared dimensionless.
 """
 
 from __future__ import annotations
