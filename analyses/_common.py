@@ -4,7 +4,7 @@ their terminal summary of a study result."""
 import argparse
 from pathlib import Path
 
-from wmrctl.scenario import load_scenario
+from wmrctl import load_scenario
 
 
 def setup(description, default_out):

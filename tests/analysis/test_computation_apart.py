@@ -18,10 +18,11 @@ from PIL import Image
 from wmrctl import with_overrides
 from wmrctl.analysis import montecarlo, sweep, tuning
 from wmrctl.cli import main as cli
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.reporting import montecarlo as mc_report
 from wmrctl.reporting import sweep as sw_report
 from wmrctl.reporting import tuning as tu_report
-from wmrctl.scenario import load_scenario, scenario_to_toml
+from wmrctl.scenario import scenario_to_toml
 
 PACKAGE = Path(__file__).resolve().parents[2] / "wmrctl"
 COMPUTATIONS = ("montecarlo", "sweep", "tuning")

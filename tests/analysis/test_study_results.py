@@ -11,8 +11,9 @@ import pytest
 from matplotlib.figure import Figure
 
 from wmrctl.analysis import studies
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.reporting import studies as written
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 
 
 @pytest.fixture(scope="module")

@@ -18,19 +18,19 @@ import pytest
 
 import wmrctl
 from wmrctl.analysis.montecarlo import run_study, sample_cases
-from wmrctl.analysis.stability import sampled_stability
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import parse_scenario
 from wmrctl.core.sensor import PoseNoise, make_sensor, standard_normal
 from wmrctl.engines.batch import batch_keys, case_scenario, run_batch
 from wmrctl.scenario import (
     NoSensorConfig,
     PoseNoiseConfig,
     ScenarioError,
-    parse_scenario,
     scenario_to_toml,
     with_overrides,
 )
 from wmrctl.systems.diagram import closed_loop, initial_state
+from wmrctl.systems.stability import sampled_stability
 
 from ..conftest import nominal, on_reference
 

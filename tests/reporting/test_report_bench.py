@@ -15,10 +15,10 @@ import pytest
 from wmrctl.analysis.claims import judge
 from wmrctl.bench import claims as bc
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.registry import paper_roles
 from wmrctl.reporting import report
 from wmrctl.reporting.bench_claims import LEADERBOARD, RANKING
-from wmrctl.scenario import load_scenario
 
 from ..bench.test_bench import TINY
 

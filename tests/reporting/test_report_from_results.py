@@ -8,10 +8,11 @@ the studies and the other plant's runs, then hands the results to
 import pytest
 
 from wmrctl.analysis import claims, physics_report, studies
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.engines import simulate as simulate_module
 from wmrctl.registry import paper_roles
 from wmrctl.reporting import report
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 
 
 def _boom(*args, **kwargs):

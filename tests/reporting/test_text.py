@@ -12,10 +12,11 @@ import pytest
 
 from wmrctl.analysis.claims import judge
 from wmrctl.cli.main import main
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.engines.simulate import simulate
 from wmrctl.registry import paper_roles
 from wmrctl.reporting import report, text
-from wmrctl.scenario import load_scenario, with_overrides
+from wmrctl.scenario import with_overrides
 
 # A scenario name is at most 200 characters.
 HOSTILE = (

@@ -10,7 +10,7 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
-from .. import __version__
+from .._version import __version__
 from ..registry import get_controller
 
 __all__ = [

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 
-from .. import __version__
+from .._version import __version__
 from ..analysis.tuning import Objective
 from ..bench.bootstrap import LEVEL
 from ..registry import get_controller
