@@ -121,6 +121,7 @@ def run(scenario, controllers=None, dts=None, gains=GAINS, seeds=SEEDS, progress
     StabilityMap
     """
     from wmrctl.analysis.sweep import Grid, Sweep, run_sweep, summary_table
+    from wmrctl.engines.execution import Execution
     from wmrctl.registry import controller_names
 
     twins = load_twins()
@@ -143,7 +144,8 @@ def run(scenario, controllers=None, dts=None, gains=GAINS, seeds=SEEDS, progress
         start = time.perf_counter()
         sweep = run_sweep(
             base, [g_dt, Grid(key, None, key, gains, log=True)], controllers=[twin],
-            seeds=seeds, metrics=("rmse_ss_pos", "diverged"), progress=progress, checks=False,
+            seeds=seeds, metrics=("rmse_ss_pos", "diverged"),
+            execution=Execution(progress=progress), checks=False,
         )  # fmt: skip
         seconds["simulation"] += time.perf_counter() - start
         n_batches += sweep.batches

@@ -53,6 +53,7 @@ from wmrctl.controllers.fuzzy import make_flcs  # noqa: E402
 from wmrctl.core.fuzzy import skfuzzy_evaluate, to_skfuzzy  # noqa: E402
 from wmrctl.engines.batch import case_scenario, run_batch, run_batches  # noqa: E402
 from wmrctl.engines.direct import run_loop  # noqa: E402
+from wmrctl.engines.execution import Execution  # noqa: E402
 from wmrctl.registry import default_controllers  # noqa: E402
 
 #: The paper's pair. The batch engine's in-process runs tune the allocator as the command line
@@ -186,7 +187,10 @@ def bench_single(scenario, repeat, ic_repeat):
         assert worst < 1e-9, f"hand-written loop differs from the engine by {worst:g}"
         t_ic, _, _ = timed(lambda c=c: interconnect_run(scenario, c), ic_repeat)
         row("single_run", c, "python-control input_output_response", 1, t_ic, "run", t_ic * 1e6)
-        t_b, _, _ = timed(lambda c=c: run_batch(scenario, c, n_runs=1, tune_memory=True), repeat)
+        t_b, _, _ = timed(
+            lambda c=c: run_batch(scenario, c, n_runs=1, execution=Execution(tune_memory=True)),
+            repeat,
+        )
         row("single_run", c, "batch engine, N = 1 (run_batch, with metrics)", 1, t_b, "run",
             t_b * 1e6)  # fmt: skip
         t_h, _, _ = timed(lambda c=c: handloop.run(scenario, c), repeat)
@@ -210,7 +214,7 @@ def bench_montecarlo(scenario, sample, repeat):
         for i in range(times):
             before = load()
             t0 = time.perf_counter()
-            study = run_study(scenario, workers=workers, tune_memory=True)
+            study = run_study(scenario, execution=Execution(workers=workers, tune_memory=True))
             total = time.perf_counter() - t0
             div = ", ".join(f"{c} {n}" for c, n in study.n_diverged.items())
             note = (
@@ -247,7 +251,10 @@ def bench_chunks(scenario):
     for chunk in (250, 500, 1000, 2000):
         t, _, _ = timed(
             lambda chunk=chunk: run_batches(
-                sc, CONTROLLERS, cases, chunk_size=chunk, workers=1, tune_memory=True
+                sc,
+                CONTROLLERS,
+                cases,
+                execution=Execution(chunk_size=chunk, workers=1, tune_memory=True),
             )
         )
         row("chunk_size", f"2000 cases × 10 s, chunk {chunk}", "batch engine, one process",

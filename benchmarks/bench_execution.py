@@ -64,9 +64,11 @@ from _sections import put_section  # noqa: E402
 from wmrctl import load_scenario  # noqa: E402
 from wmrctl.analysis.montecarlo import configure, sample_cases  # noqa: E402
 from wmrctl.engines import batch  # noqa: E402
-from wmrctl.engines.batch import DEFAULT_CHUNK_SIZE, run_batches  # noqa: E402
-from wmrctl.engines.execution import (  # noqa: E402
+from wmrctl.engines.batch import run_batches  # noqa: E402
+from wmrctl.engines.execution import (  # noqa: E402  # noqa: E402
+    DEFAULT_CHUNK_SIZE,
     DaskExecutor,
+    Execution,
     LocalExecutor,
     Task,
     ThreadedWorkersWarning,
@@ -228,10 +230,12 @@ def bench_overhead(base, args):
     local, dask = [], []
     try:
         with DaskExecutor(c.scheduler_address) as dex:
-            run_batches(sc, names, cases, executor=dex)  # warm the workers (imports)
+            run_batches(
+                sc, names, cases, execution=Execution(executor=dex)
+            )  # warm the workers (imports)
             for _ in range(args.repeat):
                 local.append(wall(run_batches, sc, names, cases, executor=LocalExecutor(cores)))
-                dask.append(wall(run_batches, sc, names, cases, executor=dex))
+                dask.append(wall(run_batches, sc, names, cases, execution=Execution(executor=dex)))
                 log(
                     f"  overhead: local {local[-1]:.2f} s, dask {dask[-1]:.2f} s, load {load():.2f}"
                 )
@@ -257,7 +261,7 @@ def bench_scaling(base, args):
         executors = {w: DaskExecutor(c.scheduler_address) for w, c in clusters.items()}
         small = configure(base, 20, 1)
         for ex in executors.values():
-            run_batches(small, names, sample_cases(small), executor=ex)  # warm
+            run_batches(small, names, sample_cases(small), execution=Execution(executor=ex))  # warm
         batch.prefer_heap_memory()  # in-process runs: tuned as the command line does
         for _ in range(args.scaling_repeat):
             for key, ex in (
@@ -266,7 +270,9 @@ def bench_scaling(base, args):
                 ("local 1", LocalExecutor(1)),
                 ("local 2", LocalExecutor(2)),
             ):
-                times[key].append(wall(run_batches, sc, names, cases, executor=ex))
+                times[key].append(
+                    wall(run_batches, sc, names, cases, execution=Execution(executor=ex))
+                )
                 log(f"  scaling: {key} {times[key][-1]:.1f} s, load {load():.2f}")
         for ex in executors.values():
             ex.close()

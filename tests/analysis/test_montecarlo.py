@@ -21,6 +21,7 @@ from wmrctl.analysis.montecarlo import (
 from wmrctl.cli import main as cli
 from wmrctl.controllers.spec import Controller
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
+from wmrctl.engines.execution import Execution
 from wmrctl.registry import register_controller, unregister_controller
 from wmrctl.scenario import MonteCarlo, ScenarioError, parse_scenario, scenario_to_toml
 from wmrctl.scenario.schema import Section, _ge, key
@@ -309,7 +310,7 @@ def test_distribution_figure_of_every_controller_is_readable(tiny):
     from wmrctl.analysis.montecarlo import distribution_figure
     from wmrctl.registry import controller_names
 
-    study = run_study(tiny, runs=2, seed=1, controllers="all", workers=1)
+    study = run_study(tiny, runs=2, seed=1, controllers="all", execution=Execution(workers=1))
     fig = made_outside_pyplot(lambda: distribution_figure(study))
     assert legends_clear_of_data(fig) == 1
     renderer = fig.canvas.get_renderer()

@@ -22,6 +22,7 @@ from wmrctl.analysis.stability import sampled_stability
 from wmrctl.cli.main import main
 from wmrctl.core.sensor import PoseNoise, make_sensor, standard_normal
 from wmrctl.engines.batch import batch_keys, case_scenario, run_batch
+from wmrctl.engines.execution import Execution
 from wmrctl.scenario import (
     NoSensorConfig,
     PoseNoiseConfig,
@@ -201,7 +202,9 @@ def test_batch_of_sensor_seeds_equals_the_runs_one_by_one(short_noisy):
     cases = {"sensor.seed": [3, 4, 3], "sensor.position_rms": [0.01, 0.01, 0.03]}
     assert {"sensor.seed", "sensor.position_rms", "sensor.heading_rms"} <= set(batch_keys())
     res = run_batch(short_noisy, "backstepping", cases, record=["x", "y", "v"])
-    chunked = run_batch(short_noisy, "backstepping", cases, record=["x"], chunk_size=2)
+    chunked = run_batch(
+        short_noisy, "backstepping", cases, record=["x"], execution=Execution(chunk_size=2)
+    )
     # Chunks of other sizes take other SIMD paths through NumPy (ulps, as without a sensor);
     # the noise itself is bit-identical (test_noise_at_a_sample_depends_only_on_...).
     np.testing.assert_allclose(res.signals["x"], chunked.signals["x"], rtol=0, atol=1e-12)

@@ -21,6 +21,7 @@ from wmrctl.engines.batch import (
     run_batches,
 )
 from wmrctl.engines.direct import run_loop
+from wmrctl.engines.execution import Execution
 from wmrctl.registry import (
     controller_names,
     get_controller,
@@ -249,8 +250,10 @@ def test_chunks_and_workers_do_not_change_the_results(short):
     """Splitting the runs into chunks and the chunks over two processes gives the same
     per-run results as one in-process batch (the same seed gives the same study)."""
     cases = normalise_cases(CASES)[0]
-    one = run_batches(short, ["fuzzy", "backstepping"], cases, workers=1)
-    split = run_batches(short, ["fuzzy", "backstepping"], cases, chunk_size=3, workers=2)
+    one = run_batches(short, ["fuzzy", "backstepping"], cases, execution=Execution(workers=1))
+    split = run_batches(
+        short, ["fuzzy", "backstepping"], cases, execution=Execution(chunk_size=3, workers=2)
+    )
     for c in one:
         assert (one[c].status == split[c].status).all()
         np.testing.assert_allclose(
@@ -263,7 +266,7 @@ def test_chunks_and_workers_do_not_change_the_results(short):
 def test_progress_counts_every_run_sample(short):
     """The progress callback adds up to controllers × runs × samples."""
     seen = []
-    run_batches(short, ["backstepping"], CASES, progress=seen.append)
+    run_batches(short, ["backstepping"], CASES, execution=Execution(progress=seen.append))
     assert sum(seen) == 4 * short.n_samples
 
 
@@ -336,14 +339,16 @@ def test_the_batch_engine_imports_no_python_control():
 
 def test_the_allocator_is_tuned_only_when_asked(short, monkeypatch):
     """glibc's mallopt is process-wide: an in-process batch leaves the caller's allocator alone
-    unless ``tune_memory=True`` (then once), and the results do not depend on it."""
+    unless ``Execution(tune_memory=True)`` (then once), and the results do not depend on it."""
     from wmrctl.engines import batch as B
 
     calls = []
     monkeypatch.setattr(B, "prefer_heap_memory", lambda: calls.append(1))
-    plain = run_batch(short, "backstepping", CASES, workers=1)
+    plain = run_batch(short, "backstepping", CASES, execution=Execution(workers=1))
     assert calls == []
-    tuned = run_batch(short, "backstepping", CASES, workers=1, tune_memory=True)
+    tuned = run_batch(
+        short, "backstepping", CASES, execution=Execution(workers=1, tune_memory=True)
+    )
     assert calls == [1]
     # Same path, same inputs (only the allocator differs): must be bit-exact.
     np.testing.assert_array_equal(

@@ -20,6 +20,7 @@ from wmrctl.engines.checks import (
     integration_bound,
     plant_step_error,
 )
+from wmrctl.engines.execution import Execution
 
 SHORT = {"simulation.duration": 20.0}
 #: dt = 1 s: fuzzy's sampled loop is unstable, backstepping's integration inaccurate.
@@ -129,11 +130,11 @@ def test_stability_is_checked_once_per_class(monkeypatch):
 
     monkeypatch.setattr(batch_checks, "stability_verdict", counting)
     sc = _scenario(PAPER)
-    run_study(sc, runs=5, controllers=["backstepping"], workers=1)
+    run_study(sc, runs=5, controllers=["backstepping"], execution=Execution(workers=1))
     assert calls == ["backstepping"]
     calls.clear()
     cases = {"backstepping.kx": [1.0, 2.0, 1.0, 2.0], "fuzzy.kv": [1.0, 1.0, 2.0, 2.0]}
-    result = run_batch(sc, "backstepping", cases, workers=1)
+    result = run_batch(sc, "backstepping", cases, execution=Execution(workers=1))
     assert calls == ["backstepping", "backstepping"]
     rho = result.checks["rho_max"].to_numpy()
     assert rho[0] == rho[2] and rho[1] == rho[3] and rho[0] != rho[1]

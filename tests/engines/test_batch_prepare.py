@@ -13,6 +13,7 @@ from wmrctl.analysis.montecarlo import configure, run_study, sample_cases
 from wmrctl.core.trajectory import make_reference
 from wmrctl.engines import batch
 from wmrctl.engines.direct import divergence_bound
+from wmrctl.engines.execution import Execution
 from wmrctl.scenario import ScenarioError, with_overrides
 
 
@@ -63,14 +64,14 @@ def test_prepare_counts_every_run_before_the_first_step(paper):
     )
     events = []
     study = run_study(
-        sc, controllers=["backstepping"], workers=1,
+        sc, controllers=["backstepping"],
         prepare=lambda n: events.append(("prepare", n)),
-        progress=lambda n: events.append(("step", n)),
+        execution=Execution(workers=1, progress=lambda n: events.append(("step", n))),
     )  # fmt: skip
     prepared = [n for kind, n in events if kind == "prepare"]
     assert prepared == [batch.PREPARE_STEP, batch.PREPARE_STEP, 7]
     first_step = next(i for i, (kind, _) in enumerate(events) if kind == "step")
     assert all(kind == "prepare" for kind, _ in events[:first_step])
-    again = run_study(sc, controllers=["backstepping"], workers=1)
+    again = run_study(sc, controllers=["backstepping"], execution=Execution(workers=1))
     assert study.runs.equals(again.runs)
     assert sample_cases(sc).keys() == study.cases.keys()

@@ -26,6 +26,7 @@ from wmrctl.engines.batch import run_batches
 from wmrctl.engines.execution import (
     ChunkError,
     DaskExecutor,
+    Execution,
     LocalExecutor,
     SchedulerError,
     Task,
@@ -115,7 +116,10 @@ def test_batches_are_identical_on_every_backend_with_a_plugin(cluster, plugin, s
     for label, ex in _backends(cluster).items():
         done = []
         with ex:
-            res = run_batches(small, names, cases, chunk_size=7, executor=ex, progress=done.append)
+            res = run_batches(
+                small, names, cases,
+                execution=Execution(chunk_size=7, executor=ex, progress=done.append),
+            )  # fmt: skip
         assert sum(done) == total, label
         frames[label] = pd.concat([res[c].frame() for c in names], ignore_index=True)
         assert (frames[label]["status"] == "ok").all(), label
@@ -167,13 +171,15 @@ def test_a_failing_chunk_is_one_line_naming_its_runs_on_every_backend(cluster, p
     k[10:20] = 60.0
     for label, ex in _backends(cluster).items():
         with ex, pytest.raises(UserCodeError) as info:
-            run_batches(small, ["xtest"], {"xtest.k": k}, chunk_size=10, executor=ex)
+            run_batches(
+                small, ["xtest"], {"xtest.k": k}, execution=Execution(chunk_size=10, executor=ex)
+            )
         text = _one_line(str(info.value))
         assert "'xtest', runs 10-19" in text and "ValueError: k above 50" in text, (label, text)
         assert "xtest_law.py:" in text and "broadcast" not in text, (label, text)
     args = type("Args", (), {"scheduler": "local", "workers": "1"})()
     with pytest.raises(UserCodeError, match="runs 10-19"), common.backend(args):
-        run_batches(small, ["xtest"], {"xtest.k": k}, chunk_size=10)
+        run_batches(small, ["xtest"], {"xtest.k": k}, execution=Execution(chunk_size=10))
 
 
 def test_a_failing_task_of_any_function_is_reported_with_its_label(cluster):
@@ -248,7 +254,7 @@ def test_a_killed_worker_is_replaced_and_the_study_gives_the_same_results(small)
     exactly those of the in-process run. Bounded: the study must finish within 240 s."""
     names = ["fuzzy", "backstepping"]
     cases = _cases(120)
-    expected = run_batches(small, names, cases, chunk_size=10, workers=1)
+    expected = run_batches(small, names, cases, execution=Execution(chunk_size=10, workers=1))
     c = distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
         silence_logs=logging.CRITICAL,
@@ -269,8 +275,9 @@ def test_a_killed_worker_is_replaced_and_the_study_gives_the_same_results(small)
         try:
             with DaskExecutor(c.scheduler_address) as ex:
                 box["res"] = run_batches(
-                    small, names, cases, chunk_size=10, executor=ex, progress=progress
-                )
+                    small, names, cases,
+                    execution=Execution(chunk_size=10, executor=ex, progress=progress),
+                )  # fmt: skip
         except BaseException as exc:  # noqa: BLE001 - reported by the assertion below
             box["exc"] = exc
 

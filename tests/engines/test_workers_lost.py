@@ -23,6 +23,7 @@ from wmrctl.cli.main import main
 from wmrctl.engines import execution
 from wmrctl.engines.execution import (
     ChunkError,
+    Execution,
     LocalExecutor,
     SchedulerError,
     Task,
@@ -195,7 +196,9 @@ def test_a_worker_killed_in_a_batch_gives_exactly_the_in_process_results(files, 
         scenario = with_overrides(paper, {"simulation.duration": 1.0})
         rng = np.random.default_rng(3)
         cases = {"simulation.initial_pose": rng.uniform(-0.2, 0.2, (24, 3))}
-        expected = run_batches(scenario, ["dying"], cases, chunk_size=6, workers=1)
+        expected = run_batches(
+            scenario, ["dying"], cases, execution=Execution(chunk_size=6, workers=1)
+        )
         box = {}
 
         def study():

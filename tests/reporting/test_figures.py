@@ -9,6 +9,7 @@ Runs are short (a few seconds of simulated time) and made once per module.
 import numpy as np
 import pytest
 
+from wmrctl.engines.execution import Execution
 from wmrctl.engines.simulate import simulate
 from wmrctl.registry import controller_names
 from wmrctl.scenario import load_scenario, with_overrides
@@ -317,7 +318,8 @@ def test_distributions_leave_never_settled_runs_out_and_drop_max_panels():
     from wmrctl.analysis import montecarlo
 
     sc = with_overrides(load_scenario(), {"simulation.duration": 2.0, "metrics.band": 0.001})
-    study = montecarlo.run_study(sc, runs=3, seed=0, controllers=["backstepping"], workers=1)
+    study = montecarlo.run_study(sc, runs=3, seed=0, controllers=["backstepping"],
+                                 execution=Execution(workers=1))  # fmt: skip
     settle = study.runs["settle_err_x"].to_numpy()
     assert np.isinf(settle).all(), "the test needs never-settled runs"
     fig = montecarlo.distribution_figure(study)
@@ -338,7 +340,7 @@ def test_sweep_map_says_none_diverged_and_ticks_round():
 
     sc = with_overrides(load_scenario(), {"simulation.duration": 1.0})
     result = sw.run_sweep(sc, ["fuzzy.kv=log:0.3:3:3", "fuzzy.kw=1,3"], controllers=["fuzzy"],
-                          metrics=["diverged"], workers=1)  # fmt: skip
+                          metrics=["diverged"], execution=Execution(workers=1))  # fmt: skip
     fig = sw.map_figure(result, "diverged")
     ax = fig.axes[0]
     assert any(t.get_text() == "none diverged" for t in ax.texts)

@@ -291,8 +291,7 @@ def _setup(spec, scenario, dt):
 
 
 def _gains(spec, scenario, params):
-    merged = P.scenario_params(scenario, spec)
-    merged.update(params or {})
+    merged = P.block_params(scenario, spec, params)
     return merged, spec.gains(merged)
 
 

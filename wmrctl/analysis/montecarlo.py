@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
-from ..engines.batch import DEFAULT_CHUNK_SIZE, run_batches
+from ..engines.batch import run_batches
 from ..registry import default_controllers, get_controller, resolve_names
 from ..scenario import with_overrides
 
@@ -272,10 +272,7 @@ def run_study(
     seed=None,
     *,
     controllers=None,
-    workers=None,
-    chunk_size=DEFAULT_CHUNK_SIZE,
-    progress=None,
-    tune_memory=False,
+    execution=None,
     checks=True,
     prepare=None,
 ):
@@ -288,11 +285,11 @@ def run_study(
         Override ``[montecarlo] runs`` and ``seed``.
     controllers : sequence of str, or str, optional
         Registered controllers (see :func:`study_controllers`); default the paper's pair.
-    workers, chunk_size, progress, tune_memory, checks, prepare
-        As for :func:`wmrctl.engines.batch.run_batches`; ``progress`` counts run-samples, out of
-        ``len(controllers) × runs × n_samples``; ``checks`` gives every run the status
-        ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``); ``prepare`` counts the
-        runs validated before the first is stepped, out of ``runs``.
+    execution, checks, prepare
+        As for :func:`wmrctl.engines.batch.run_batches`; ``execution.progress`` counts
+        run-samples, out of ``len(controllers) × runs × n_samples``; ``checks`` gives every run
+        the status ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``); ``prepare``
+        counts the runs validated before the first is stepped, out of ``runs``.
 
     Returns
     -------
@@ -308,8 +305,7 @@ def run_study(
     cases = sample_cases(scenario)
     start = time.perf_counter()
     results = run_batches(
-        scenario, controllers, cases, workers=workers, chunk_size=chunk_size, progress=progress,
-        tune_memory=tune_memory, checks=checks, prepare=prepare,
+        scenario, controllers, cases, execution=execution, checks=checks, prepare=prepare,
     )  # fmt: skip
     wall = time.perf_counter() - start
     table = pd.concat([r.frame() for r in results.values()], ignore_index=True)

@@ -421,8 +421,7 @@ def _metric_title(metric):
 
 
 def run_sweep(
-    scenario, grids, *, controllers=None, seeds=0, metrics=None, workers=None, progress=None,
-    executor=None, tune_memory=False, checks=True,
+    scenario, grids, *, controllers=None, seeds=0, metrics=None, execution=None, checks=True,
 ):  # fmt: skip
     """Run every controller on every grid point (× seeds).
 
@@ -438,8 +437,8 @@ def run_sweep(
     metrics : sequence of str, optional
         The metrics of ``summary.csv`` and of the maps (:func:`check_metrics`); default
         :data:`DEFAULT_METRICS`. ``points.csv`` holds every metric whatever is chosen.
-    workers, progress, executor, tune_memory, checks
-        As for :func:`wmrctl.engines.batch.run_batches` (``progress`` counts run-samples;
+    execution, checks
+        As for :func:`wmrctl.engines.batch.run_batches` (``execution.progress`` counts run-samples;
         ``checks``: every run's status is the one ``wmrctl.simulate`` gives it).
 
     Returns
@@ -500,8 +499,7 @@ def run_sweep(
             cases[g.key][:, g.element] = col
         n = len(members) * n_seeds
         results = run_batches(
-            base, controllers, cases, n_runs=n, workers=workers, progress=progress,
-            executor=executor, tune_memory=tune_memory, checks=checks,
+            base, controllers, cases, n_runs=n, execution=execution, checks=checks,
         )  # fmt: skip
         head = pd.DataFrame({
             "point": np.repeat(members, n_seeds),

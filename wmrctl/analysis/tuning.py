@@ -73,8 +73,9 @@ import pandas as pd
 from ..controllers.spec import gain_keys
 from ..core.metrics import trapezoid
 from ..core.trajectory import make_reference
-from ..engines.batch import DEFAULT_CHUNK_SIZE, case_scenario, normalise_cases, run_batch
+from ..engines.batch import case_scenario, normalise_cases, run_batch
 from ..engines.direct import divergence_bound
+from ..engines.execution import DEFAULT_EXECUTION
 from ..registry import check_controller, get_controller
 from ..scenario import scenario_to_toml, with_overrides
 
@@ -253,10 +254,7 @@ def evaluate_cases(
     objective=Objective(),
     *,
     n_runs=None,
-    workers=None,
-    chunk_size=DEFAULT_CHUNK_SIZE,
-    progress=None,
-    tune_memory=False,
+    execution=None,
     checks=True,
 ):
     """Run a batch and compute every run's tuning cost and its parts.
@@ -269,7 +267,7 @@ def evaluate_cases(
     cases : mapping of str -> array_like, optional
         Batch cases (:mod:`wmrctl.engines.batch`), gains included.
     objective : Objective
-    n_runs, workers, chunk_size, progress, tune_memory, checks
+    n_runs, execution, checks
         As for :func:`wmrctl.engines.batch.run_batches` (``checks``: the statuses
         ``unstable`` and ``inaccurate`` of :mod:`wmrctl.engines.batch_checks`; they do not
         change a run's cost).
@@ -289,8 +287,7 @@ def evaluate_cases(
     check_controller(controller)
     cases, n = normalise_cases(cases, n_runs)
     batch = run_batch(
-        scenario, controller, cases, record=_RECORD, workers=workers, chunk_size=chunk_size,
-        progress=progress, tune_memory=tune_memory, checks=checks,
+        scenario, controller, cases, record=_RECORD, execution=execution, checks=checks,
     )  # fmt: skip
     bounds = None
     diverged = np.isfinite(batch.diverged_at)
@@ -569,9 +566,8 @@ def tune(
     training_runs=DEFAULT_TRAINING_RUNS,
     training_seed=None,
     objective=Objective(),
-    workers=None,
+    execution=None,
     progress=None,
-    tune_memory=False,
 ):
     """Tune one controller's parameters by differential evolution (see the module docstring).
 
@@ -593,13 +589,12 @@ def tune(
     training_seed : int, optional
         Seed of the training set; default ``[montecarlo] seed``.
     objective : Objective
-    workers : int, optional
-        Worker processes of the batch engine (default: its own choice).
+    execution : wmrctl.engines.execution.Execution, optional
+        Where the batches run (:func:`wmrctl.engines.batch.run_batches`; its ``progress``, if
+        any, counts run-samples); default ``Execution()``.
     progress : callable, optional
         ``progress(run_samples, best)`` after each batch piece: run-samples just simulated (out
         of ``budget × training_runs × n_samples``) and the best objective so far (or None).
-    tune_memory : bool
-        As for :func:`wmrctl.engines.batch.run_batches` (the command line passes True).
 
     Returns
     -------
@@ -639,6 +634,8 @@ def tune(
 
     rows: list[dict] = []
     state = {"evaluated": 0, "calls": 0, "best": None}
+    execution = DEFAULT_EXECUTION if execution is None else execution
+    outer = execution.progress
 
     def objective_fn(z):
         # z: (dim, S) in search coordinates; one batch of S candidates × m training cases.
@@ -660,12 +657,14 @@ def tune(
         def report(n):
             if progress is not None:
                 progress(n, state["best"])
+            if outer is not None:
+                outer(n)
 
+        per_piece = execution.with_progress(report)
         # The candidates are not checked (a stability check per candidate would cost more than
         # its runs); the tuned values are, below.
         _, costs = evaluate_cases(
-            scenario, controller, cases, objective, workers=workers, progress=report,
-            tune_memory=tune_memory, checks=False,
+            scenario, controller, cases, objective, execution=per_piece, checks=False,
         )  # fmt: skip
         per = {
             k: costs[k].to_numpy().reshape(s, m)
@@ -714,7 +713,7 @@ def tune(
     tuned = tuned_scenario(scenario, controller, best, name=f"{scenario.name}-{controller}-tuned")
     # The tuned gains on the training set, with the checks of `wmrctl simulate`: a search may
     # prefer gains whose sampled loop is unstable but stays bounded over the training runs.
-    checked = run_batch(tuned, controller, train, workers=workers, tune_memory=tune_memory)
+    checked = run_batch(tuned, controller, train, execution=execution.with_progress(None))
     settings = {
         "budget": budget,
         "population": population,

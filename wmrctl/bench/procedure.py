@@ -42,7 +42,7 @@ from ..analysis.tuning import (
     tuned_scenario,
 )
 from ..engines.batch import case_scenario, cases_frame
-from ..engines.execution import LocalExecutor, Task, current_executor, use_executor
+from ..engines.execution import DEFAULT_EXECUTION, LocalExecutor, Task, use_executor
 from ..registry import check_controller, get_controller
 
 __all__ = [
@@ -244,7 +244,7 @@ def run_bench(
     population=DEFAULT_POPULATION,
     bootstrap=DEFAULT_BOOTSTRAP,
     objective=None,
-    progress=None,
+    execution=None,
 ):
     """Tune and score ``controllers`` on ``suite`` (see the module docstring).
 
@@ -265,8 +265,9 @@ def run_bench(
         Bootstrap resamples (:mod:`wmrctl.bench.bootstrap`).
     objective : Objective, optional
         Default ``Objective()`` (the tuning's weights).
-    progress : callable, optional
-        ``progress(run_samples)`` when a task finishes; the total is :func:`total_run_samples`.
+    execution : wmrctl.engines.execution.Execution, optional
+        Where the tasks run (default the current executor) and ``progress(run_samples)`` when
+        a task finishes (the total is :func:`total_run_samples`); default ``Execution()``.
 
     Returns
     -------
@@ -285,7 +286,8 @@ def run_bench(
     start = time.perf_counter()
     objective = Objective() if objective is None else objective
     controllers = tuple(check_controller(c) for c in controllers)
-    executor = current_executor()
+    execution = DEFAULT_EXECUTION if execution is None else execution
+    executor, progress = execution.resolve(), execution.progress
     train = suite.training.scenario
     skipped = {}
     families = []

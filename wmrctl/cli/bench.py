@@ -72,7 +72,7 @@ def cmd_bench(sub):
                                 f"the population size ({population})")  # fmt: skip
         seed = common.integer("--seed", args.seed, 0)
         resamples = common.integer("--bootstrap", args.bootstrap, 1)
-        common.workers(args)
+        execution = common.execution(args)
         import time
 
         from tqdm import tqdm
@@ -90,7 +90,7 @@ def cmd_bench(sub):
 
         common.check_budget(estimate(
             suite, names, budget, population, resamples, not args.no_tune,
-            common.planned_workers(common.workers(args)),
+            common.planned_workers(execution.workers),
         ))  # fmt: skip
         start = time.perf_counter()
         total = total_run_samples(suite, names, budget, not args.no_tune)
@@ -100,8 +100,7 @@ def cmd_bench(sub):
         ) as bar:  # fmt: skip
             result = run_bench(
                 suite, names, budget, seed, tune_gains=not args.no_tune, population=population,
-                bootstrap=resamples,
-                progress=bar.update,
+                bootstrap=resamples, execution=execution.with_progress(bar.update),
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             write_bench(result, stage)

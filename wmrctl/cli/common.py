@@ -261,6 +261,16 @@ def workers(args):
     return None if args.workers is None else integer("--workers", args.workers, 1)
 
 
+def execution(args):
+    """The command's execution options (:class:`wmrctl.engines.execution.Execution`), built once
+    from ``--workers``: the executor is :func:`backend`'s (the current one), and this process's
+    allocator is tuned (a command is the whole process). A progress bar is added with
+    ``.with_progress(bar.update)``."""
+    from ..engines.execution import Execution
+
+    return Execution(workers=workers(args), tune_memory=True)
+
+
 @contextlib.contextmanager
 def backend(args):
     """The executor of ``--scheduler``/``--workers`` as the default of the studies run in the

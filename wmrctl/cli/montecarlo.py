@@ -32,7 +32,7 @@ def cmd_montecarlo(sub):
     common.add_workers(p)
 
     def run(args):
-        workers = common.workers(args)
+        execution = common.execution(args)
         names = common.controllers(args)
         from tqdm import tqdm
 
@@ -44,7 +44,7 @@ def cmd_montecarlo(sub):
         runs, samples = scenario.montecarlo.runs, scenario.n_samples
         common.check_budget(batch_estimate(
             f"montecarlo: {len(names)} controllers x {runs} runs x {samples} samples", runs,
-            samples, len(names), common.planned_workers(workers),
+            samples, len(names), common.planned_workers(execution.workers),
         ))  # fmt: skip
         total = len(names) * runs * samples
         # The bars are for a person watching: on stderr, and only when stderr is a terminal.
@@ -64,8 +64,8 @@ def cmd_montecarlo(sub):
                     bar.reset()  # its clock (rate, time left) starts with the first step
 
             study = mc.run_study(
-                scenario, controllers=names, workers=workers, progress=bar.update,
-                tune_memory=True, prepare=prepared,
+                scenario, controllers=names, execution=execution.with_progress(bar.update),
+                prepare=prepared,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             mc.write_study(study, stage)

@@ -45,7 +45,7 @@ def cmd_sweep(sub):
     common.add_workers(p)
 
     def run(args):
-        workers = common.workers(args)
+        execution = common.execution(args)
         seeds = common.integer("--seeds", args.seeds, 0)
         names = common.controllers(args)
         from tqdm import tqdm
@@ -57,7 +57,7 @@ def cmd_sweep(sub):
         grids = [sw.parse_grid(g) for g in args.grid]
         metrics = sw.check_metrics(args.metric)
         common.check_budget(
-            sw.estimate(scenario, grids, names, seeds, common.planned_workers(workers))
+            sw.estimate(scenario, grids, names, seeds, common.planned_workers(execution.workers))
         )
         sw.check_grids(scenario, grids, names)
         total = sw.total_run_samples(scenario, grids, names, seeds)
@@ -66,8 +66,8 @@ def cmd_sweep(sub):
             disable=not sys.stderr.isatty(), desc="sweep",
         ) as bar:  # fmt: skip
             result = sw.run_sweep(
-                scenario, grids, controllers=names, seeds=seeds, metrics=metrics, workers=workers,
-                progress=bar.update, tune_memory=True,
+                scenario, grids, controllers=names, seeds=seeds, metrics=metrics,
+                execution=execution.with_progress(bar.update),
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             sw.write_sweep(result, stage)

@@ -97,7 +97,7 @@ def cmd_tune(sub):
             if args.training_seed is None
             else common.integer("--training-seed", args.training_seed, 0)
         )
-        workers = common.workers(args)
+        execution = common.execution(args)
         objective = tuning.Objective(
             defaults.effort_weight
             if args.effort_weight is None
@@ -113,7 +113,7 @@ def cmd_tune(sub):
         # A generation's runs are in memory at once (six signals kept for the costs); every
         # candidate's runs are simulated.
         generation = batch_estimate(
-            "", population * training_runs, samples, 1, common.planned_workers(workers), 6
+            "", population * training_runs, samples, 1, common.planned_workers(execution.workers), 6
         )
         common.check_budget(Estimate(
             f"tune {controller}: {budget} candidates x {training_runs} training runs x "
@@ -134,7 +134,7 @@ def cmd_tune(sub):
             result = tuning.tune(
                 scenario, controller, budget, seed, population=population,
                 training_runs=training_runs, training_seed=training_seed, objective=objective,
-                workers=workers, progress=progress, tune_memory=True,
+                execution=execution, progress=progress,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             tuning.write_tuning(result, stage)

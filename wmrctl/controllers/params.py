@@ -61,6 +61,19 @@ def check_overrides(params, spec, known) -> dict:
     return params
 
 
+def block_params(scenario, controller, overrides=None) -> dict:
+    """The flat block parameters of ``controller`` on ``scenario`` with ``overrides`` applied.
+
+    :func:`scenario_params`, then the overrides, each checked by :func:`check_overrides` (one
+    line naming an unknown key). The one place where a run's parameters are merged
+    (:func:`wmrctl.controllers.binding.bind` and the analyses that need only the gains).
+    """
+    spec = get_controller(controller)
+    merged = scenario_params(scenario, spec)
+    merged.update(check_overrides(overrides, spec, merged))
+    return merged
+
+
 def pick(params: dict, keys) -> dict:
     """The subset of ``params`` that one block owns."""
     return {k: params[k] for k in keys}

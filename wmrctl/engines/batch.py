@@ -37,17 +37,17 @@ the integration check per run from a bound, measured only where the bound is not
 
 Speed
 -----
-Runs are stepped in chunks of ``chunk_size`` (default 1000: NumPy's per-call overhead is then
-spread over enough runs while a step's temporaries stay in cache); the chunks are the tasks of
-the execution layer (:mod:`wmrctl.engines.execution`: in-process, a local process pool or a
-Dask cluster, with the same results on each), and :func:`run_batches` runs several controllers'
-chunks as one set of tasks. Only the signals
-the metrics need are logged unless ``record`` asks for more. See ``benchmarks/`` and
-``reports/benchmarks.md`` for measured numbers.
+Runs are stepped in chunks of ``Execution.chunk_size`` (default 1000: NumPy's per-call overhead
+is then spread over enough runs while a step's temporaries stay in cache); the chunks are the
+tasks of the execution layer (:mod:`wmrctl.engines.execution`: in-process, a local process pool
+or a Dask cluster, with the same results on each), and :func:`run_batches` runs several
+controllers' chunks as one set of tasks. Only the signals the metrics need are logged unless
+``record`` asks for more. See ``benchmarks/`` and ``reports/benchmarks.md`` for measured
+numbers.
 
 Worker processes tune glibc's allocator for the engine's many short-lived arrays
 (:func:`prefer_heap_memory`); the caller's own process is left alone unless it asks for the same
-with ``tune_memory=True`` (the command line does: it is the whole process).
+with ``Execution(tune_memory=True)`` (the command line does: it is the whole process).
 
 This module is NumPy only: it does not import python-control (nor does anything it imports).
 """
@@ -65,6 +65,7 @@ from types import SimpleNamespace
 import numpy as np
 import pandas as pd
 
+from ..controllers.binding import bind
 from ..controllers.params import scenario_params
 from ..controllers.step import loop_signals
 from ..core.disturbance import make_disturbance
@@ -77,7 +78,7 @@ from ..registry import controllers as registered
 from ..scenario import ScenarioError, with_overrides
 from . import batch_checks
 from .direct import divergence_bound, run_loop
-from .execution import Task, current_executor
+from .execution import DEFAULT_EXECUTION, Task
 
 __all__ = [
     "COMMON_BATCH_KEYS",
@@ -147,8 +148,6 @@ _METRIC_SIGNALS = ("x", "y", "e_x", "e_y", "e_theta", "v", "w")
 
 # Below this many run-samples a batch runs in-process: starting workers costs more than it saves.
 _PARALLEL_MIN_RUN_SAMPLES = 2_000_000
-
-DEFAULT_CHUNK_SIZE = 1000
 
 
 @dataclass
@@ -455,10 +454,12 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
             progress((k - done[0]) * inputs.n)
             done[0] = k
 
+    # One binding for the chunk's runs: its reference serves the loop and the metrics.
+    binding = bind(scenario, controller, inputs.params)
     loop = run_loop(
         scenario,
         controller,
-        params=inputs.params,
+        binding=binding,
         initial_pose=inputs.initial_pose,
         disturbance=source,
         progress=report,
@@ -467,7 +468,7 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         sensor=noise,
     )
     sig, t = loop.signals, loop.time
-    ref = make_reference(scenario.reference, scenario.simulation.duration)(t)
+    ref = binding.reference(t)
     data = {name: sig[name] for name in ("e_x", "e_y", "e_theta", "v", "w")}
     data["err_x"] = ref.x[:, None] - sig["x"]
     data["err_y"] = ref.y[:, None] - sig["y"]
@@ -509,11 +510,7 @@ def run_batches(
     *,
     n_runs=None,
     record=None,
-    chunk_size=DEFAULT_CHUNK_SIZE,
-    workers=None,
-    progress=None,
-    tune_memory=False,
-    executor=None,
+    execution=None,
     checks=True,
     prepare=None,
 ):
@@ -530,23 +527,10 @@ def run_batches(
         Number of runs when ``cases`` is empty.
     record : iterable of str or "all", optional
         Signals to keep in :attr:`BatchResult.signals` (memory: 8 bytes × samples × runs each).
-    chunk_size : int
-        Runs stepped together.
-    workers : int, optional
-        Local worker processes when there is neither an ``executor`` nor a current one
-        (:func:`~wmrctl.engines.execution.use_executor`, which has its own): one per core for
-        batches above two million run-samples, in-process below by default; 1 forces
-        in-process.
-    progress : callable, optional
-        Called with the number of run-samples of each chunk that finishes (for a progress bar
-        whose total is ``len(controllers) × n_runs × n_samples``), on every backend.
-    tune_memory : bool
-        Also call :func:`prefer_heap_memory` in this process (chunks may run in-process).
-        It changes glibc's allocator thresholds for the whole process, so it is
-        off by default; worker processes always do it (they are the batch's own). The command
-        line passes True. The results do not depend on it, only the speed.
-    executor : wmrctl.engines.execution.Executor, optional
-        Where the chunks run (see ``workers``). The results are the same on every backend:
+    execution : wmrctl.engines.execution.Execution, optional
+        Where and how the chunks run (workers, chunk size, the progress callback, which counts
+        run-samples out of ``len(controllers) × n_runs × n_samples``, the allocator setting,
+        the executor); default ``Execution()``. The results are the same whatever it says:
         chunks are gathered in submission order.
     checks : bool
         Give every run the status :func:`wmrctl.simulate` gives it (``unstable``,
@@ -584,7 +568,8 @@ def run_batches(
         )
     records = {c: _check_record(c, record) for c in controllers}
     cases, n = normalise_cases(cases, n_runs)
-    chunk_size = max(1, int(chunk_size))
+    execution = DEFAULT_EXECUTION if execution is None else execution
+    chunk_size = max(1, int(execution.chunk_size))
     runs = _case_scenarios(scenario, cases, n, prepare)
     bound = _divergence_bounds(scenario, runs)
     inputs = {c: _engine_inputs(scenario, runs, c, bound) for c in controllers}
@@ -593,9 +578,8 @@ def run_batches(
         for c in controllers
         for lo in range(0, n, chunk_size)
     ]
-    if executor is None:
-        executor = current_executor(workers)
-    if tune_memory:
+    executor = execution.resolve()
+    if execution.tune_memory:
         prefer_heap_memory()
     k = scenario.n_samples
     tasks = [
@@ -623,6 +607,7 @@ def run_batches(
         )
         for c, i in checked
     ]
+    progress = execution.progress
     report = None if progress is None else (lambda runs: progress(runs * k))
     parts = executor.run(tasks, progress=report, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
     verdicts = parts[len(jobs) :]
@@ -690,7 +675,7 @@ def prefer_heap_memory():
 
     It is a global setting of the process that calls it: the batch engine calls it in its
     worker processes only, and in the caller's process only when asked
-    (``run_batches(..., tune_memory=True)``). Once per process.
+    (``run_batches(..., execution=Execution(tune_memory=True))``). Once per process.
     """
     global _HEAP_TUNED
     if _HEAP_TUNED:

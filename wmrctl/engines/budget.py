@@ -44,7 +44,7 @@ PER_RUN_CONTROLLER_BYTES = 2048
 CHUNK_SIGNALS = 24
 #: float64 per sample of the reference and the time grid, evaluated on the whole grid.
 REFERENCE_SIGNALS = 8
-#: The engine's chunk of runs (:data:`wmrctl.engines.batch.DEFAULT_CHUNK_SIZE`).
+#: The engine's chunk of runs (:data:`wmrctl.engines.execution.DEFAULT_CHUNK_SIZE`).
 CHUNK_SIZE = 1000
 #: Above this many run-steps (about a minute on one core) the estimate is printed.
 LONG_RUN_STEPS = 2e8

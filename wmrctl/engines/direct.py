@@ -21,16 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers import params as P
-from ..controllers.guarded import call_initial_state, read_only_gains
+from ..controllers.binding import bind
+from ..controllers.guarded import call_initial_state
 from ..controllers.step import control_step, loop_signals
 from ..core import layout
 from ..core.disturbance import make_disturbance
 from ..core.plant import stage_times, unicycle_step
 from ..core.posture import posture_error
 from ..core.sensor import make_sensor
-from ..core.trajectory import make_reference
-from ..registry import get_controller
 
 
 def divergence_bound(scenario, signals) -> float:
@@ -74,6 +72,7 @@ def run_loop(
     record=None,
     bound=None,
     sensor=None,
+    binding=None,
 ):
     """Simulate the sampled loop of ``controller`` on ``scenario`` with a plain NumPy loop.
 
@@ -103,27 +102,29 @@ def run_loop(
     sensor : wmrctl.core.sensor.PoseNoise, optional
         The pose measurement noise (per-run seeds and RMS allowed); default the scenario's
         ``[sensor]`` (none for ``kind = "none"``).
+    binding : wmrctl.controllers.binding.Binding, optional
+        ``bind(scenario, controller, params)`` when the caller has built it (its reference and
+        setup are then not built again); ``params`` is then not read.
 
     Returns
     -------
     LoopResult
     """
-    spec = get_controller(controller)
+    if binding is None:
+        binding = bind(scenario, controller, params)
+    # Parameters as float arrays: they broadcast over the run axis; the gains are read-only,
+    # the law may not write into them (nor into q, z).
+    b = binding.as_arrays()
+    spec, p, g, setup = b.spec, b.params, b.gains, b.setup
     sim = scenario.simulation
     dt, substeps = sim.dt, sim.substeps
-    p = P.scenario_params(scenario, spec)
-    p.update(P.check_overrides(params, spec, p))
-    p = {k: np.asarray(v, dtype=float) for k, v in p.items()}
-    g = read_only_gains(spec.gains(p))  # the law may not write into them (nor into q, z)
     q = np.asarray(sim.initial_pose if initial_pose is None else initial_pose, dtype=float)
     source = make_disturbance(scenario.disturbance) if disturbance is None else disturbance
     times = scenario.times
     noise = make_sensor(scenario.sensor, dt) if sensor is None else sensor
     # The reference has no state: evaluate it on the whole grid at once.
-    reference = make_reference(scenario.reference, sim.duration)
-    ref = reference(times)
+    ref = b.reference(times)
     ref_rows = np.stack([ref.x, ref.y, ref.theta, ref.v, ref.w], axis=-1)
-    setup = spec.make_setup(scenario, reference)
     run_shape = np.broadcast_shapes(q.shape[:-1], *(v.shape for v in p.values()))
     if noise is not None:
         run_shape = np.broadcast_shapes(run_shape, noise.run_shape)
@@ -149,12 +150,11 @@ def run_loop(
         if name in out:
             out[name][:] = column[(...,) + (None,) * len(run_shape)]
 
-    config = scenario.controller_config(spec)
     # The controller only ever sees measured poses, its first one included.
-    z0 = call_initial_state(spec, q if noise is None else q + noise.at(0), config)
+    z0 = call_initial_state(spec, q if noise is None else q + noise.at(0), b.config)
     z = layout.empty(run_shape, len(spec.states))
     z[...] = z0
-    v_max, w_max = p["limiter_v_max"], p["limiter_w_max"]
+    v_max, w_max = b.v_max, b.w_max
     diverged_at = np.full(run_shape, np.nan)
     alive = np.ones(run_shape, dtype=bool)
     all_alive = True

@@ -51,6 +51,11 @@ whenever the signal comes.
 
 The executor of a ``with use_executor(ex):`` block is the default of every study started in
 it (:func:`current_executor`); the command line sets it from ``--scheduler`` and ``--workers``.
+
+How a batch or a study runs (where, in chunks of how many runs, with which progress callback,
+whether this process tunes its allocator) is one :class:`Execution` object, given to every
+batch computation (``run_batches``, ``run_study``, ``run_sweep``, the tuning, the bench) and
+built once by the command line from its options; none of these options changes a number.
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ from __future__ import annotations
 import collections
 import contextlib
 import contextvars
+import dataclasses
 import os
 import pickle
 import re
@@ -65,6 +71,7 @@ import signal
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from . import interrupts
@@ -757,3 +764,57 @@ def use_executor(executor):
     finally:
         _CURRENT.reset(token)
         executor.close()
+
+
+#: Runs stepped together in a batch's chunk (a task of the execution layer): NumPy's per-call
+#: overhead is spread over enough runs while a step's temporaries stay in cache.
+DEFAULT_CHUNK_SIZE = 1000
+
+
+@dataclass(frozen=True)
+class Execution:
+    """How a batch computation runs; no option changes a result, only where and how fast.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Local worker processes when there is neither an ``executor`` nor a current one
+        (:func:`use_executor`, which has its own): by default one per core for batches above
+        two million run-samples, in-process below; 1 forces in-process.
+    chunk_size : int
+        Runs stepped together, one task each (default :data:`DEFAULT_CHUNK_SIZE`).
+    progress : callable, optional
+        Called with the number of run-samples (runs × samples) of each chunk that finishes,
+        on every backend (for a progress bar).
+    tune_memory : bool
+        Also tune glibc's allocator in this process
+        (:func:`wmrctl.engines.batch.prefer_heap_memory`; chunks may run in-process). It is a
+        setting of the whole process, so it is off by default; worker processes always do it.
+        The command line turns it on: it is the whole process.
+    executor : Executor, optional
+        Where the chunks run; default :func:`current_executor` of ``workers``.
+
+    Examples
+    --------
+    >>> from wmrctl.engines.execution import Execution
+    >>> Execution(workers=1).chunk_size
+    1000
+    """
+
+    workers: int | None = None
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+    progress: Callable | None = None
+    tune_memory: bool = False
+    executor: Executor | None = None
+
+    def resolve(self) -> Executor:
+        """The executor the tasks run on: ``executor``, else :func:`current_executor`."""
+        return self.executor if self.executor is not None else current_executor(self.workers)
+
+    def with_progress(self, progress) -> Execution:
+        """The same options with another ``progress`` callback (None: no callback)."""
+        return dataclasses.replace(self, progress=progress)
+
+
+#: The options of a call that gives none.
+DEFAULT_EXECUTION = Execution()

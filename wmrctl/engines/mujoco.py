@@ -42,7 +42,7 @@ class MujocoLoopResult(LoopResult):
     message: str = ""
 
 
-def run_loop(scenario, controller, params=None) -> MujocoLoopResult:
+def run_loop(scenario, controller, params=None, *, binding=None) -> MujocoLoopResult:
     """Simulate ``controller`` on the MuJoCo plant of ``scenario``, one run, as a plain loop.
 
     Parameters
@@ -53,6 +53,8 @@ def run_loop(scenario, controller, params=None) -> MujocoLoopResult:
         A registered controller.
     params : dict, optional
         Block-parameter overrides (scalars: one run).
+    binding : wmrctl.controllers.binding.Binding, optional
+        ``bind(scenario, controller, params)`` when the caller has built it.
 
     Returns
     -------
@@ -67,7 +69,7 @@ def run_loop(scenario, controller, params=None) -> MujocoLoopResult:
     wmrctl.core.mujoco_robot.MujocoNotInstalledError
         Without the optional ``mujoco`` package.
     """
-    ctrl = SteppedController(scenario, controller, params)
+    ctrl = SteppedController(scenario, controller, params, binding=binding)
     plant = MujocoPlant(scenario)
     uncertainty = ctrl.params["plant_uncertainty"]
     source = make_disturbance(scenario.disturbance)

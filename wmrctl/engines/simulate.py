@@ -23,6 +23,7 @@ import numpy as np
 import pandas as pd
 
 from ..controllers import params as P
+from ..controllers.binding import bind
 from ..controllers.step import loop_signals
 from ..core.exceptions import DivergedError
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
@@ -91,22 +92,23 @@ def _frame(signals: dict, time) -> pd.DataFrame:
     return pd.DataFrame({c: data[c] for c in cols})
 
 
-def _interconnect_signals(scenario, controller, params):
-    loop = closed_loop(scenario, controller)
-    x0 = initial_state(scenario, controller, loop)
-    resp = ct.input_output_response(loop, scenario.times, X0=x0, params=params or {})
-    names = loop_signals(get_controller(controller))
+def _interconnect_signals(binding):
+    scenario, spec = binding.scenario, binding.spec
+    loop = closed_loop(scenario, spec, binding=binding)
+    x0 = initial_state(scenario, spec, loop, binding=binding)
+    resp = ct.input_output_response(loop, scenario.times, X0=x0, params=binding.overrides)
     outputs = np.atleast_2d(resp.outputs)
-    return dict(zip(names, outputs, strict=True))
+    return dict(zip(loop_signals(spec), outputs, strict=True))
 
 
-def _direct_loop(scenario, controller, params):
+def _direct_loop(binding):
     """The direct loop of the scenario's plant: MuJoCo's runs one scenario, no run axis."""
+    scenario, spec = binding.scenario, binding.spec
     if scenario.plant.model == "mujoco":
         from .mujoco import run_loop as run_mujoco_loop
 
-        return run_mujoco_loop(scenario, controller, params=params)
-    return run_loop(scenario, controller, params=params)
+        return run_mujoco_loop(scenario, spec, binding=binding)
+    return run_loop(scenario, spec, binding=binding)
 
 
 def _divergence_message(loop):
@@ -146,32 +148,35 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
     """
     spec = get_controller(controller)
     controller = spec.name
-    P.check_overrides(params, spec, P.scenario_params(scenario, spec))
+    # The overrides are checked first: a bad key is one line whatever else is wrong.
+    P.block_params(scenario, spec, params)
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r} (expected one of: {', '.join(ENGINES)})")
     if checks:
-        preflight(scenario)
+        preflight(scenario)  # before the setup, which evaluates the reference
+    # One binding for the run and its replay: the reference and the setup are built once.
+    binding = bind(scenario, spec, params)
     message = ""
     if engine == "interconnect":
         try:
-            signals = _interconnect_signals(scenario, controller, params)
+            signals = _interconnect_signals(binding)
         except DivergedError as exc:
             # python-control cannot return a partial response: replay the same loop directly
             # to keep the samples before the divergence for inspection.
             message = str(exc)
-            signals = _direct_loop(scenario, controller, params).signals
+            signals = _direct_loop(binding).signals
         except (ValueError, ArithmeticError):
             # python-control may evaluate the law at a state the direct loop never feeds it (a
             # huge but finite pose one step before the overflow is caught): an FLC then refuses
             # the NaN of inf - inf. When the same loop run directly diverges, that divergence
             # is the run's outcome (a status, not a traceback); otherwise the error is real.
-            loop = _direct_loop(scenario, controller, params)
+            loop = _direct_loop(binding)
             if not np.isfinite(loop.diverged_at):
                 raise
             message = _divergence_message(loop)
             signals = loop.signals
     else:
-        loop = _direct_loop(scenario, controller, params)
+        loop = _direct_loop(binding)
         signals = loop.signals
         if np.isfinite(loop.diverged_at):
             message = _divergence_message(loop)

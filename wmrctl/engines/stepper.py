@@ -38,12 +38,10 @@ import warnings
 
 import numpy as np
 
-from ..controllers import params as P
-from ..controllers.guarded import call_initial_state, read_only_gains
+from ..controllers.binding import bind
+from ..controllers.guarded import call_initial_state
 from ..controllers.step import control_step, loop_signals
 from ..core.exceptions import DivergedError
-from ..core.trajectory import make_reference
-from ..registry import get_controller
 
 __all__ = ["SteppedController", "controller"]
 
@@ -68,23 +66,30 @@ class SteppedController:
         The named signals of the last step (reference, pose, errors, ``v_cmd, w_cmd`` before
         and ``v, w`` after saturation, and ``v_ff, w_ff, v_fb, w_fb`` for the fuzzy controller),
         for logging; empty after :meth:`reset`.
+
+    Parameters
+    ----------
+    scenario, name, params
+        As for :func:`stepped_controller`.
+    binding : wmrctl.controllers.binding.Binding, optional
+        ``bind(scenario, name, params)`` when the caller has built it (its reference and setup
+        are used, not built again).
     """
 
-    def __init__(self, scenario, name, params=None):
-        self.spec = get_controller(name)
-        self.name = self.spec.name
-        self.scenario = scenario
-        self.dt = float(scenario.simulation.dt)
-        p = P.scenario_params(scenario, self.spec)
-        p.update(P.check_overrides(params, self.spec, p))
-        for k, v in p.items():
+    def __init__(self, scenario, name, params=None, *, binding=None):
+        b = bind(scenario, name, params) if binding is None else binding
+        for k, v in b.params.items():
             if np.ndim(v) != 0:
                 raise ValueError(f"block parameter {k} must be a scalar (one robot), got {v!r}")
-        self.params = p
-        self._gains = read_only_gains(self.spec.gains(p))
-        self._reference = make_reference(scenario.reference, scenario.simulation.duration)
-        self._setup = self.spec.make_setup(scenario, self._reference)
-        self._config = scenario.controller_config(self.spec)
+        self.spec = b.spec
+        self.name = self.spec.name
+        self.scenario = scenario
+        self.dt = b.dt
+        self.params = dict(b.params)
+        self._gains = b.gains
+        self._reference = b.reference
+        self._setup = b.setup
+        self._config = b.config
         self._order = loop_signals(self.spec)
         self.reset()
 

@@ -29,14 +29,12 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from ..controllers import params as P
+from ..controllers.binding import bind
 from ..controllers.guarded import call_initial_state
-from ..controllers.params import scenario_params
 from ..controllers.step import loop_signals
 from ..core.disturbance import make_disturbance
 from ..core.sensor import SENSOR_SIGNALS, make_sensor
-from ..core.trajectory import make_reference
-from ..registry import PluginError, check_controller, get_controller
+from ..registry import PluginError, check_controller
 from . import blocks
 from .compat import as_closed_loop, system_name
 
@@ -61,8 +59,17 @@ def controller_blocks(spec, params, setup, dt):
     return sys_list
 
 
-def loop_blocks(scenario, controller, params=None):
+def loop_blocks(scenario, controller, params=None, *, binding=None):
     """The blocks of Fig. 3 for ``controller``, in causal order, and their initial states.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    controller : str or wmrctl.controllers.Controller
+    params : dict, optional
+        Block-parameter overrides (the blocks' default parameters).
+    binding : wmrctl.controllers.binding.Binding, optional
+        ``bind(scenario, controller, params)`` when the caller has built it.
 
     Returns
     -------
@@ -70,13 +77,11 @@ def loop_blocks(scenario, controller, params=None):
     initial : dict
         Block name -> initial state vector.
     """
-    spec = get_controller(controller)
+    b = bind(scenario, controller, params) if binding is None else binding
+    spec, reference = b.spec, b.reference
     sim = scenario.simulation
     dt = sim.dt
-    base = scenario_params(scenario, spec)
-    P.check_overrides(params, spec, base)
-    base.update(params or {})
-    reference = make_reference(scenario.reference, sim.duration)
+    base = dict(b.params)
     source = make_disturbance(scenario.disturbance)
     q0 = np.asarray(sim.initial_pose, dtype=float)
     if scenario.plant.model == "mujoco":
@@ -105,9 +110,8 @@ def loop_blocks(scenario, controller, params=None):
         q0 = q0 + noise.at(0)
     sys_list.append(blocks.error_block(dt))
     initial = {"plant": plant_x0}
-    setup = spec.make_setup(scenario, reference)
-    ctrl_blocks = controller_blocks(spec, base, setup, dt)
-    z0 = call_initial_state(spec, q0, scenario.controller_config(spec))
+    ctrl_blocks = controller_blocks(spec, base, b.setup, dt)
+    z0 = call_initial_state(spec, q0, b.config)
     index = {name: i for i, name in enumerate(spec.states)}
     for b in ctrl_blocks:
         if b.nstates:
@@ -119,7 +123,7 @@ def loop_blocks(scenario, controller, params=None):
     return sys_list, initial
 
 
-def closed_loop(scenario, controller="fuzzy"):
+def closed_loop(scenario, controller="fuzzy", *, binding=None):
     """The interconnected closed loop of Fig. 3 for one controller.
 
     Parameters
@@ -129,6 +133,9 @@ def closed_loop(scenario, controller="fuzzy"):
     controller : str
         A registered controller (:func:`wmrctl.controller_names`), e.g. ``"fuzzy"`` (the paper's
         feed-forward + fuzzy feedback) or ``"backstepping"``.
+    binding : wmrctl.controllers.binding.Binding, optional
+        ``bind(scenario, controller)`` when the caller has built it (its reference and setup
+        are used, not built again; its overrides are the blocks' default parameters).
 
     Returns
     -------
@@ -141,8 +148,9 @@ def closed_loop(scenario, controller="fuzzy"):
         :func:`initial_state`. ``print(loop)`` or ``control.connection_table(loop,
         show_names=True)`` shows the wiring.
     """
-    spec = get_controller(controller)
-    sys_list, _ = loop_blocks(scenario, spec)
+    b = bind(scenario, controller) if binding is None else binding
+    spec = b.spec
+    sys_list, _ = loop_blocks(scenario, spec, binding=b)
     outputs = loop_signals(spec)
     # With a sensor, the logged pose and posture error are the true ones (module docstring).
     true = dict(zip(("x", "y", "theta", "e_x", "e_y", "e_theta"), SENSOR_SIGNALS, strict=True))
@@ -159,9 +167,10 @@ def closed_loop(scenario, controller="fuzzy"):
     return loop
 
 
-def initial_state(scenario, controller, loop=None):
-    """Initial state vector of :func:`closed_loop`, in the interconnected system's state order."""
-    sys_list, initial = loop_blocks(scenario, get_controller(controller))
+def initial_state(scenario, controller, loop=None, *, binding=None):
+    """Initial state vector of :func:`closed_loop`, in the interconnected system's state order
+    (``binding``: as for :func:`closed_loop`)."""
+    sys_list, initial = loop_blocks(scenario, controller, binding=binding)
     order = loop.syslist if loop is not None else sys_list
     parts = [np.asarray(initial.get(s.name, np.zeros(s.nstates)), float) for s in order]
     return np.concatenate([p.reshape(-1) for p in parts]) if parts else np.zeros(0)
