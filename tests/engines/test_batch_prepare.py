@@ -2,8 +2,8 @@
 
 ``run_batches`` checks the cases once per batch (was: once per run), validates runs with equal
 values once, computes the divergence bounds once for every controller, and reports the phase's
-progress (``prepare``). The numbers and the one-line errors are the same as before; the speed
-is measured by ``benchmarks/bench_case_validation.py`` (no timing here).
+progress (``Execution.prepare``). The numbers and the one-line errors are the same as before;
+the speed is measured by ``benchmarks/bench_case_validation.py`` (no timing here).
 """
 
 import numpy as np
@@ -56,17 +56,20 @@ def test_a_bad_value_names_its_first_run_as_before(short):
 
 
 def test_prepare_counts_every_run_before_the_first_step(paper):
-    """``prepare`` is called with the runs validated, in all ``n_runs`` per batch (steps of
-    ``PREPARE_STEP`` and the rest), before any run-step is reported; the study's results do not
-    depend on it."""
+    """``Execution.prepare`` is called with the runs validated, in all ``n_runs`` per batch
+    (steps of ``PREPARE_STEP`` and the rest), before any run-step is reported; the study's
+    results do not depend on it."""
     sc = configure(
         with_overrides(paper, {"simulation.duration": 0.5}), 2 * batch.PREPARE_STEP + 7, 3
     )
     events = []
     study = run_study(
         sc, controllers=["backstepping"],
-        prepare=lambda n: events.append(("prepare", n)),
-        execution=Execution(workers=1, progress=lambda n: events.append(("step", n))),
+        execution=Execution(
+            workers=1,
+            prepare=lambda n: events.append(("prepare", n)),
+            progress=lambda n: events.append(("step", n)),
+        ),
     )  # fmt: skip
     prepared = [n for kind, n in events if kind == "prepare"]
     assert prepared == [batch.PREPARE_STEP, batch.PREPARE_STEP, 7]

@@ -18,7 +18,7 @@ from wmrctl.engines.batch import run_batches
 from wmrctl.engines.execution import DEFAULT_CHUNK_SIZE, Execution
 from wmrctl.scenario import with_overrides
 
-OLD_KEYWORDS = ("workers", "chunk_size", "progress", "tune_memory", "executor")
+OLD_KEYWORDS = ("workers", "chunk_size", "progress", "tune_memory", "executor", "prepare")
 
 
 def test_the_defaults_are_the_old_keywords_defaults():

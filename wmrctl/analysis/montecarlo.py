@@ -274,7 +274,6 @@ def run_study(
     controllers=None,
     execution=None,
     checks=True,
-    prepare=None,
 ):
     """Sample the cases and run every controller on them.
 
@@ -285,11 +284,11 @@ def run_study(
         Override ``[montecarlo] runs`` and ``seed``.
     controllers : sequence of str, or str, optional
         Registered controllers (see :func:`study_controllers`); default the paper's pair.
-    execution, checks, prepare
+    execution, checks
         As for :func:`wmrctl.engines.batch.run_batches`; ``execution.progress`` counts
-        run-samples, out of ``len(controllers) × runs × n_samples``; ``checks`` gives every run
-        the status ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``); ``prepare``
-        counts the runs validated before the first is stepped, out of ``runs``.
+        run-samples, out of ``len(controllers) × runs × n_samples``, ``execution.prepare`` the
+        runs validated before the first is stepped, out of ``runs``; ``checks`` gives every
+        run the status ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``).
 
     Returns
     -------
@@ -305,7 +304,7 @@ def run_study(
     cases = sample_cases(scenario)
     start = time.perf_counter()
     results = run_batches(
-        scenario, controllers, cases, execution=execution, checks=checks, prepare=prepare,
+        scenario, controllers, cases, execution=execution, checks=checks,
     )  # fmt: skip
     wall = time.perf_counter() - start
     table = pd.concat([r.frame() for r in results.values()], ignore_index=True)

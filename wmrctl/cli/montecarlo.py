@@ -64,8 +64,8 @@ def cmd_montecarlo(sub):
                     bar.reset()  # its clock (rate, time left) starts with the first step
 
             study = mc.run_study(
-                scenario, controllers=names, execution=execution.with_progress(bar.update),
-                prepare=prepared,
+                scenario, controllers=names,
+                execution=execution.with_progress(bar.update, prepare=prepared),
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             mc.write_study(study, stage)

@@ -355,7 +355,7 @@ def _stack(values):
     return np.asarray(values, dtype=float)
 
 
-#: Runs validated between two calls of run_batches' ``prepare`` callback.
+#: Runs validated between two calls of the ``Execution.prepare`` callback.
 PREPARE_STEP = 1000
 
 
@@ -512,7 +512,6 @@ def run_batches(
     record=None,
     execution=None,
     checks=True,
-    prepare=None,
 ):
     """Run the same cases with several controllers; chunks of all of them share one executor.
 
@@ -529,18 +528,14 @@ def run_batches(
         Signals to keep in :attr:`BatchResult.signals` (memory: 8 bytes × samples × runs each).
     execution : wmrctl.engines.execution.Execution, optional
         Where and how the chunks run (workers, chunk size, the progress callback, which counts
-        run-samples out of ``len(controllers) × n_runs × n_samples``, the allocator setting,
-        the executor); default ``Execution()``. The results are the same whatever it says:
+        run-samples out of ``len(controllers) × n_runs × n_samples``, the ``prepare`` callback
+        of the validation of the cases, the allocator setting, the executor); default
+        ``Execution()``. The results are the same whatever it says:
         chunks are gathered in submission order.
     checks : bool
         Give every run the status :func:`wmrctl.simulate` gives it (``unstable``,
         ``inaccurate``: :mod:`wmrctl.engines.batch_checks`); default True. False leaves
         ``ok`` and ``diverged`` only (a tuning's candidates, checked once tuned).
-    prepare : callable, optional
-        Called with the number of runs validated, as the cases are validated (every
-        :data:`PREPARE_STEP` runs; in all ``n_runs``), before any run is stepped: for a
-        progress bar of that phase (about half a millisecond per run, serial in the caller:
-        minutes for a million runs).
 
     Returns
     -------
@@ -570,7 +565,7 @@ def run_batches(
     cases, n = normalise_cases(cases, n_runs)
     execution = DEFAULT_EXECUTION if execution is None else execution
     chunk_size = max(1, int(execution.chunk_size))
-    runs = _case_scenarios(scenario, cases, n, prepare)
+    runs = _case_scenarios(scenario, cases, n, execution.prepare)
     bound = _divergence_bounds(scenario, runs)
     inputs = {c: _engine_inputs(scenario, runs, c, bound) for c in controllers}
     jobs = [

@@ -786,6 +786,11 @@ class Execution:
     progress : callable, optional
         Called with the number of run-samples (runs × samples) of each chunk that finishes,
         on every backend (for a progress bar).
+    prepare : callable, optional
+        Called with the number of runs validated, as a batch's cases are validated (every
+        :data:`wmrctl.engines.batch.PREPARE_STEP` runs; in all ``n_runs``), before any run is
+        stepped: for a progress bar of that phase (about half a millisecond per run, serial in
+        the caller: minutes for a million runs).
     tune_memory : bool
         Also tune glibc's allocator in this process
         (:func:`wmrctl.engines.batch.prefer_heap_memory`; chunks may run in-process). It is a
@@ -806,14 +811,15 @@ class Execution:
     progress: Callable | None = None
     tune_memory: bool = False
     executor: Executor | None = None
+    prepare: Callable | None = None
 
     def resolve(self) -> Executor:
         """The executor the tasks run on: ``executor``, else :func:`current_executor`."""
         return self.executor if self.executor is not None else current_executor(self.workers)
 
-    def with_progress(self, progress) -> Execution:
-        """The same options with another ``progress`` callback (None: no callback)."""
-        return dataclasses.replace(self, progress=progress)
+    def with_progress(self, progress, prepare=None) -> Execution:
+        """The same options with other ``progress`` and ``prepare`` callbacks (None: none)."""
+        return dataclasses.replace(self, progress=progress, prepare=prepare)
 
 
 #: The options of a call that gives none.
