@@ -141,14 +141,15 @@ def _score_mujoco_case(scenario, controller, cases, i, objective):
     or a position error beyond :func:`wmrctl.engines.direct.divergence_bound`; the samples
     from then on are blanked, as the batch engine freezes a diverged run.
     """
-    from ..core.trajectory import make_reference
+    from ..controllers.binding import bind
     from ..engines.direct import divergence_bound
     from ..engines.mujoco import run_loop
 
     sc = case_scenario(scenario, cases, i)
-    loop = run_loop(sc, controller)
+    binding = bind(sc, controller)  # one reference for the run and its bound
+    loop = run_loop(sc, controller, binding=binding)
     t = loop.time
-    ref = make_reference(sc.reference, sc.simulation.duration)(t)
+    ref = binding.reference(t)
     bound = divergence_bound(sc, {"x_ref": ref.x, "y_ref": ref.y})
     sig = {n: np.asarray(loop.signals[n], dtype=float).copy() for n in _RECORD}
     with np.errstate(invalid="ignore"):
