@@ -234,7 +234,15 @@ def bench_overhead(base, args):
                 sc, names, cases, execution=Execution(executor=dex)
             )  # warm the workers (imports)
             for _ in range(args.repeat):
-                local.append(wall(run_batches, sc, names, cases, executor=LocalExecutor(cores)))
+                local.append(
+                    wall(
+                        run_batches,
+                        sc,
+                        names,
+                        cases,
+                        execution=Execution(executor=LocalExecutor(cores)),
+                    )
+                )
                 dask.append(wall(run_batches, sc, names, cases, execution=Execution(executor=dex)))
                 log(
                     f"  overhead: local {local[-1]:.2f} s, dask {dask[-1]:.2f} s, load {load():.2f}"

@@ -203,8 +203,9 @@ def test_a_worker_killed_in_a_batch_gives_exactly_the_in_process_results(files, 
 
         def study():
             box["res"] = run_batches(
-                scenario, ["dying"], cases, chunk_size=6, executor=LocalExecutor(2)
-            )
+                scenario, ["dying"], cases,
+                execution=Execution(chunk_size=6, executor=LocalExecutor(2)),
+            )  # fmt: skip
 
         thread = threading.Thread(target=study, daemon=True)
         thread.start()
