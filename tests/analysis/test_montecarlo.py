@@ -20,6 +20,7 @@ from wmrctl.cli import main as cli
 from wmrctl.controllers.scenarios import parse_scenario
 from wmrctl.controllers.spec import Controller
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
+from wmrctl.engines.execution import Execution
 from wmrctl.registry import register_controller, unregister_controller
 from wmrctl.reporting.montecarlo import metric_title, metric_unit
 from wmrctl.scenario import MonteCarlo, ScenarioError, scenario_to_toml
@@ -309,7 +310,7 @@ def test_distribution_figure_of_every_controller_is_readable(tiny):
     from wmrctl.registry import controller_names
     from wmrctl.reporting.montecarlo import distribution_figure
 
-    study = run_study(tiny, runs=2, seed=1, controllers="all", workers=1)
+    study = run_study(tiny, runs=2, seed=1, controllers="all", execution=Execution(workers=1))
     fig = made_outside_pyplot(lambda: distribution_figure(study))
     assert legends_clear_of_data(fig) == 1
     renderer = fig.canvas.get_renderer()

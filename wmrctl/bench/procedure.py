@@ -46,7 +46,7 @@ from ..analysis.tuning import (
     tuned_scenario,
 )
 from ..engines.batch import case_scenario, cases_frame
-from ..engines.execution import LocalExecutor, Task, current_executor, use_executor
+from ..engines.execution import DEFAULT_EXECUTION, LocalExecutor, Task, use_executor
 from ..registry import check_controller, get_controller
 from ..scenario import Scenario
 from .scoring import Scores, score
@@ -149,14 +149,15 @@ def _score_mujoco_case(scenario, controller, cases, i, objective):
     or a position error beyond :func:`wmrctl.engines.direct.divergence_bound`; the samples
     from then on are blanked, as the batch engine freezes a diverged run.
     """
-    from ..core.trajectory import make_reference
+    from ..controllers.binding import bind
     from ..engines.direct import divergence_bound
     from ..engines.mujoco import run_loop
 
     sc = case_scenario(scenario, cases, i)
-    loop = run_loop(sc, controller)
+    binding = bind(sc, controller)  # one reference for the run and its bound
+    loop = run_loop(sc, controller, binding=binding)
     t = loop.time
-    ref = make_reference(sc.reference, sc.simulation.duration)(t)
+    ref = binding.reference(t)
     bound = divergence_bound(sc, {"x_ref": ref.x, "y_ref": ref.y})
     sig = {n: np.asarray(loop.signals[n], dtype=float).copy() for n in _RECORD}
     with np.errstate(invalid="ignore"):
@@ -286,7 +287,7 @@ def run_bench(
     population=DEFAULT_POPULATION,
     bootstrap=DEFAULT_BOOTSTRAP,
     objective=None,
-    progress=None,
+    execution=None,
 ):
     """Tune and score ``controllers`` on ``suite`` (see the module docstring).
 
@@ -307,8 +308,9 @@ def run_bench(
         Bootstrap resamples (:mod:`wmrctl.bench.bootstrap`).
     objective : Objective, optional
         Default ``Objective()`` (the tuning's weights).
-    progress : callable, optional
-        ``progress(run_samples)`` when a task finishes; the total is :func:`total_run_samples`.
+    execution : wmrctl.engines.execution.Execution, optional
+        Where the tasks run (default the current executor) and ``progress(run_samples)`` when
+        a task finishes (the total is :func:`total_run_samples`); default ``Execution()``.
 
     Returns
     -------
@@ -326,7 +328,8 @@ def run_bench(
     start = time.perf_counter()
     objective = Objective() if objective is None else objective
     controllers = tuple(check_controller(c) for c in controllers)
-    executor = current_executor()
+    execution = DEFAULT_EXECUTION if execution is None else execution
+    executor, progress = execution.resolve(), execution.progress
     train = suite.training.scenario
     skipped = {}
     families = []

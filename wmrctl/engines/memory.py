@@ -26,7 +26,7 @@ def prefer_heap_memory():
 
     It is a global setting of the process that calls it: the batch engine calls it in its
     worker processes only, and in the caller's process only when asked
-    (``run_batches(..., tune_memory=True)``). Once per process.
+    (``run_batches(..., execution=Execution(tune_memory=True))``). Once per process.
     """
     global _HEAP_TUNED
     if _HEAP_TUNED:
