@@ -19,10 +19,13 @@ from wmrctl import with_overrides
 from wmrctl.analysis import montecarlo, sweep, tuning
 from wmrctl.cli import main as cli
 from wmrctl.controllers.scenarios import load_scenario
+from wmrctl.engines.execution import Execution
 from wmrctl.reporting import montecarlo as mc_report
 from wmrctl.reporting import sweep as sw_report
 from wmrctl.reporting import tuning as tu_report
 from wmrctl.scenario import scenario_to_toml
+
+ONE = Execution(workers=1)  # in-process: the checks see every file and figure
 
 PACKAGE = Path(__file__).resolve().parents[2] / "wmrctl"
 COMPUTATIONS = ("montecarlo", "sweep", "tuning")
@@ -99,21 +102,21 @@ def nothing_drawn_or_written(monkeypatch, tmp_path):
 
 def test_run_study_returns_a_study_and_draws_and_writes_nothing(tiny, nothing_drawn_or_written):
     """run_study returns a montecarlo.Study (with its tables) and makes no figure and no file."""
-    study = montecarlo.run_study(tiny, runs=2, seed=1, workers=1)
+    study = montecarlo.run_study(tiny, runs=2, seed=1, execution=ONE)
     assert isinstance(study, montecarlo.Study)
     assert len(study.runs) == 2 * 2 and not study.summary.empty
 
 
 def test_run_sweep_returns_a_sweep_and_draws_and_writes_nothing(tiny, nothing_drawn_or_written):
     """run_sweep returns a sweep.Sweep (with its tables) and makes no figure and no file."""
-    result = sweep.run_sweep(tiny, GRIDS, controllers=["fuzzy"], workers=1)
+    result = sweep.run_sweep(tiny, GRIDS, controllers=["fuzzy"], execution=ONE)
     assert isinstance(result, sweep.Sweep)
     assert len(result.points) == 4 and len(result.summary) == 4
 
 
 def test_tune_returns_a_tuning_result_and_draws_and_writes_nothing(tiny, nothing_drawn_or_written):
     """tune returns a tuning.TuningResult (with its history) and makes no figure and no file."""
-    result = tuning.tune(tiny, "backstepping", 5, population=5, training_runs=1, workers=1)
+    result = tuning.tune(tiny, "backstepping", 5, population=5, training_runs=1, execution=ONE)
     assert isinstance(result, tuning.TuningResult)
     assert len(result.history) == 5
 
@@ -146,7 +149,7 @@ def test_write_study_of_a_result_writes_the_files_of_the_command(tiny, tiny_file
         "--out", str(tmp_path / "cli"),
     ])  # fmt: skip
     assert code == 0
-    study = montecarlo.run_study(tiny, runs=3, seed=2, workers=1)
+    study = montecarlo.run_study(tiny, runs=3, seed=2, execution=ONE)
     (tmp_path / "lib").mkdir()
     mc_report.write_study(study, tmp_path / "lib")
     names = _same_files(tmp_path / "cli", tmp_path / "lib")
@@ -165,7 +168,12 @@ def test_write_sweep_of_a_result_writes_the_files_of_the_command(tiny, tiny_file
     ])  # fmt: skip
     assert code == 0
     result = sweep.run_sweep(
-        tiny, GRIDS, controllers=["fuzzy"], seeds=2, metrics=["rmse_ss_pos", "diverged"], workers=1
+        tiny,
+        GRIDS,
+        controllers=["fuzzy"],
+        seeds=2,
+        metrics=["rmse_ss_pos", "diverged"],
+        execution=ONE,
     )
     (tmp_path / "lib").mkdir()
     sw_report.write_sweep(result, tmp_path / "lib")
@@ -183,7 +191,7 @@ def test_write_tuning_of_a_result_writes_the_files_of_the_command(tiny, tiny_fil
         "--out", str(tmp_path / "cli"),
     ])  # fmt: skip
     assert code == 0
-    result = tuning.tune(tiny, "backstepping", 6, 3, population=5, training_runs=1, workers=1)
+    result = tuning.tune(tiny, "backstepping", 6, 3, population=5, training_runs=1, execution=ONE)
     (tmp_path / "lib").mkdir()
     tu_report.write_tuning(result, tmp_path / "lib")
     names = _same_files(tmp_path / "cli", tmp_path / "lib")
