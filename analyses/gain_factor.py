@@ -28,10 +28,11 @@ import dataclasses
 
 import numpy as np
 
+from wmrctl.controllers.signals import Command
 from wmrctl.controllers.spec import Controller
 from wmrctl.registry import controllers
 from wmrctl.scenario import with_overrides
-from wmrctl.scenario.schema import _gt, key
+from wmrctl.scenario.schema import gt, key
 
 #: Prefix of a twin's name, section and block parameters.
 PREFIX = "gf_"
@@ -53,7 +54,7 @@ def _config(base):
             (
                 KEY,
                 float,
-                key(1.0, "", "common factor g on the feedback: u = u_r + g (u - u_r)", _gt(0)),
+                key(1.0, "", "common factor g on the feedback: u = u_r + g (u - u_r)", gt(0)),
             )
         ],  # fmt: skip
         bases=(base,),
@@ -68,10 +69,10 @@ def _config(base):
 
 
 def _law(law):
-    def scaled(t, e, r, q, z, g, s):
-        v, w, logged = law(t, e, r, q, z, g, s)
-        f = g[KEY]
-        return r[3] + f * (v - r[3]), r[4] + f * (w - r[4]), logged
+    def scaled(step):
+        v, w, logged = law(step)
+        f, r = step.gains[KEY], step.reference
+        return Command(r.v + f * (v - r.v), r.w + f * (w - r.w), logged)
 
     return scaled
 
@@ -92,23 +93,24 @@ def twin(spec: Controller) -> Controller:
     """The controller ``spec`` with its feedback scaled by the per-run gain ``gain_factor``."""
     return Controller(
         name=twin_name(spec.name),
-        label=f"{spec.label} (× g)",
         config=_config(spec.config),
-        law=_law(spec.law),
+        # The law and update in the v2 signatures (a v1 plug-in's through its adapter).
+        law=_law(spec._law_v2),
         states=spec.states,
         initial_state=spec.initial_state,
-        update=spec.update,
+        update=spec._update_v2,
         setup=spec.setup,
         signals=spec.signals,
         tunables=spec.tunables,
-        style=dict(spec.style),
         section=PREFIX + spec.section,
         prefix=PREFIX + spec.prefix,
         version=spec.version,
-        reference=spec.reference,
-        linearization=_linearization(spec.linearization),
-        pose_states=spec.pose_states,
-        tracking_state=spec.tracking_state,
+        presentation=dataclasses.replace(
+            spec.presentation, label=f"{spec.label} (× g)", style=dict(spec.style)
+        ),
+        analysis=dataclasses.replace(
+            spec.analysis, linearization=_linearization(spec.analysis.linearization), notes=None
+        ),
     )
 
 

@@ -23,25 +23,28 @@ samson = "my_package.my_controller:CONTROLLER"``).
 What a controller gives wmrctl (see ``wmrctl.controllers.spec``): its gains as a scenario section
 (here ``[samson]`` with keys ``k1, k2, k3, tau``; block parameters ``samson_k1``, ...), its law and
 state update as NumPy functions that broadcast over a leading run axis, its tunable parameters,
-and optionally its linearisation about zero error.
+and optionally its linearisation about zero error. The whole guide: docs/adding-a-controller.md.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl.controllers import Controller, Linearization, Tunable
-from wmrctl.scenario import Section, key
+from wmrctl.controllers import Command, Controller, Linearization, Presentation, Tunable
+from wmrctl.scenario import Section, ge, key
 
 
 @dataclass(frozen=True)
 class SamsonConfig(Section):
     """Samson's time-varying law with a first-order filter on the command."""
 
-    k1: float = key(1.0, "1/s", "gain on e_x")
-    k2: float = key(10.0, "1/m^2", "gain on e_y, times v_r sinc(e_theta)")
-    k3: float = key(3.0, "1/s", "gain on e_theta")
-    tau: float = key(0.0, "s", "time constant of the command filter (0: none)")
+    # Each key bounds its own domain (wmrctl.scenario.gt, ge, le, between): a scenario with a
+    # negative gain or time constant is refused in one line naming the key.
+    k1: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    k2: float = key(10.0, "1/m^2", "gain on e_y, times v_r sinc(e_theta)", ge(0))
+    k3: float = key(3.0, "1/s", "gain on e_theta", ge(0))
+    # tau >= 0: alpha = dt / (tau + dt) is then in (0, 1] (tau = -dt would divide by zero).
+    tau: float = key(0.0, "s", "time constant of the command filter (0: none)", ge(0))
 
 
 def _sinc(a):
@@ -50,28 +53,22 @@ def _sinc(a):
     return np.where(a == 0.0, 1.0, np.sin(safe) / safe)
 
 
-def law(t, e, r, q, z, g, s):
+def law(step):
     """The filtered command: ``u_f + alpha (u_law - u_f)`` with ``alpha = dt / (tau + dt)``."""
-    ex, ey, eth = e[..., 0], e[..., 1], e[..., 2]
-    v_law = r[3] * np.cos(eth) + g["k1"] * ex
-    w_law = r[4] + g["k2"] * r[3] * _sinc(eth) * ey + g["k3"] * eth
-    alpha = s / (g["tau"] + s)  # s is the sample time dt (see setup)
-    started = z[..., 2]  # 0 before the first sample: no filter memory yet
-    v = np.where(started > 0, z[..., 0] + alpha * (v_law - z[..., 0]), v_law)
-    w = np.where(started > 0, z[..., 1] + alpha * (w_law - z[..., 1]), w_law)
-    return v, w, {"v_law": v_law, "w_law": w_law}
+    g, r = step.gains, step.reference
+    v_law = r.v * np.cos(step.e_theta) + g["k1"] * step.e_x
+    w_law = r.w + g["k2"] * r.v * _sinc(step.e_theta) * step.e_y + g["k3"] * step.e_theta
+    alpha = step.dt / (g["tau"] + step.dt)
+    v_prev, w_prev = step.state["v_prev"], step.state["w_prev"]
+    started = step.state["started"] > 0  # False before the first sample: no filter memory yet
+    v = np.where(started, v_prev + alpha * (v_law - v_prev), v_law)
+    w = np.where(started, w_prev + alpha * (w_law - w_prev), w_law)
+    return Command(v, w, {"v_law": v_law, "w_law": w_law})
 
 
-def update(t, e, r, q, z, u, logged, g, s):
+def update(step, sent):
     """Remember the command sent (after the actuator limits) as the filter's state."""
-    v, w = u
-    out = np.empty(np.broadcast_shapes(z.shape, np.shape(v) + (3,)))
-    out[..., 0], out[..., 1], out[..., 2] = v, w, 1.0
-    return out
-
-
-def setup(config, context):
-    return context.dt
+    return {"v_prev": sent.v, "w_prev": sent.w, "started": 1.0}
 
 
 def linearization(g, s, v_ref, w_ref):
@@ -82,27 +79,26 @@ def linearization(g, s, v_ref, w_ref):
     D[..., 0, 0] = g["k1"]
     D[..., 1, 1] = g["k2"] * v_ref
     D[..., 1, 2] = g["k3"]
-    empty = np.zeros(shape + (0, 0))
-    return Linearization(D, np.zeros(shape + (2, 0)), empty, np.zeros(shape + (0, 3)))
+    return Linearization.static(D)
 
 
 CONTROLLER = Controller(
     name="samson",
-    label="Samson (filtered)",
     config=SamsonConfig,
     law=law,
     update=update,
-    setup=setup,
     states=("v_prev", "w_prev", "started"),
     signals=("v_law", "w_law"),
-    style={"color": "tab:olive", "linestyle": "--", "linewidth": 1.5},
-    reference="Samson, IJRR 12(1), 1993; Klancar et al., Wheeled Mobile Robotics, 2017",
     tunables=(
         Tunable("k1", "k1", 0.05, 20.0, True, "along-track gain"),
         Tunable("k2", "k2", 0.1, 200.0, True, "cross-track gain"),
         Tunable("k3", "k3", 0.05, 50.0, True, "heading gain"),
     ),
-    # The analytic linearisation holds for tau = 0 only; with a filter, leave it out and let
-    # wmrctl linearise the python-control blocks numerically.
-    linearization=None,
+    presentation=Presentation(
+        label="Samson (filtered)",
+        style={"color": "tab:olive", "linestyle": "--", "linewidth": 1.5},
+        citation="Samson, IJRR 12(1), 1993; Klancar et al., Wheeled Mobile Robotics, 2017",
+    ),
+    # The analytic linearisation holds for tau = 0 only; with a filter, leave `analysis` out and
+    # let wmrctl linearise the python-control blocks numerically.
 )

@@ -99,7 +99,7 @@ def test_controller_pages_cover_the_registry():
     for name in wmrctl.controller_names():
         spec = wmrctl.get_controller(name)
         assert f"``{name}``: {spec.label}" in page
-        assert spec.reference in page
+        assert spec.presentation.citation in page
     assert page.count(".. list-table:: Gains") == len(wmrctl.controller_names())
 
 

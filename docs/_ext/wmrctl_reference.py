@@ -173,12 +173,12 @@ def controller_pages() -> str:
     for ctrl in controllers():
         title = f"``{ctrl.name}``: {ctrl.label}"
         lines += [title, "-" * len(title), ""]
-        lines += [f"*Reference:* {ctrl.reference}", ""]
+        lines += [f"*Reference:* {ctrl.presentation.citation}", ""]
         lines += [
             f"*Scenario section:* ``[{ctrl.section}]``; block parameters ``{ctrl.prefix}_<key>``;",
             f"state: {', '.join(f'``{s}``' for s in ctrl.states) or 'none'};",
             f"tuned by ``wmrctl tune``: {', '.join(f'``{t.name}``' for t in ctrl.tunables)};",
-            f"analytic linearisation: {'yes' if ctrl.linearization else 'no (numerical)'}.",
+            f"analytic linearisation: {'yes' if ctrl.analysis.linearization else 'no (numerical)'}.",
             "",
         ]
         module = ctrl.law.__module__

@@ -24,7 +24,7 @@ from wmrctl.registry import (
 from wmrctl.scenario import load_scenario, with_overrides
 from wmrctl.scenario.schema import Section, key
 
-ANALYTIC = [n for n in controller_names() if get_controller(n).linearization is not None]
+ANALYTIC = [n for n in controller_names() if get_controller(n).analysis.linearization is not None]
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ from wmrctl.controllers.spec import Controller
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
 from wmrctl.registry import register_controller, unregister_controller
 from wmrctl.scenario import MonteCarlo, ScenarioError, parse_scenario, scenario_to_toml
-from wmrctl.scenario.schema import Section, _ge, key
+from wmrctl.scenario.schema import Section, ge, key
 
 FILES = ("runs.csv", "summary.csv", "distributions.png", "scenario.toml")
 
@@ -228,9 +228,9 @@ def test_study_api_matches_the_batch_runs(tiny):
 class _ProportionalConfig(Section):
     """Test law: the reference velocities plus proportional feedback on the posture error."""
 
-    kx: float = key(1.0, "1/s", "gain on e_x", _ge(0))
-    ky: float = key(4.0, "rad/(m*s)", "gain on e_y", _ge(0))
-    ktheta: float = key(2.0, "1/s", "gain on e_theta", _ge(0))
+    kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    ky: float = key(4.0, "rad/(m*s)", "gain on e_y", ge(0))
+    ktheta: float = key(2.0, "1/s", "gain on e_theta", ge(0))
 
 
 def _proportional_law(t, e, r, q, z, g, s):

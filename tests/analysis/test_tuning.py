@@ -20,7 +20,7 @@ from wmrctl.cli.main import main
 from wmrctl.controllers.spec import Controller, Tunable
 from wmrctl.registry import default_controllers, register_controller, unregister_controller
 from wmrctl.scenario import load_scenario, parse_scenario, with_overrides
-from wmrctl.scenario.schema import Pair, Section, _ge, key
+from wmrctl.scenario.schema import Pair, Section, ge, key
 
 PAIR = default_controllers()
 
@@ -205,8 +205,8 @@ def test_a_one_candidate_generation_runs_its_own_gains(training):
 class _LinearConfig(Section):
     """Test law: v = v_r cos e_th + k_x e_x, w = w_r + v_r (k_y e_y + k_th sin e_th)."""
 
-    k: Pair = key((0.2, 1.0), "1/s, 1/m^2", "gains on e_x and e_y", _ge(0), components=("x", "y"))
-    ktheta: float = key(0.3, "1/m", "gain on sin e_theta, times v_r", _ge(0))
+    k: Pair = key((0.2, 1.0), "1/s, 1/m^2", "gains on e_x and e_y", ge(0), components=("x", "y"))
+    ktheta: float = key(0.3, "1/m", "gain on sin e_theta, times v_r", ge(0))
 
 
 def _linear_law(t, e, r, q, z, g, s):

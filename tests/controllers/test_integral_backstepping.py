@@ -91,7 +91,7 @@ def test_law_and_update_broadcast_over_runs():
 def test_linearization_is_the_jacobian_of_law_and_update(v_r, w_r):
     """D, H, F, G equal central differences (h = 1e-6) of the law and the state update about
     zero error and zero integrals; F_c, G_c are the same integrators in continuous time."""
-    lin = SPEC.linearization(GAINS, DT, v_r, w_r)
+    lin = SPEC.analysis.linearization(GAINS, DT, v_r, w_r)
     h = 1e-6
     x0 = np.zeros(5)  # (e_x, e_y, e_theta, xi_v, xi_kappa)
     J = np.zeros((4, 5))  # rows: v, w, xi_v', xi_kappa'
@@ -116,13 +116,13 @@ def test_linearization_broadcasts_over_runs_and_samples():
     scale = np.array([0.5, 1.0, 2.0])
     g = {k: val * scale if k in ("kix", "kiy") else val for k, val in GAINS.items()}
     v_r = np.array([[0.1], [0.4]])
-    lin = SPEC.linearization(g, DT, v_r, 0.2)
+    lin = SPEC.analysis.linearization(g, DT, v_r, 0.2)
     assert lin.D.shape == (2, 3, 2, 3) and lin.H.shape == (2, 3, 2, 2)
     assert lin.F.shape == (2, 3, 2, 2) and lin.G.shape == lin.G_c.shape == (2, 3, 2, 3)
     for i in range(2):
         for j in range(3):
             gj = {k: (val[j] if np.ndim(val) else val) for k, val in g.items()}
-            one = SPEC.linearization(gj, DT, v_r[i, 0], 0.2)
+            one = SPEC.analysis.linearization(gj, DT, v_r[i, 0], 0.2)
             for m in ("D", "H", "F", "G", "F_c", "G_c"):
                 np.testing.assert_allclose(getattr(lin, m)[i, j], getattr(one, m), atol=1e-15)
 
@@ -141,7 +141,7 @@ def test_lateral_integral_is_stable_below_ktheta_ky_at_every_speed(v_r):
     0.05, 0.3 and 2 m/s, 5 % either side of the bound)."""
     bound = GAINS["ktheta"] * GAINS["ky"]
     for kiy, stable in ((0.95 * bound, True), (1.05 * bound, False)):
-        lin = SPEC.linearization({**GAINS, "kiy": kiy}, DT, v_r, 0.0)
+        lin = SPEC.analysis.linearization({**GAINS, "kiy": kiy}, DT, v_r, 0.0)
         worst = np.linalg.eigvals(continuous_loop(lin, v_r, 0.0)).real.max()
         assert (worst < 0) == stable, (kiy, worst)
 
@@ -151,7 +151,7 @@ def test_default_gains_make_the_linearised_loop_stable(v_r, w_r):
     """With the default gains all five poles of the linearised error loop (three errors, two
     integrators) are in the open left half-plane on lines and circles, slow and fast."""
     g = SPEC.gains(SPEC.params(SPEC.config()))
-    lin = SPEC.linearization(g, DT, v_r, w_r)
+    lin = SPEC.analysis.linearization(g, DT, v_r, w_r)
     assert np.linalg.eigvals(continuous_loop(lin, v_r, w_r)).real.max() < 0
 
 

@@ -64,7 +64,7 @@ def test_law_broadcasts_over_runs():
 def test_linearization_is_the_jacobian_of_the_law(v_r, w_r):
     """The analytic D equals central differences of the law about zero error (h = 1e-6)."""
     g = {"zeta": 0.8, "g": 25.0}
-    lin = SPEC.linearization(g, None, v_r, w_r)
+    lin = SPEC.analysis.linearization(g, None, v_r, w_r)
     r = np.array([0.0, 0.0, 0.0, v_r, w_r])
     h = 1e-6
     D = np.zeros((2, 3))
@@ -88,7 +88,7 @@ def test_designed_poles_of_the_error_dynamics(v_r, w_r, zeta):
     # ė = A e + B δu about zero error, δu the deviation of (v, w) from (v_r, w_r).
     A = np.array([[0.0, w_r, 0.0], [-w_r, 0.0, v_r], [0.0, 0.0, 0.0]])
     B = np.array([[-1.0, 0.0], [0.0, 0.0], [0.0, -1.0]])
-    D = SPEC.linearization({"zeta": zeta, "g": g}, None, v_r, w_r).D
+    D = SPEC.analysis.linearization({"zeta": zeta, "g": g}, None, v_r, w_r).D
     got = np.sort_complex(np.linalg.eigvals(A + B @ D))
     want = np.sort_complex(np.concatenate([[-2 * zeta * a], np.roots([1, 2 * zeta * a, a * a])]))
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)
@@ -98,11 +98,11 @@ def test_linearization_broadcasts_over_runs_and_samples():
     """Gains (R,) and reference speeds (N, 1) give (N, R, 2, 3), each the scalar linearisation."""
     zeta = np.array([0.5, 1.0])
     v_r = np.array([[0.1], [0.4], [0.7]])
-    lin = SPEC.linearization({"zeta": zeta, "g": 10.0}, None, v_r, 0.2)
+    lin = SPEC.analysis.linearization({"zeta": zeta, "g": 10.0}, None, v_r, 0.2)
     assert lin.D.shape == (3, 2, 2, 3)
     for i in range(3):
         for j in range(2):
-            one = SPEC.linearization({"zeta": zeta[j], "g": 10.0}, None, v_r[i, 0], 0.2)
+            one = SPEC.analysis.linearization({"zeta": zeta[j], "g": 10.0}, None, v_r[i, 0], 0.2)
             np.testing.assert_allclose(lin.D[i, j], one.D, rtol=0, atol=1e-15)
 
 

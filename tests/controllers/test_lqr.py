@@ -115,7 +115,7 @@ def test_the_linearised_sampled_loop_is_stable(paper, spec, v, w):
     sc = with_overrides(paper, {"simulation.duration": 2.0})
     s = spec.make_setup(sc)
     g = dict(WEIGHTS)
-    D = spec.linearization(g, s, v, w).D
+    D = spec.analysis.linearization(g, s, v, w).D
     dt = sc.simulation.dt
     Ad, Bd, K = hand_dlqr(max(v, sc.lqr.v_min), w, dt)
     np.testing.assert_allclose(D, -K, rtol=0, atol=1e-10)

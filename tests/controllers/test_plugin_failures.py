@@ -184,7 +184,7 @@ def test_math_on_a_batch_says_the_law_was_called_on_a_batch(tiny):
     with pytest.raises(UserCodeError) as err:
         wmrctl.simulate(tiny, "math_cos", engine="direct", checks=False)
     text = str(err.value)
-    assert "e of shape (2, 3)" in text and "broadcast over runs" in text
+    assert "error of shape (2, 3)" in text and "broadcast over runs" in text
     assert "docs/adding-a-controller.md" in text and "misbehaving.py:" in text
 
 

@@ -28,7 +28,7 @@ from wmrctl.registry import (
     unregister_controller,
 )
 from wmrctl.scenario import ScenarioError
-from wmrctl.scenario.schema import Section, _ge, key
+from wmrctl.scenario.schema import Section, ge, key
 
 # Four runs that differ in everything a batch can vary per run (and a gain each).
 CASES = {
@@ -57,11 +57,11 @@ GAINS = {
 class _IntegralConfig(Section):
     """Test law: Kanayama's law plus a clamped integral of e_x on the speed."""
 
-    kx: float = key(1.0, "1/s", "gain on e_x", _ge(0))
-    ky: float = key(8.0, "1/m^2", "gain on e_y, times v_r", _ge(0))
-    ktheta: float = key(3.0, "1/m", "gain on sin e_theta, times v_r", _ge(0))
-    ki: float = key(0.4, "1/s^2", "gain on the integral of e_x", _ge(0))
-    limit: float = key(0.5, "m*s", "anti-windup bound of the integral", _ge(0))
+    kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    ky: float = key(8.0, "1/m^2", "gain on e_y, times v_r", ge(0))
+    ktheta: float = key(3.0, "1/m", "gain on sin e_theta, times v_r", ge(0))
+    ki: float = key(0.4, "1/s^2", "gain on the integral of e_x", ge(0))
+    limit: float = key(0.5, "m*s", "anti-windup bound of the integral", ge(0))
 
 
 def _integral_law(t, e, r, q, z, g, s):

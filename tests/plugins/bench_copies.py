@@ -10,7 +10,7 @@
 
 from dataclasses import dataclass
 
-from wmrctl.controllers import Controller, Tunable
+from wmrctl.controllers import Command, Controller, Presentation, Tunable
 from wmrctl.controllers.backstepping import backstepping
 from wmrctl.scenario import Section, key
 
@@ -33,9 +33,9 @@ class BsHalfConfig(Section):
     ktheta: float = key(1.5, "1/m", "gain on sin e_theta, times v_r")
 
 
-def law(t, e, r, q, z, g, s):
-    v, w = backstepping(e, r[3], r[4], g["kx"], g["ky"], g["ktheta"])
-    return v, w, {}
+def law(step):
+    g, r = step.gains, step.reference
+    return Command(*backstepping(step.error, r.v, r.w, g["kx"], g["ky"], g["ktheta"]))
 
 
 TUNABLES = (
@@ -45,10 +45,10 @@ TUNABLES = (
 )
 
 COPY = Controller(
-    name="bs_copy", label="backstepping (copy)", config=BsCopyConfig, law=law, prefix="bscopy",
-    tunables=TUNABLES,
+    name="bs_copy", config=BsCopyConfig, law=law, prefix="bscopy", tunables=TUNABLES,
+    presentation=Presentation(label="backstepping (copy)"),
 )  # fmt: skip
 HALF = Controller(
-    name="bs_half", label="backstepping, half gains", config=BsHalfConfig, law=law,
-    prefix="bshalf", tunables=TUNABLES,
+    name="bs_half", config=BsHalfConfig, law=law, prefix="bshalf", tunables=TUNABLES,
+    presentation=Presentation(label="backstepping, half gains"),
 )  # fmt: skip

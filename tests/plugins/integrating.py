@@ -3,14 +3,21 @@
 Kanayama's law plus a clamped integral of the cross-track error: a controller with a state, a
 logged signal, an array-valued gain with components and a structural (per_run=False) key, so
 that the conformance suite exercises every part of the interface on a controller wmrctl does not
-ship.
+ship. Its update returns the state as a mapping of the state names (the other accepted form).
 """
 
 from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl.controllers import Controller, Linearization, Tunable
+from wmrctl.controllers import (
+    AnalysisHooks,
+    Command,
+    Controller,
+    Linearization,
+    Presentation,
+    Tunable,
+)
 from wmrctl.scenario import Pair, Section, key
 
 
@@ -24,16 +31,19 @@ class IntegratingConfig(Section):
     limit: float = key(0.2, "m*s", "clamp of the integral", per_run=False)
 
 
-def law(t, e, r, q, z, g, s):
-    ex, ey, eth = e[..., 0], e[..., 1], e[..., 2]
-    v = r[3] * np.cos(eth) + g["k_x"] * ex
-    w = r[4] + r[3] * (g["ky"] * ey + g["k_theta"] * np.sin(eth) + g["ki"] * z[..., 0])
-    return v, w, {"int_e_y_log": z[..., 0] + 0.0 * ex}
+def law(step):
+    g, v_r = step.gains, step.reference.v
+    integral = step.state["int_e_y"]
+    v = v_r * np.cos(step.e_theta) + g["k_x"] * step.e_x
+    w = step.reference.w + v_r * (
+        g["ky"] * step.e_y + g["k_theta"] * np.sin(step.e_theta) + g["ki"] * integral
+    )
+    return Command(v, w, {"int_e_y_log": integral + 0.0 * step.e_x})
 
 
-def update(t, e, r, q, z, u, logged, g, s):
-    dt, limit = s
-    return np.clip(z + dt * e[..., 1:2], -limit, limit)
+def update(step, sent):
+    dt, limit = step.setup
+    return {"int_e_y": np.clip(step.state["int_e_y"] + dt * step.e_y, -limit, limit)}
 
 
 def linearization(g, s, v_ref, w_ref):
@@ -56,7 +66,6 @@ def linearization(g, s, v_ref, w_ref):
 
 CONTROLLER = Controller(
     name="integrating_test",
-    label="test: Kanayama + integral of e_y",
     config=IntegratingConfig,
     law=law,
     update=update,
@@ -69,5 +78,6 @@ CONTROLLER = Controller(
         Tunable("ky", "ky", 0.1, 200.0, True, "cross-track gain"),
         Tunable("ki", "ki", 0.0, 5.0, False, "integral gain"),
     ),
-    linearization=linearization,
+    presentation=Presentation(label="test: Kanayama + integral of e_y"),
+    analysis=AnalysisHooks(linearization=linearization),
 )

@@ -2,8 +2,8 @@
 
 Each controller is Kanayama's law, correct at the first sample (so that it passes the first-use
 check of the contract) and misbehaving in its own way from ``t >= LATE`` on; the ``mixes_runs``,
-``writes_*`` and ``math_cos`` controllers misbehave from the start (the first-use check must
-catch them). ``tests/controllers/test_plugin_failures.py`` unregisters them after each test.
+``writes_*``, ``math_cos`` and ``pose_as_error`` controllers misbehave from the start (the
+first-use check must catch them). ``tests/controllers/test_plugin_failures.py`` unregisters them after each test.
 """
 
 import math
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl.controllers import Controller
+from wmrctl.controllers import Command, Controller
 from wmrctl.scenario import Section, key
 
 #: Sample time [s] from which the "late" controllers misbehave.
@@ -28,17 +28,18 @@ class Gains(Section):
     kth: float = key(3.0, "1/m", "gain on e_theta, times v_r")
 
 
-def kanayama(e, r, g):
+def kanayama(step, g=None):
+    g, r, e = step.gains if g is None else g, step.reference, step.error
     ex, ey, eth = e[..., 0], e[..., 1], e[..., 2]
-    v = r[3] * np.cos(eth) + g["kx"] * ex
-    w = r[4] + r[3] * (g["ky"] * ey + g["kth"] * np.sin(eth))
-    return v, w, {"u_fb": g["kx"] * ex}
+    v = r.v * np.cos(eth) + g["kx"] * ex
+    w = r.w + r.v * (g["ky"] * ey + g["kth"] * np.sin(eth))
+    return Command(v, w, {"u_fb": g["kx"] * ex})
 
 
 def _late(misbehave):
-    def law(t, e, r, q, z, g, s):
-        out = kanayama(e, r, g)
-        return misbehave(out, e) if t >= LATE else out
+    def law(step):
+        out = kanayama(step)
+        return misbehave(out, step.error) if step.t >= LATE else out
 
     return law
 
@@ -48,7 +49,7 @@ def _raises(out, e):
 
 
 def _drops(out, e):
-    return out[0], out[1], {}
+    return Command(out.v, out.w, {})
 
 
 def _exits(out, e):
@@ -61,40 +62,50 @@ def _interrupts(out, e):
 
 LATE_LAWS = {
     "raises_late": _raises,
-    "string_late": lambda out, e: ("fast", out[1], out[2]),
+    "string_late": lambda out, e: Command("fast", out.w, out.logged),
     "none_late": lambda out, e: None,
-    "shape_late": lambda out, e: (np.zeros(4), out[1], out[2]),
+    "shape_late": lambda out, e: Command(np.zeros(4), out.w, out.logged),
     "drops_late": _drops,
-    "complex_late": lambda out, e: (out[0] + 1j, out[1], out[2]),
+    "complex_late": lambda out, e: Command(out.v + 1j, out.w, out.logged),
     "exits_late": _exits,
     "interrupts_late": _interrupts,
 }
 
 
-def mixes_runs(t, e, r, q, z, g, s):
+def mixes_runs(step):
     # Run 0's gain for every run.
-    return kanayama(e, r, {k: np.ravel(v)[0] for k, v in g.items()})
+    return kanayama(step, {k: np.ravel(v)[0] for k, v in step.gains.items()})
 
 
-def writes_g(t, e, r, q, z, g, s):
-    g["kx"][...] = 2.0
-    return kanayama(e, r, g)
+def writes_g(step):
+    step.gains["kx"][...] = 2.0
+    return kanayama(step)
 
 
-def writes_e(t, e, r, q, z, g, s):
-    e[..., 0] *= 0.5
-    return kanayama(e, r, g)
+def writes_e(step):
+    step.error[..., 0] *= 0.5
+    return kanayama(step)
 
 
-def math_cos(t, e, r, q, z, g, s):
-    v, w, logged = kanayama(e, r, g)
-    return r[3] * math.cos(e[..., 2]) + g["kx"] * e[..., 0], w, logged
+def math_cos(step):
+    v, w, logged = kanayama(step)
+    return Command(
+        step.reference.v * math.cos(step.e_theta) + step.gains["kx"] * step.e_x, w, logged
+    )
+
+
+def pose_as_error(step):
+    # The mistake the first-use check's shift of the world frame catches: the pose read where
+    # the error is meant (right at the origin, wrong anywhere else).
+    r, g, q = step.reference, step.gains, step.pose
+    v = r.v * np.cos(step.e_theta) + g["kx"] * (r.x - q[..., 0])
+    return Command(v, r.w + r.v * g["ky"] * (r.y - q[..., 1]), {"u_fb": 0.0 * v})
 
 
 _LAWS = {name: _late(fn) for name, fn in LATE_LAWS.items()}
 _LAWS.update(mixes_runs=mixes_runs, writes_g=writes_g, writes_e=writes_e, math_cos=math_cos)
+_LAWS.update(pose_as_error=pose_as_error)
 
 CONTROLLERS = [
-    Controller(name=name, label=name, config=Gains, law=law, signals=("u_fb",))
-    for name, law in _LAWS.items()
+    Controller(name=name, config=Gains, law=law, signals=("u_fb",)) for name, law in _LAWS.items()
 ]

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl.controllers import Controller
+from wmrctl.controllers import AnalysisHooks, Command, Controller
 from wmrctl.scenario import Section, key
 
 #: The sample time at which the setup works (the test scenario's ``dt``).
@@ -27,11 +27,11 @@ class Gains(Section):
     kth: float = key(3.0, "1/m", "gain on e_theta, times v_r")
 
 
-def law(t, e, r, q, z, g, s):
-    ex, ey, eth = e[..., 0], e[..., 1], e[..., 2]
-    v = r[3] * np.cos(eth) + g["kx"] * ex
-    w = r[4] + r[3] * (g["ky"] * ey + g["kth"] * np.sin(eth))
-    return v, w, {"u_fb": g["kx"] * ex}
+def law(step):
+    g, r, (ex, ey, eth) = step.gains, step.reference, np.moveaxis(step.error, -1, 0)
+    v = r.v * np.cos(eth) + g["kx"] * ex
+    w = r.w + r.v * (g["ky"] * ey + g["kth"] * np.sin(eth))
+    return Command(v, w, {"u_fb": g["kx"] * ex})
 
 
 def setup_at_dt(config, context):
@@ -53,8 +53,8 @@ def initial_state_at_start(q0, config):
     return np.zeros(np.shape(q0)[:-1] + (1,))
 
 
-def hold(t, e, r, q, z, u, logged, g, s):
-    return z
+def hold(step, sent):
+    return step.state.array
 
 
 def linearization_raises(g, setup, v, w):
@@ -63,15 +63,16 @@ def linearization_raises(g, setup, v, w):
 
 COMMON = {"config": Gains, "law": law, "signals": ("u_fb",)}
 CONTROLLERS = [
-    Controller(name="setup_at_dt", label="setup_at_dt", setup=setup_at_dt, **COMMON),
-    Controller(name="design_at_dt", label="design_at_dt", setup=design_at_dt, **COMMON),
+    Controller(name="setup_at_dt", setup=setup_at_dt, **COMMON),
+    Controller(name="design_at_dt", setup=design_at_dt, **COMMON),
     Controller(
         name="state_at_start",
-        label="state_at_start",
         states=("z0",),
         initial_state=initial_state_at_start,
         update=hold,
         **COMMON,
     ),  # fmt: skip
-    Controller(name="lin_raises", label="lin_raises", linearization=linearization_raises, **COMMON),
+    Controller(
+        name="lin_raises", analysis=AnalysisHooks(linearization=linearization_raises), **COMMON
+    ),
 ]

@@ -220,7 +220,7 @@ def test_every_controller_is_shown_beside_the_pair_and_claims_are_about_the_role
     assert list(table["controller"]) == names
     assert list(table["role"].fillna("")) == ["", "proposed", "baseline"]
     text = (tmp_path / "README.md").read_text(encoding="utf-8")
-    assert extra.label in text and extra.reference in text and "shown beside" in text
+    assert extra.label in text and extra.presentation.citation in text and "shown beside" in text
     assert f"| {extra.label} (`{extra.name}`) |" in text  # its row of the claim numbers
     assert all((tmp_path / link).is_file() for link in re.findall(r"\]\(([^)]+)\)", text))
     assert "Provisional verdicts" in text and "Fair comparison" not in text

@@ -25,7 +25,7 @@ from wmrctl.core.disturbance import make_disturbance
 from wmrctl.engines import mujoco as mujoco_engine
 from wmrctl.registry import register_controller, unregister_controller
 from wmrctl.scenario import ScenarioError, StepConfig, with_overrides
-from wmrctl.scenario.schema import Section, _ge, key
+from wmrctl.scenario.schema import Section, ge, key
 from wmrctl.systems import mujoco_plant
 from wmrctl.systems.diagram import closed_loop, initial_state
 
@@ -329,10 +329,10 @@ def test_report_section_without_mujoco_says_so(paper, tmp_path, monkeypatch):
 class _IntegralConfig(Section):
     """Test law: Kanayama's law plus an integral of e_y on the turn rate."""
 
-    kx: float = key(1.0, "1/s", "gain on e_x", _ge(0))
-    ky: float = key(6.0, "1/m^2", "gain on e_y, times v_r", _ge(0))
-    ktheta: float = key(2.0, "1/m", "gain on sin e_theta, times v_r", _ge(0))
-    ki: float = key(0.5, "1/(m*s)", "gain on the integral of e_y", _ge(0))
+    kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    ky: float = key(6.0, "1/m^2", "gain on e_y, times v_r", ge(0))
+    ktheta: float = key(2.0, "1/m", "gain on sin e_theta, times v_r", ge(0))
+    ki: float = key(0.5, "1/(m*s)", "gain on the integral of e_y", ge(0))
 
 
 def _integral_law(t, e, r, q, z, g, s):

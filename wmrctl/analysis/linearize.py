@@ -20,7 +20,7 @@ are studied *frozen in time*: the reference's v_r, w_r are held at their values 
 * Controllers (:func:`controller_model`): each controller linearised about zero error is a
   :class:`~wmrctl.controllers.Linearization`, ``ζ_{k+1} = F ζ_k + G δe_k``,
   ``δu_k = H ζ_k + D δe_k``. A controller that declares an analytic one
-  (``spec.linearization``) is studied with it; for any other the same matrices come from
+  (``spec.analysis.linearization``) is studied with it; for any other the same matrices come from
   ``control.linearize`` of its python-control block (:func:`numeric_linearization`: the
   generated block of :func:`wmrctl.systems.blocks.controller_block`, which calls the same
   ``law``/``update`` as every engine), at the operating point
@@ -305,7 +305,7 @@ def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=N
     tracking state (:func:`wmrctl.analysis.stability.tracking_state`), the command sent equal
     to the command (the actuator limits are inactive at perfect tracking of a reference within
     them). In error coordinates: the measured pose is q(δe) (eq. 4 inverted, δq = E⁻¹ δe) and
-    each pose state triple of ``spec.pose_states`` is the posture error of the pose it holds
+    each pose state triple of ``spec.analysis.pose_states`` is the posture error of the pose it holds
     with respect to the reference sample it tracks; the command sent enters the state update,
     so ``F = T₁ (A + B_u C) T₀⁻¹``, ``G = T₁ (B_e + B_u D)``, ``H = C T₀⁻¹``.
 
@@ -388,7 +388,7 @@ def equilibrium_residual(scenario, controller, times, dt=None, params=None):
     for t in np.atleast_1d(np.asarray(times, dtype=float)):
         r_prev, r = reference(float(t) + dt * np.array([-1.0, 0.0])).stacked()
         z = S.tracking_state(spec, config, r_prev, r)
-        step = control_step(spec, float(t), r, r[0:3], z, g, setup)
+        step = control_step(spec, float(t), r, r[0:3], z, g, setup, dt=dt)
         worst = max(worst, abs(float(step.v_cmd) - r[3]), abs(float(step.w_cmd) - r[4]))
     return worst
 
@@ -405,8 +405,8 @@ def _stack(lins):
 
 
 def has_analytic(controller):
-    """True when the controller declares an analytic linearisation (``spec.linearization``)."""
-    return get_controller(controller).linearization is not None
+    """True when the controller declares an analytic linearisation (``spec.analysis.linearization``)."""
+    return get_controller(controller).analysis.linearization is not None
 
 
 def controller_model(scenario, controller, times, dt=None, params=None, numeric=False,
@@ -456,13 +456,13 @@ _MODEL_CACHE_SIZE = 512
 
 def _controller_model(spec, scenario, times, dt, params, numeric, reference):
     setup = _setup(spec, scenario, dt)
-    if spec.linearization is not None and not numeric:
+    if spec.analysis.linearization is not None and not numeric:
         reference = reference or reference_of(scenario)
         r = reference(times)
         v = np.broadcast_to(np.asarray(r.v, float), times.shape)
         w = np.broadcast_to(np.asarray(r.w, float), times.shape)
         _, g = _gains(spec, scenario, params)
-        lin = guard(spec, "linearization", spec.linearization, g, setup, v, w)
+        lin = guard(spec, "linearization", spec.analysis.linearization, g, setup, v, w)
         n = len(lin.states)
         shape = times.shape
         full = Linearization(
@@ -479,7 +479,7 @@ def _controller_model(spec, scenario, times, dt, params, numeric, reference):
 def state_labels(controller, scenario=None):
     """States of the linearised error-space loop: e, then the controller's linear states."""
     spec = get_controller(controller)
-    if spec.linearization is not None:
+    if spec.analysis.linearization is not None:
         from ..scenario import load_scenario
 
         sc = scenario or load_scenario()

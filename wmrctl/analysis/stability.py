@@ -21,14 +21,14 @@ loop, so the Jacobian is the variational equation along a true trajectory; with 
 the robot cannot sit on the reference and "zero error" is not a state the loop passes through.
 What Δ and d do is a robustness question, for Monte Carlo and the sweeps. At sample t_k the
 robot is on the reference pose q_ref(t_k) and the controller's state is
-``spec.tracking_state(r(t_{k−1}), r(t_k), config)``, its state when it has tracked perfectly so
+``spec.analysis.tracking_state(r(t_{k−1}), r(t_k), config)``, its state when it has tracked perfectly so
 far (default, when a controller gives none: ``spec.initial_state(q_ref(t_k), config)``, which is
 right for a stateless law and for integrators that start at zero).
 
 The loop's state is in world coordinates, in which even a perfect tracker moves; the Jacobian
 ``A_k`` is therefore expressed in error coordinates, where the perturbation of the robot pose is
 the posture error of eq. (4) linearised at zero error, δe = −[R(θ_ref) 0; 0 1] δq. Controller
-state triples that are poses (``spec.pose_states``: e.g. the paper controller's stored previous
+state triples that are poses (``spec.analysis.pose_states``: e.g. the paper controller's stored previous
 pose, which tracks the reference one sample earlier) are mapped the same way with θ_ref of the
 sample they track: ``M_k = T_{k+1} A_k T_k⁻¹``. The loop is invariant to translations and
 rotations of the world, so for a reference with constant v_r, w_r (line, circle) ``M_k`` is the
@@ -87,9 +87,9 @@ def to_error_frame(theta):
 
 
 def pose_state_slots(spec):
-    """``[(index of the first state, sample offset), ...]`` of ``spec.pose_states``."""
+    """``[(index of the first state, sample offset), ...]`` of ``spec.analysis.pose_states``."""
     slots = []
-    for name, offset in spec.pose_states:
+    for name, offset in spec.analysis.pose_states:
         if name not in spec.states:
             raise ValueError(f"controller {spec.name!r}: pose state {name!r} is not a state")
         j = spec.states.index(name)
@@ -102,13 +102,13 @@ def pose_state_slots(spec):
 def tracking_state(spec, config, r_prev, r):
     """Controller state (n,) at perfect tracking of sample ``r`` (the operating point).
 
-    ``spec.tracking_state(r_prev, r, config)``; when the controller gives none, its initial
+    ``spec.analysis.tracking_state(r_prev, r, config)``; when the controller gives none, its initial
     state at the reference pose (module docstring).
     """
     r_prev, r = np.asarray(r_prev, dtype=float), np.asarray(r, dtype=float)
     # Through the guarded calls, as the engines call them: a plug-in failing here is one line.
-    if spec.tracking_state is not None:
-        z = guard(spec, "tracking_state", spec.tracking_state, r_prev, r, config)
+    if spec.analysis.tracking_state is not None:
+        z = guard(spec, "tracking_state", spec.analysis.tracking_state, r_prev, r, config)
     else:
         z = call_initial_state(spec, r[0:3], config)
     z = np.asarray(z, dtype=float).reshape(-1)

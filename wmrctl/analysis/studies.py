@@ -119,21 +119,21 @@ NUMERIC_POINTS = 16
 
 
 def _sweep_points(spec, times):
-    if spec.linearization is not None or times.size <= NUMERIC_POINTS:
+    if spec.analysis.linearization is not None or times.size <= NUMERIC_POINTS:
         return times
     return times[np.linspace(0, times.size - 1, NUMERIC_POINTS).round().astype(int)]
 
 
 def _notes(spec, scenario, times):
-    """The controller's own remarks on its linearisation (``spec.linearization_notes``)."""
-    if spec.linearization_notes is None:
+    """The controller's own remarks on its linearisation (``spec.analysis.notes``)."""
+    if spec.analysis.notes is None:
         return {}
     r = L.reference_of(scenario)(times)
     _, g = L._gains(spec, scenario, None)
     setup = L._setup(spec, scenario, scenario.simulation.dt)
     v = np.broadcast_to(r.v, times.shape)
     w = np.broadcast_to(r.w, times.shape)
-    return dict(guard(spec, "linearization_notes", spec.linearization_notes, g, setup, v, w))
+    return dict(guard(spec, "linearization_notes", spec.analysis.notes, g, setup, v, w))
 
 
 # --------------------------------------------------------------------------------------------
@@ -274,7 +274,7 @@ def closed_loop_study(scenario, folder, quick=False, controllers=None):
         c = spec.name
         try:
             M = L.closed_loop_matrix(scenario, c, times)
-            if spec.linearization is not None:
+            if spec.analysis.linearization is not None:
                 Pa = L.sampled_closed_loop(scenario, c, times, dt)
                 Pn = L.sampled_closed_loop(scenario, c, times, dt, numeric=True)
                 checks[c] = max(L.match_eigenvalues(a, n) for a, n in zip(Pa, Pn, strict=True))
@@ -303,7 +303,9 @@ def closed_loop_study(scenario, folder, quick=False, controllers=None):
         with np.errstate(all="ignore"):
             summary[c] = {
                 "label": spec.label,
-                "model": "analytic" if spec.linearization is not None else "control.linearize",
+                "model": "analytic"
+                if spec.analysis.linearization is not None
+                else "control.linearize",
                 "max_real": float(lam.real.max()),
                 "dominant_wn": (float(wn[pick, dom].min()), float(wn[pick, dom].max())),
                 "dominant_zeta": (_nanmin(zeta[pick, dom]), _nanmax(zeta[pick, dom])),

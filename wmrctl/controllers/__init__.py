@@ -17,14 +17,20 @@ from ..registry import (
     register_controller,
     unregister_controller,
 )
-from .spec import Context, Controller, Linearization, Tunable
+from .signals import Command, State, Step
+from .spec import AnalysisHooks, Context, Controller, Linearization, Presentation, Tunable
 from .step import StepResult, control_step, saturate
 
 __all__ = [
+    "AnalysisHooks",
+    "Command",
     "Context",
     "Controller",
     "Linearization",
     "PluginError",
+    "Presentation",
+    "State",
+    "Step",
     "StepResult",
     "Tunable",
     "UnknownControllerError",

@@ -15,17 +15,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenario.schema import Section, _ge, key
-from .spec import Controller, Linearization, Tunable
+from ..scenario.schema import Section, ge, key
+from .signals import Command
+from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
 
 
 @dataclass(frozen=True)
 class BacksteppingConfig(Section):
     """Kanayama-type law v = v_r cos e_th + kx e_x, w = w_r + v_r (ky e_y + ktheta sin e_th)."""
 
-    kx: float = key(1.0, "1/s", "gain on e_x", _ge(0))
-    ky: float = key(10.0, "1/m^2", "gain on e_y, times v_r", _ge(0))
-    ktheta: float = key(3.0, "1/m", "gain on sin e_theta, times v_r", _ge(0))
+    kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    ky: float = key(10.0, "1/m^2", "gain on e_y, times v_r", ge(0))
+    ktheta: float = key(3.0, "1/m", "gain on sin e_theta, times v_r", ge(0))
 
 
 def backstepping(e, v_ref, w_ref, kx, ky, ktheta):
@@ -44,9 +45,12 @@ def backstepping(e, v_ref, w_ref, kx, ky, ktheta):
     return v, w
 
 
-def law(t, e, r, q, z, g, s):
-    v, w = backstepping(e, r[3], r[4], g["kx"], g["ky"], g["ktheta"])
-    return v, w, {}
+def law(step):
+    g = step.gains
+    v, w = backstepping(
+        step.error, step.reference.v, step.reference.w, g["kx"], g["ky"], g["ktheta"]
+    )
+    return Command(v, w)
 
 
 def linearization(g, s, v_ref, w_ref):
@@ -57,8 +61,7 @@ def linearization(g, s, v_ref, w_ref):
     D[..., 0, 0] = g["kx"]
     D[..., 1, 1] = v_ref * g["ky"]
     D[..., 1, 2] = v_ref * g["ktheta"]
-    return Linearization(D, np.zeros(shape + (2, 0)), np.zeros(shape + (0, 0)),
-                         np.zeros(shape + (0, 3)))  # fmt: skip
+    return Linearization.static(D)
 
 
 def linearization_notes(g, s, v_ref, w_ref):
@@ -79,17 +82,20 @@ def linearization_notes(g, s, v_ref, w_ref):
 
 CONTROLLER = Controller(
     name="backstepping",
-    label="backstepping",
     config=BacksteppingConfig,
     law=law,
     prefix="bs",
-    style={"color": "tab:red", "linewidth": 1.5},
-    reference="Kanayama, Kimura, Miyazaki, Noguchi, ICRA 1990 (the paper's standard backstepping)",
+    presentation=Presentation(
+        label="backstepping",
+        style={"color": "tab:red", "linewidth": 1.5},
+        citation=(
+            "Kanayama, Kimura, Miyazaki, Noguchi, ICRA 1990 (the paper's standard backstepping)"
+        ),
+    ),
     tunables=(
         Tunable("kx", "kx", 0.05, 20.0, True, "k_x: along-track gain (the e_x loop's bandwidth)"),
         Tunable("ky", "ky", 0.1, 200.0, True, "k_y: cross-track gain, times v_r"),
         Tunable("ktheta", "ktheta", 0.05, 50.0, True, "k_theta: heading gain, times v_r"),
     ),
-    linearization=linearization,
-    linearization_notes=linearization_notes,
+    analysis=AnalysisHooks(linearization=linearization, notes=linearization_notes),
 )

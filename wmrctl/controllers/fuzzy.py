@@ -36,8 +36,9 @@ import numpy as np
 from ..core import layout
 from ..core.fuzzy import FLC, MIN_SIGMA, TABLE_I, TABLE_II
 from ..core.posture import wrap_angle
-from ..scenario.schema import Pair, Quad, Section, _ge, _gt, key
-from .spec import Controller, Linearization, Tunable
+from ..scenario.schema import Pair, Quad, Section, ge, gt, key
+from .signals import Command
+from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
 
 # The FLC tables are kept as printed; this sign makes the loop stabilising (module docstring).
 TABLE_SIGN = -1.0
@@ -177,11 +178,11 @@ class FuzzyConfig(Section):
     # Signs: a negative output gain turns the feedback into positive feedback, a negative
     # feed-forward weight the recursion of eq. (9) away from v_r; neither is a controller.
     gamma: Pair = key(
-        (0.5, 0.5), "", "feed-forward weights [gamma_v, gamma_w] of eq. (9)", _ge(0),
+        (0.5, 0.5), "", "feed-forward weights [gamma_v, gamma_w] of eq. (9)", ge(0),
         components=("v", "w"),
     )  # fmt: skip
-    kv: float = key(1.0, "m/s", "output gain of FLC 1, v_fb", _ge(0))
-    kw: float = key(3.0, "rad/s", "output gain of FLC 2, w_fb", _ge(0))
+    kv: float = key(1.0, "m/s", "output gain of FLC 1, v_fb", ge(0))
+    kw: float = key(3.0, "rad/s", "output gain of FLC 2, w_fb", ge(0))
     velocity_error: str = key(
         "measured",
         "",
@@ -192,16 +193,16 @@ class FuzzyConfig(Section):
         (0.5, 1.0, 0.5, 1.0),
         "m, m*s, m, rad",
         "scales of [e_x, int e_x, e_y, e_theta] mapped to [-1, 1]",
-        _gt(0),
+        gt(0),
         components=("ex", "iex", "ey", "etheta"),
     )
     # The bound's reason (narrower Gaussians underflow: eq. (12) is 0/0) is in core/fuzzy.py; the
     # generated TOML comment shows the bound itself.
     sigma: float = key(
-        0.15, "", "width of the input Gaussians, normalised units", _ge(MIN_SIGMA), per_run=False
+        0.15, "", "width of the input Gaussians, normalised units", ge(MIN_SIGMA), per_run=False
     )
     integral_limit: float = key(
-        1.0, "", "anti-windup bound on int e_x, in units of its scale", _gt(0)
+        1.0, "", "anti-windup bound on int e_x, in units of its scale", gt(0)
     )
 
 
@@ -249,28 +250,33 @@ def initial_state(q0, config):
     return z
 
 
-def law(t, e, r, q, z, g, s):
+def law(step):
     """Eq. (8): ``u = u_ff (eq. 9) + u_fb (eqs. 10-11)``."""
+    g, s, r, e = step.gains, step.setup, step.reference, step.error
+    memory = step.state.span(FEEDFORWARD_STATES[0], FEEDFORWARD_STATES[-1])
     v_ff, w_ff = feedforward(
-        z[..., 0:7], q, e[..., 2], r[3], r[4], g["gamma_v"], g["gamma_w"], s.dt, s.mode
+        memory, step.pose, step.e_theta, r.v, r.w, g["gamma_v"], g["gamma_w"], s.dt, s.mode
     )
-    v_fb, w_fb = fuzzy_feedback(e, z[..., 7], s.flc_v, s.flc_w, g["kv"], g["kw"], input_scale(g))
+    v_fb, w_fb = fuzzy_feedback(
+        e, step.state["int_e_x"], s.flc_v, s.flc_w, g["kv"], g["kw"], input_scale(g)
+    )
     logged = {"v_ff": v_ff, "w_ff": w_ff, "v_fb": v_fb, "w_fb": w_fb}
-    return v_ff + v_fb, w_ff + w_fb, logged
+    return Command(v_ff + v_fb, w_ff + w_fb, logged)
 
 
-def update(t, e, r, q, z, u, logged, g, s):
+def update(step, sent):
     """Remember this sample's pose, command and feed-forward output; integrate e_x."""
-    v, w = u
+    g, s, logged = step.gains, step.setup, sent.logged
+    v, w = sent.v, sent.w
     shape = np.broadcast_shapes(np.shape(v), np.shape(w))
     u_sent = layout.empty(shape, 2)
     u_sent[..., 0], u_sent[..., 1] = v, w
     v_ff, w_ff = logged["v_ff"], logged["w_ff"]
     u_ff = layout.empty(np.broadcast_shapes(np.shape(v_ff), np.shape(w_ff)), 2)
     u_ff[..., 0], u_ff[..., 1] = v_ff, w_ff
-    ff = feedforward_update(q, u_sent, u_ff)
+    ff = feedforward_update(step.pose, u_sent, u_ff)
     limit = g["integral_limit"] * g["input_scale_iex"]
-    integral = integral_update(z[..., 7], e[..., 0], s.dt, limit)
+    integral = integral_update(step.state["int_e_x"], step.e_x, s.dt, limit)
     out = layout.empty(np.broadcast_shapes(ff.shape[:-1], np.shape(integral)), len(STATES))
     out[..., :7] = ff
     out[..., 7] = integral
@@ -424,7 +430,6 @@ def fig3_blocks(spec, params, s, dt):
 
 CONTROLLER = Controller(
     name="fuzzy",
-    label="proposed (feed-forward + fuzzy)",
     config=FuzzyConfig,
     law=law,
     update=update,
@@ -432,11 +437,14 @@ CONTROLLER = Controller(
     states=STATES,
     initial_state=initial_state,
     signals=SIGNALS,
-    style={"color": "tab:blue", "linewidth": 1.5},
     version="1",
-    reference=(
-        "Feedforward and Feedback Kinematics Controller for Wheeled Mobile Robot Trajectory "
-        "Tracking (the paper wmrctl reproduces): eqs. (8)-(13), Tables I-II"
+    presentation=Presentation(
+        label="proposed (feed-forward + fuzzy)",
+        style={"color": "tab:blue", "linewidth": 1.5},
+        citation=(
+            "Feedforward and Feedback Kinematics Controller for Wheeled Mobile Robot Trajectory "
+            "Tracking (the paper wmrctl reproduces): eqs. (8)-(13), Tables I-II"
+        ),
     ),
     tunables=(
         Tunable("kv", "kv", 0.05, 5.0, True,
@@ -460,9 +468,11 @@ CONTROLLER = Controller(
         Tunable("scale_etheta", "input_scale", 0.05, math.pi, True,
                 "e_theta at the edge of FLC 2's universe (pi: the whole circle)", index=3),
     ),
-    linearization=linearization,
     blocks=fig3_blocks,
-    pose_states=(("x_prev", -1),),
-    tracking_state=tracking_state,
-    linearization_notes=linearization_notes,
+    analysis=AnalysisHooks(
+        linearization=linearization,
+        tracking_state=tracking_state,
+        pose_states=(("x_prev", -1),),
+        notes=linearization_notes,
+    ),
 )  # fmt: skip

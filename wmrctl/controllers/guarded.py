@@ -25,6 +25,7 @@ import numpy as np
 
 from ..core.exceptions import DivergedError, SignalInterrupt
 from ..registry import UserCodeError
+from .signals import Command, State, Step, reference_sample
 
 __all__ = [
     "DOCS",
@@ -35,6 +36,7 @@ __all__ = [
     "guard",
     "is_signal",
     "lets_through",
+    "make_step",
     "read_only",
     "read_only_gains",
     "user_failure",
@@ -122,7 +124,7 @@ def user_failure(spec, what, exc, fn, t, e=None):
         hint = "; the controller's inputs are read-only: copy an array before changing it"
     elif e is not None and np.ndim(e) > 1 and _looks_scalar_only(exc):
         hint = (
-            f"; the law was called with e of shape {np.shape(e)}: it must broadcast over runs "
+            f"; the law was called with step.error of shape {np.shape(e)}: it must broadcast over runs "
             f"(NumPy functions, not math; see {DOCS})"
         )
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
@@ -149,7 +151,7 @@ def _looks_scalar_only(exc):
     )
 
 
-def guard(spec, what, fn, *args, t=None):
+def guard(spec, what, fn, *args, t=None, fn_shown=None):
     """``fn(*args)``, a function of the controller ``spec``; its failure a :class:`UserCodeError`.
 
     ``SystemExit`` and a ``KeyboardInterrupt`` of the user's own are failures of the controller,
@@ -162,9 +164,11 @@ def guard(spec, what, fn, *args, t=None):
     except (DivergedError, UserCodeError):
         raise
     except BaseException as exc:
-        if is_signal(exc) or lets_through(exc, fn):
+        # The user's function (``fn_shown``) is named when ``fn`` is an adapter around it.
+        shown = fn if fn_shown is None else fn_shown
+        if is_signal(exc) or lets_through(exc, shown):
             raise
-        raise user_failure(spec, what, exc, fn, t) from None
+        raise user_failure(spec, what, exc, shown, t) from None
 
 
 def lets_through(exc, fn):
@@ -217,9 +221,11 @@ def _value_problem(value, run_shape):
 
 def check_law_output(spec, out, run_shape):
     """What is wrong with what the law returned (None: nothing); the cheap checks of every call."""
-    if type(out) is not tuple or len(out) != 3:
+    if type(out) is not Command:
+        if isinstance(out, tuple) and len(out) == 3 and not hasattr(out, "_fields"):
+            return "returned a plain tuple, expected Command(v, w, logged)"
         got = f"a {type(out).__name__}" if not isinstance(out, tuple) else f"{len(out)} values"
-        return f"returned {got}, expected (v_cmd, w_cmd, logged dict)"
+        return f"returned {got}, expected Command(v, w, logged)"
     v, w, logged = out
     if type(logged) is not dict and not isinstance(logged, Mapping):
         return f"returned logged = {type(logged).__name__}, expected a dict of its signals"
@@ -238,61 +244,90 @@ def check_law_output(spec, out, run_shape):
     return None
 
 
-def call_law(spec, t, e, r, q, z, g, s):
-    """The controller's law at sample ``t``, its output checked (see :func:`guard`).
+def make_step(spec, t, dt, e, r, q, z, g, s):
+    """The :class:`~wmrctl.controllers.signals.Step` of one sample, its arrays read-only views.
 
-    The arrays ``e``, ``r``, ``q``, ``z`` are given to the law as read-only views; ``g`` should
-    be :func:`read_only_gains` (built once per run).
+    Parameters
+    ----------
+    spec : wmrctl.controllers.Controller
+    t, dt : float
+        Sample time and sample period [s].
+    e, q : numpy.ndarray, shape (..., 3)
+        Posture error (eq. 4) and measured pose.
+    r : numpy.ndarray, shape (5,)
+        Reference row ``(x_r, y_r, theta_r, v_r, w_r)``.
+    z : numpy.ndarray, shape (..., n)
+        The controller's state.
+    g : mapping
+        Its gains, :func:`read_only_gains` (built once per run).
+    s : object
+        Its setup.
+    """
+    return Step(
+        t, dt, read_only(e), reference_sample(r), read_only(np.asarray(q)),
+        State(read_only(np.asarray(z)), spec._state_index), g, s,
+    )  # fmt: skip
+
+
+def call_law(spec, step):
+    """The controller's law at ``step``, its output checked (see :func:`guard`).
 
     Raises
     ------
     wmrctl.registry.UserCodeError
         If the law raises or returns what the contract forbids.
     """
-    return _law(spec, t, *_views(e, r, q, z), g, s)
-
-
-def call_update(spec, t, e, r, q, z, u, logged, g, s):
-    """The controller's state update at sample ``t``, checked: a real array of ``z``'s shape."""
-    return _update(spec, t, *_views(e, r, q, z), u, logged, g, s)
-
-
-def _views(e, r, q, z):
-    return (
-        read_only(e),
-        read_only(np.asarray(r)),
-        read_only(np.asarray(q)),
-        read_only(np.asarray(z)),
-    )
-
-
-def _law(spec, t, e, r, q, z, g, s):
     try:
-        out = spec.law(t, e, r, q, z, g, s)
+        out = spec._law_v2(step)
     except (DivergedError, UserCodeError):
         raise
     except BaseException as exc:
         if is_signal(exc) or lets_through(exc, spec.law):
             raise
-        raise user_failure(spec, "the law", exc, spec.law, t, e) from None
-    problem = check_law_output(spec, out, e.shape[:-1])
+        raise user_failure(spec, "the law", exc, spec.law, step.t, step.error) from None
+    problem = check_law_output(spec, out, step.error.shape[:-1])
     if problem is not None:
-        raise UserCodeError(spec.name, f"the law {problem}", t, _where(spec.law))
+        raise UserCodeError(spec.name, f"the law {problem}", step.t, _where(spec.law))
     return out
 
 
-def _update(spec, t, e, r, q, z, u, logged, g, s):
-    z_next = guard(spec, "the update", spec.update, t, e, r, q, z, u, logged, g, s, t=t)
+def call_update(spec, step, sent):
+    """The controller's state update at ``step`` given the command ``sent``, checked: a real
+    array of the state's shape (a mapping of every state name to its column is stacked)."""
+    t = step.t
+    z_next = guard(spec, "the update", spec._update_v2, step, sent, t=t, fn_shown=spec.update)
+    shape = step.state.array.shape
+    if type(z_next) is not np.ndarray and isinstance(z_next, Mapping):
+        z_next = _stacked(spec, z_next, shape, t)
     arr = z_next if type(z_next) is np.ndarray else np.asarray(z_next)
-    if arr.shape != z.shape or arr.dtype.kind not in "fiu":
+    if arr.shape != shape or arr.dtype.kind not in "fiu":
         raise UserCodeError(
             spec.name,
             f"the update returned dtype {arr.dtype}, shape {arr.shape}; expected real numbers "
-            f"of shape {z.shape}",
+            f"of shape {shape}",
             t,
             _where(spec.update),
         )
     return z_next
+
+
+def _stacked(spec, columns, shape, t):
+    """The ``(..., n)`` state of a mapping ``state name -> column``."""
+    if set(columns) != set(spec.states):
+        missing = sorted(set(spec.states) - set(columns))
+        extra = sorted(set(columns) - set(spec.states))
+        parts = ([f"missing {missing}"] if missing else []) + ([f"extra {extra}"] if extra else [])
+        raise UserCodeError(
+            spec.name,
+            f"the update returned the states {sorted(columns)} ({', '.join(parts)}), but the "
+            f"controller declares states {list(spec.states)}",
+            t,
+            _where(spec.update),
+        )
+    out = np.empty(shape)
+    for i, name in enumerate(spec.states):
+        out[..., i] = columns[name]
+    return out
 
 
 def call_initial_state(spec, q0, config):

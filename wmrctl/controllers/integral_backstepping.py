@@ -65,9 +65,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import layout
-from ..scenario.schema import Section, _ge, _gt, key
+from ..scenario.schema import Section, ge, gt, key
 from .backstepping import backstepping
-from .spec import Controller, Linearization, Tunable
+from .signals import Command
+from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
 
 #: Integral terms, in command units: ξ_v [m/s] is added to v, ξ_κ [1/m] to w / v_r.
 STATES = ("xi_v", "xi_kappa")
@@ -77,25 +78,26 @@ STATES = ("xi_v", "xi_kappa")
 class IntegralBacksteppingConfig(Section):
     """Kanayama's law plus k_ix int e_x in v and v_r k_iy int v_r e_y dt in w, clamped."""
 
-    kx: float = key(1.0, "1/s", "gain on e_x", _ge(0))
-    ky: float = key(10.0, "1/m^2", "gain on e_y, times v_r", _ge(0))
-    ktheta: float = key(3.0, "1/m", "gain on sin e_theta, times v_r", _ge(0))
-    kix: float = key(0.25, "1/s^2", "gain on int e_x dt", _ge(0))
+    kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    ky: float = key(10.0, "1/m^2", "gain on e_y, times v_r", ge(0))
+    ktheta: float = key(3.0, "1/m", "gain on sin e_theta, times v_r", ge(0))
+    kix: float = key(0.25, "1/s^2", "gain on int e_x dt", ge(0))
     kiy: float = key(
-        5.0, "1/m^3", "gain on int v_r e_y dt (times v_r); stable for kiy < ktheta ky", _ge(0)
+        5.0, "1/m^3", "gain on int v_r e_y dt (times v_r); stable for kiy < ktheta ky", ge(0)
     )
-    v_int_max: float = key(0.3, "m/s", "anti-windup clamp of the integral term in v", _gt(0))
+    v_int_max: float = key(0.3, "m/s", "anti-windup clamp of the integral term in v", gt(0))
     kappa_int_max: float = key(
-        1.0, "1/m", "anti-windup clamp of the integral term in w / v_r (a curvature)", _gt(0)
+        1.0, "1/m", "anti-windup clamp of the integral term in w / v_r (a curvature)", gt(0)
     )
 
 
-def law(t, e, r, q, z, g, s):
+def law(step):
     """Kanayama's command plus the integral terms held in the state."""
-    v_bs, w_bs = backstepping(e, r[3], r[4], g["kx"], g["ky"], g["ktheta"])
-    xi_v, xi_kappa = z[..., 0], z[..., 1]
-    w_int = r[3] * xi_kappa
-    return v_bs + xi_v, w_bs + w_int, {"v_int": xi_v, "w_int": w_int}
+    g, v_r = step.gains, step.reference.v
+    v_bs, w_bs = backstepping(step.error, v_r, step.reference.w, g["kx"], g["ky"], g["ktheta"])
+    xi_v, xi_kappa = step.state["xi_v"], step.state["xi_kappa"]
+    w_int = v_r * xi_kappa
+    return Command(v_bs + xi_v, w_bs + w_int, {"v_int": xi_v, "w_int": w_int})
 
 
 def integral_update(z, e, v_ref, kix, kiy, v_int_max, kappa_int_max, dt):
@@ -132,8 +134,10 @@ def setup(config, context):
     return context.dt
 
 
-def update(t, e, r, q, z, u, logged, g, s):
-    return integral_update(z, e, r[3], g["kix"], g["kiy"], g["v_int_max"], g["kappa_int_max"], s)
+def update(step, sent):
+    g = step.gains
+    return integral_update(step.state.array, step.error, step.reference.v, g["kix"], g["kiy"],
+                           g["v_int_max"], g["kappa_int_max"], step.setup)  # fmt: skip
 
 
 def linearization(g, s, v_ref, w_ref):
@@ -162,7 +166,6 @@ def linearization(g, s, v_ref, w_ref):
 
 CONTROLLER = Controller(
     name="integral_backstepping",
-    label="backstepping + integral action",
     config=IntegralBacksteppingConfig,
     law=law,
     update=update,
@@ -170,12 +173,15 @@ CONTROLLER = Controller(
     states=STATES,
     signals=("v_int", "w_int"),
     prefix="ibs",
-    style={"color": "tab:purple", "linestyle": "--", "linewidth": 1.5},
     version="1",
-    reference=(
-        "Bouzgou, Ibari, Benchikh, Ahmed-Foitih, Integral backstepping approach for mobile "
-        "robot control, TELKOMNIKA 15(3), 2017; on Kanayama, Kimura, Miyazaki, Noguchi, "
-        "ICRA 1990"
+    presentation=Presentation(
+        label="backstepping + integral action",
+        style={"color": "tab:purple", "linestyle": "--", "linewidth": 1.5},
+        citation=(
+            "Bouzgou, Ibari, Benchikh, Ahmed-Foitih, Integral backstepping approach for mobile "
+            "robot control, TELKOMNIKA 15(3), 2017; on Kanayama, Kimura, Miyazaki, Noguchi, "
+            "ICRA 1990"
+        ),
     ),
     tunables=(
         Tunable("kx", "kx", 0.05, 20.0, True, "k_x: along-track gain (the e_x loop's bandwidth)"),
@@ -189,5 +195,5 @@ CONTROLLER = Controller(
                 "k_iy: integral gain of the lateral loop in arc length; stable for "
                 "kiy < ktheta ky (30 at the defaults), log scale over the same decades as ky"),
     ),
-    linearization=linearization,
+    analysis=AnalysisHooks(linearization=linearization),
 )  # fmt: skip

@@ -30,20 +30,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenario.schema import Section, _gt, key
-from .spec import Controller, Linearization, Tunable
+from ..scenario.schema import Section, gt, key
+from .signals import Command
+from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
 
 
 @dataclass(frozen=True)
 class LinearConfig(Section):
     """Linear law v = v_r cos e_th + k1 e_x, w = w_r + g v_r e_y + k1 e_th, k1 = 2 zeta w_n."""
 
-    zeta: float = key(0.7, "", "damping ratio of the linearised error dynamics", _gt(0))
+    zeta: float = key(0.7, "", "damping ratio of the linearised error dynamics", gt(0))
     g: float = key(
         10.0,
         "1/m^2",
         "k2 = g; the lateral natural frequency is w_n = sqrt(w_r^2 + g v_r^2)",
-        _gt(0),
+        gt(0),
     )
 
 
@@ -77,9 +78,10 @@ def linear(e, v_ref, w_ref, zeta, g):
     return v, w, k1
 
 
-def law(t, e, r, q, z, g, s):
-    v, w, k1 = linear(e, r[3], r[4], g["zeta"], g["g"])
-    return v, w, {"k1": k1}
+def law(step):
+    g = step.gains
+    v, w, k1 = linear(step.error, step.reference.v, step.reference.w, g["zeta"], g["g"])
+    return Command(v, w, {"k1": k1})
 
 
 def linearization(g, s, v_ref, w_ref):
@@ -96,22 +98,24 @@ def linearization(g, s, v_ref, w_ref):
     D[..., 0, 0] = k1
     D[..., 1, 1] = g["g"] * v_ref
     D[..., 1, 2] = k1
-    return Linearization(D, np.zeros(shape + (2, 0)), np.zeros(shape + (0, 0)),
-                         np.zeros(shape + (0, 3)))  # fmt: skip
+    return Linearization.static(D)
 
 
 CONTROLLER = Controller(
     name="linear",
-    label="linear (Klančar et al.)",
     config=LinearConfig,
     law=law,
     signals=("k1",),
     prefix="lin",
-    style={"color": "tab:green", "linestyle": "-.", "linewidth": 1.5},
     version="1",
-    reference=(
-        "Klančar, Zdešar, Blažič, Škrjanc, Wheeled Mobile Robotics, Butterworth-Heinemann "
-        "2017, §3.3 (linear tracking controller); Samson, Int. J. Robotics Research 12(1), 1993"
+    presentation=Presentation(
+        label="linear (Klančar et al.)",
+        style={"color": "tab:green", "linestyle": "-.", "linewidth": 1.5},
+        citation=(
+            "Klančar, Zdešar, Blažič, Škrjanc, Wheeled Mobile Robotics, Butterworth-Heinemann "
+            "2017, §3.3 (linear tracking controller); Samson, Int. J. Robotics Research 12(1), "
+            "1993"
+        ),
     ),
     tunables=(
         Tunable("zeta", "zeta", 0.2, 2.0, False,
@@ -123,5 +127,5 @@ CONTROLLER = Controller(
                 "bounds give omega_n from 0.35 to 11 rad/s, well below the 100 rad/s of the "
                 "paper's dt = 0.01 s"),
     ),
-    linearization=linearization,
+    analysis=AnalysisHooks(linearization=linearization),
 )  # fmt: skip

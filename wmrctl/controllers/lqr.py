@@ -60,8 +60,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenario.schema import NoDesignError, Pair, Section, Triple, _Check, _gt, key
-from .spec import Controller, Linearization, Tunable
+from ..scenario.schema import NoDesignError, Pair, Section, Triple, between, gt, key, le
+from .signals import Command
+from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
 
 #: Seconds between the samples where the schedule calls ``control.dlqr`` itself; the others
 #: start Hewer's iteration from the nearest of these (a start that does not stabilise its
@@ -75,7 +76,7 @@ WEIGHTS = ("q_x", "q_y", "q_theta", "r_v", "r_w")
 
 #: Weights span at most 1e-6 ... 1e6: beyond, the Riccati equation of the design is so
 #: ill-conditioned (Q/R ratios past 1e12) that no gain can be computed reliably.
-_WEIGHT_RANGE = _Check("within [1e-06, 1e+06]", lambda v: 1e-6 <= v <= 1e6)
+_WEIGHT_RANGE = between(1e-6, 1e6)
 
 
 @dataclass(frozen=True)
@@ -100,8 +101,8 @@ class LqrConfig(Section):
         0.05,
         "m/s",
         "design speed floor: the gain is designed at max(|v_r|, v_min) (controllable at a stop)",
-        _gt(0),
-        _Check("<= 100", lambda v: v <= 100.0),
+        gt(0),
+        le(100),
         per_run=False,
     )
 
@@ -339,11 +340,12 @@ def lqr(e, v_ref, w_ref, K):
     return v_ref * np.cos(eth) + dv, w_ref + dw, dv, dw
 
 
-def law(t, e, r, q, z, g, s):
+def law(step):
     """Feed-forward plus ``δu = −K(v_r, w_r) e`` (:func:`lqr`); stateless."""
-    K = s.gain(t, float(r[3]), float(r[4]), weights_of(g))
-    v, w, dv, dw = lqr(e, r[3], r[4], K)
-    return v, w, {"dv": dv, "dw": dw}
+    r = step.reference
+    K = step.setup.gain(step.t, float(r.v), float(r.w), weights_of(step.gains))
+    v, w, dv, dw = lqr(step.error, r.v, r.w, K)
+    return Command(v, w, {"dv": dv, "dw": dw})
 
 
 def linearization(g, s, v_ref, w_ref):
@@ -360,9 +362,7 @@ def linearization(g, s, v_ref, w_ref):
         for v, w in zip(v_ref.ravel().tolist(), w_ref.ravel().tolist(), strict=True)
     ]
     D = -np.stack(flat).reshape(v_ref.shape + (2, 3)) if flat else np.zeros(v_ref.shape + (2, 3))
-    shape = v_ref.shape
-    return Linearization(D, np.zeros(shape + (2, 0)), np.zeros(shape + (0, 0)),
-                         np.zeros(shape + (0, 3)))  # fmt: skip
+    return Linearization.static(D)
 
 
 _WEIGHT_DOC = (
@@ -372,17 +372,20 @@ _WEIGHT_DOC = (
 
 CONTROLLER = Controller(
     name="lqr",
-    label="LQR (scheduled dlqr)",
     config=LqrConfig,
     law=law,
     setup=setup,
     signals=("dv", "dw"),
     prefix="lqr",
-    style={"color": "tab:brown", "linestyle": (0, (5, 2, 1, 2)), "linewidth": 1.5},
     version="1",
-    reference=(
-        "discrete LQR (control.dlqr) on the ZOH error model of eq. (5), gain-scheduled per "
-        "sample; Klancar et al., Wheeled Mobile Robotics, 2017, sec. 3.3; Hewer, IEEE TAC 1971"
+    presentation=Presentation(
+        label="LQR (scheduled dlqr)",
+        style={"color": "tab:brown", "linestyle": (0, (5, 2, 1, 2)), "linewidth": 1.5},
+        citation=(
+            "discrete LQR (control.dlqr) on the ZOH error model of eq. (5), gain-scheduled "
+            "per sample; Klancar et al., Wheeled Mobile Robotics, 2017, sec. 3.3; Hewer, IEEE "
+            "TAC 1971"
+        ),
     ),
     tunables=(
         Tunable("q_x", "q", 1e-2, 1e4, True, "Q weight on e_x" + _WEIGHT_DOC, index=0),
@@ -390,5 +393,5 @@ CONTROLLER = Controller(
         Tunable("q_theta", "q", 1e-2, 1e4, True, "Q weight on e_theta" + _WEIGHT_DOC, index=2),
         Tunable("r_w", "r", 1e-2, 1e4, True, "R weight on dw" + _WEIGHT_DOC, index=1),
     ),
-    linearization=linearization,
+    analysis=AnalysisHooks(linearization=linearization),
 )

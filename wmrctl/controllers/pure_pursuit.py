@@ -49,8 +49,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenario.schema import Section, _ge, _gt, key
-from .spec import Controller, Linearization, Tunable
+from ..scenario.schema import Section, ge, gt, key
+from .signals import Command
+from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
 
 SIGNALS = ("alpha", "l_d", "kappa")
 
@@ -60,14 +61,14 @@ class PurePursuitConfig(Section):
     """Pure pursuit: v = v_r cos e_th + kv e_x, w = v 2 sin(alpha) / L_d (look-ahead t + T_la)."""
 
     lookahead: float = key(
-        1.0, "s", "look-ahead time T_la: the point pursued is the reference at t + T_la", _gt(0)
+        1.0, "s", "look-ahead time T_la: the point pursued is the reference at t + T_la", gt(0)
     )
-    kv: float = key(1.0, "1/s", "gain on the along-track error e_x", _ge(0))
+    kv: float = key(1.0, "1/s", "gain on the along-track error e_x", ge(0))
     min_distance: float = key(
         0.05,
         "m",
         "L_min: curvature 2 y_l / max(L_d, L_min)^2 near a stopped reference (no 0/0)",
-        _gt(0),
+        gt(0),
     )
 
 
@@ -142,11 +143,18 @@ def pure_pursuit(q, point, e, v_ref, kv, min_distance):
     return v, v * kappa, np.arctan2(y_l, x_l), np.sqrt(l_sq), kappa
 
 
-def law(t, e, r, q, z, g, s):
-    """Pure pursuit towards the reference at ``t + T_la`` (:func:`pure_pursuit`); stateless."""
-    point = s.point(t, g["lookahead"])
-    v, w, alpha, l_d, kappa = pure_pursuit(q, point, e, r[3], g["kv"], g["min_distance"])
-    return v, w, {"alpha": alpha, "l_d": l_d, "kappa": kappa}
+def law(step):
+    """Pure pursuit towards the reference at ``t + T_la`` (:func:`pure_pursuit`); stateless.
+
+    It reads the pose: the look-ahead point is in the world frame (both shift alike, so the
+    law is still invariant under a shift of the world frame, as the first-use check tests).
+    """
+    g = step.gains
+    point = step.setup.point(step.t, g["lookahead"])
+    v, w, alpha, l_d, kappa = pure_pursuit(
+        step.pose, point, step.error, step.reference.v, g["kv"], g["min_distance"]
+    )
+    return Command(v, w, {"alpha": alpha, "l_d": l_d, "kappa": kappa})
 
 
 def arc_point(v_ref, w_ref, lookahead):
@@ -189,23 +197,25 @@ def linearization(g, s, v_ref, w_ref):
     D[..., 1, 0] = 2.0 * g["kv"] * b / den - 2.0 * v_ref * b * slope * a / den
     D[..., 1, 1] = 2.0 * v_ref / den - 2.0 * v_ref * b * slope * b / den
     D[..., 1, 2] = 2.0 * v_ref * a / den
-    return Linearization(D, np.zeros(shape + (2, 0)), np.zeros(shape + (0, 0)),
-                         np.zeros(shape + (0, 3)))  # fmt: skip
+    return Linearization.static(D)
 
 
 CONTROLLER = Controller(
     name="pure_pursuit",
-    label="pure pursuit",
     config=PurePursuitConfig,
     law=law,
     setup=setup,
     signals=SIGNALS,
     prefix="pp",
-    style={"color": "tab:orange", "linestyle": ":", "linewidth": 1.8},
     version="1",
-    reference=(
-        "Coulter, Implementation of the Pure Pursuit Path Tracking Algorithm, CMU-RI-TR-92-01, "
-        "1992 (look-ahead point: the reference at t + T_la, as Nav2's Regulated Pure Pursuit)"
+    presentation=Presentation(
+        label="pure pursuit",
+        style={"color": "tab:orange", "linestyle": ":", "linewidth": 1.8},
+        citation=(
+            "Coulter, Implementation of the Pure Pursuit Path Tracking Algorithm, "
+            "CMU-RI-TR-92-01, 1992 (look-ahead point: the reference at t + T_la, as Nav2's "
+            "Regulated Pure Pursuit)"
+        ),
     ),
     tunables=(
         Tunable("lookahead", "lookahead", 0.05, 10.0, True,
@@ -219,5 +229,5 @@ CONTROLLER = Controller(
     # The closed form is exact on lines and circles only (it takes the reference over the
     # look-ahead as the arc of the current v_r, w_r); on a general reference the studies and the
     # stability check linearise the python-control block numerically instead.
-    linearization=None,
+    analysis=AnalysisHooks(linearization=None),
 )  # fmt: skip

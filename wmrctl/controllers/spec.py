@@ -2,37 +2,41 @@
 
 A controller written against this interface works in every engine (python-control blocks, the
 direct loop, the batch engine, the step API, the MuJoCo loop), every command and every analysis,
-with no other edit. It gives:
+with no other edit. The contract (keyword arguments of :class:`Controller`):
 
-* ``name``, ``label`` (legends and tables) and ``style`` (matplotlib keyword arguments);
-* ``config``: its gains as a scenario section, a frozen dataclass deriving from
+* ``name`` and ``config``: its gains as a scenario section, a frozen dataclass deriving from
   :class:`wmrctl.scenario.Section` whose fields are made with :func:`wmrctl.scenario.key` (unit,
-  description, bounds). From it follow its TOML section ``[section]`` (default: the name), its
-  block parameters ``{prefix}_{key}`` (``{prefix}_{key}_{component}`` for an array key with
-  ``components``) and its batch keys ``section.key``. A numeric key is a *gain* (it may vary per
-  run of a batch and be overridden per run with ``params=``) unless declared ``per_run=False``
-  (a structural setting, used by ``setup``);
+  description, bounds: :func:`wmrctl.scenario.gt` and friends). From it follow its TOML section
+  ``[section]`` (default: the name), its block parameters ``{prefix}_{key}``
+  (``{prefix}_{key}_{component}`` for an array key with ``components``) and its batch keys
+  ``section.key``. A numeric key is a *gain* (it may vary per run of a batch and be overridden
+  per run with ``params=``) unless declared ``per_run=False`` (a structural setting, used by
+  ``setup``);
+* ``law(step) -> Command``: the command at one sample from a
+  :class:`~wmrctl.controllers.signals.Step` (``t``, ``dt``, the posture ``error`` of eq. (4) in
+  the robot frame, the named ``reference`` sample, the measured ``pose``, its ``state`` by
+  name, its ``gains`` and ``setup``); a :class:`~wmrctl.controllers.signals.Command` (``v``
+  [m/s], ``w`` [rad/s], ``logged``: each name of ``signals`` to a value). Everything broadcasts
+  over a leading run axis;
+* ``states`` (names), ``initial_state(q0, config)`` (a ``(..., n)`` array; default zeros) and
+  ``update(step, sent) -> new state``: its state after the sample, given the command ``sent``
+  actually sent (after the ``[robot]`` limits, with the law's logged signals); a ``(..., n)``
+  array or a mapping of every state name to its column;
 * ``setup(config, context) -> object``: built once per run (or batch chunk) from the structural
   settings: look-up tables, fuzzy systems, gain schedules. ``context`` is a :class:`Context`;
-* ``states`` (names) and ``initial_state(q0, config)``: its discrete state, a ``(..., n)`` array;
-* ``law(t, e, r, q, z, g, s) -> (v_cmd, w_cmd, logged)``: the command at sample time ``t`` [s]
-  from the posture error ``e`` (..., 3) of eq. (4), the reference sample ``r`` = (x_r, y_r,
-  θ_r, v_r, w_r) (5,), the measured pose ``q`` (..., 3), its state ``z`` (..., n), its gains ``g``
-  (a mapping: key -> float or (R,) array) and its setup ``s``; ``logged`` maps each name of
-  ``signals`` to a value. Everything broadcasts over a leading run axis;
-* ``update(t, e, r, q, z, u, logged, g, s) -> z_next``: its state after the sample, given the
-  command ``u = (v, w)`` actually sent (after the actuator limits);
 * ``tunables``: the parameters ``wmrctl tune`` searches, with bounds and scale;
-* optionally ``linearization(g, s, v_r, w_r)`` (analytic, about zero error; see
-  :class:`Linearization`) and ``blocks(params, s, dt)`` (its own split into python-control
-  blocks; by default one block is generated from ``law`` and ``update``);
-* for the linearisation studies and the sampled-stability check (operating point: perfect
-  tracking by the nominal loop), optionally ``tracking_state`` (its state at perfect tracking),
-  ``pose_states`` (state triples that are poses) and ``linearization_notes`` (remarks on its
-  own linearisation for the studies' text).
+* optionally ``blocks(params, s, dt)`` (its own split into python-control blocks; by default one
+  block is generated from ``law`` and ``update``) and ``uses_world_position=True`` for a law
+  that depends on where the world frame's origin is (the first-use check then skips its
+  shift-invariance test).
+
+Apart from the contract: ``presentation`` (:class:`Presentation`: label, style, citation) and
+``analysis`` (:class:`AnalysisHooks`: the analytic linearisation, the state at perfect tracking,
+the pose states and notes for the studies' text). The v1 signatures and keywords keep working
+for one release, with one ``FutureWarning`` per controller (:mod:`wmrctl.controllers.v1`).
 
 A controller that breaks the contract is refused with one clear line when it is built
-(:class:`Controller` checks itself) or registered, not by wrong numbers later.
+(:class:`Controller` checks itself) or first used, not by wrong numbers later.
 """
 
 from __future__ import annotations
@@ -41,6 +45,7 @@ import dataclasses
 import math
 import re
 import typing
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -57,12 +62,23 @@ from .guarded import (
     call_update,
     is_signal,
     lets_through,
+    make_step,
     read_only_gains,
     user_failure,
 )
+from .signals import Command
 from .step import COMMON_SIGNALS, saturate
+from .v1 import V1_LAW, V1_UPDATE, is_v1, law_from_v1, update_from_v1
 
-__all__ = ["Context", "Controller", "Linearization", "Tunable", "gain_keys"]
+__all__ = [
+    "AnalysisHooks",
+    "Context",
+    "Controller",
+    "Linearization",
+    "Presentation",
+    "Tunable",
+    "gain_keys",
+]
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -140,6 +156,19 @@ class Linearization:
     F_c: np.ndarray | None = None
     G_c: np.ndarray | None = None
 
+    @classmethod
+    def static(cls, D) -> Linearization:
+        """The linearisation of a stateless law: ``δu = D δe`` (H, F, G empty).
+
+        Parameters
+        ----------
+        D : array_like, shape (..., 2, 3)
+            ∂(v, w)/∂(e_x, e_y, e_θ) about zero error.
+        """
+        D = np.asarray(D, dtype=float)
+        shape = D.shape[:-2]
+        return cls(D, np.zeros(shape + (2, 0)), np.zeros(shape + (0, 0)), np.zeros(shape + (0, 3)))
+
 
 def _field_components(f) -> tuple[str, ...]:
     return tuple(f.metadata.get("components") or ())
@@ -189,19 +218,83 @@ def _zeros_state(n):
     return initial_state
 
 
-def _keep_state(t, e, r, q, z, u, logged, g, s):
-    return z
+def _keep_state(step, sent):
+    return step.state.array
 
 
 def _no_setup(config, context):
     return None
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True)
+class Presentation:
+    """How a controller is shown: not part of its contract.
+
+    Attributes
+    ----------
+    label : str
+        Its name in legends and tables (default: the controller's name).
+    style : mapping
+        matplotlib keyword arguments of its lines (``{"color": "tab:red"}``).
+    citation : str
+        Where the law comes from (authors, venue, year), for the report.
+    """
+
+    label: str = ""
+    style: Mapping[str, Any] = field(default_factory=dict)
+    citation: str = ""
+
+
+@dataclass(frozen=True)
+class AnalysisHooks:
+    """What the linearisation studies and the sampled-stability check may use, all optional.
+
+    The operating point is perfect tracking by the nominal loop.
+
+    Attributes
+    ----------
+    linearization : callable or None
+        ``linearization(g, s, v_ref, w_ref) -> Linearization``: analytic, about zero error
+        (:class:`Linearization`); None: the python-control blocks are linearised numerically.
+    tracking_state : callable or None
+        ``tracking_state(r_prev, r, config) -> (n,)``: the state at perfect tracking of the
+        reference row ``r`` (``r_prev`` the row one sample earlier); None: zeros.
+    pose_states : tuple of (str, int)
+        State triples that are poses, as (first state, sample offset of the reference pose they
+        track at perfect tracking, e.g. -1 for the previous).
+    notes : callable or None
+        ``notes(g, s, v_ref, w_ref) -> dict``: remarks on its own linearisation for the
+        studies' text, from its gains ``g``, setup ``s`` and the reference velocities at the
+        studied points (arrays). Keys, each optional: ``"closed_loop"`` and ``"sampled"``
+        (markdown sentences for the continuous and the sampled-data study),
+        ``"disagreement"`` (a sentence for when simulations near dt* disagree with the
+        zero-error prediction) and ``"values"`` (a dict of the numbers quoted).
+    """
+
+    linearization: Callable | None = None
+    tracking_state: Callable | None = None
+    pose_states: tuple[tuple[str, int], ...] = ()
+    notes: Callable | None = None
+
+
+#: v1 keywords of :class:`Controller` -> (their v2 home, the attribute there).
+_V1_KEYWORDS = {
+    "label": ("presentation", "label"),
+    "style": ("presentation", "style"),
+    "reference": ("presentation", "citation"),
+    "linearization": ("analysis", "linearization"),
+    "tracking_state": ("analysis", "tracking_state"),
+    "pose_states": ("analysis", "pose_states"),
+    "linearization_notes": ("analysis", "notes"),
+}
+
+
+@dataclass(frozen=True, eq=False, init=False, repr=False)
 class Controller:
     """A tracking controller: everything wmrctl needs to run, tune and analyse it.
 
-    See the module docstring for the meaning of each field and the signatures of the functions.
+    Keyword arguments only; see the module docstring for the meaning of each and the
+    signatures of the functions.
 
     Raises
     ------
@@ -211,35 +304,99 @@ class Controller:
     """
 
     name: str
-    label: str
     config: type
     law: Callable
-    states: tuple[str, ...] = ()
-    initial_state: Callable | None = None
-    update: Callable | None = None
-    setup: Callable = _no_setup
-    signals: tuple[str, ...] = ()
-    tunables: tuple[Tunable, ...] = ()
-    style: Mapping[str, Any] = field(default_factory=dict)
-    section: str = ""
-    prefix: str = ""
-    version: str = "1"
-    reference: str = ""
-    linearization: Callable | None = None
-    blocks: Callable | None = None
-    #: For the sampled-stability check: state triples that are poses, as (first state, sample
-    #: offset of the reference pose they track at perfect tracking, e.g. -1 for the previous).
-    pose_states: tuple[tuple[str, int], ...] = ()
-    #: ``tracking_state(r_prev, r, config) -> (n,)``: the state at perfect tracking of sample r
-    #: (r_prev the reference one sample earlier), the operating point of the linearisation.
-    tracking_state: Callable | None = None
-    #: ``linearization_notes(g, s, v_ref, w_ref) -> dict``: optional remarks on its own
-    #: linearisation for the studies' text, from its gains ``g``, setup ``s`` and the reference
-    #: velocities at the studied points (arrays). Keys, each optional: ``"closed_loop"`` and
-    #: ``"sampled"`` (markdown sentences for the continuous and the sampled-data study),
-    #: ``"disagreement"`` (a sentence for when simulations near dt* disagree with the
-    #: zero-error prediction) and ``"values"`` (a dict of the numbers quoted).
-    linearization_notes: Callable | None = None
+    states: tuple[str, ...]
+    initial_state: Callable | None
+    update: Callable | None
+    setup: Callable
+    signals: tuple[str, ...]
+    tunables: tuple[Tunable, ...]
+    section: str
+    prefix: str
+    version: str
+    blocks: Callable | None
+    uses_world_position: bool
+    presentation: Presentation
+    analysis: AnalysisHooks
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        config: type,
+        law: Callable,
+        states: tuple[str, ...] = (),
+        initial_state: Callable | None = None,
+        update: Callable | None = None,
+        setup: Callable = _no_setup,
+        signals: tuple[str, ...] = (),
+        tunables: tuple[Tunable, ...] = (),
+        section: str = "",
+        prefix: str = "",
+        version: str = "1",
+        blocks: Callable | None = None,
+        uses_world_position: bool = False,
+        presentation: Presentation | None = None,
+        analysis: AnalysisHooks | None = None,
+        **v1_keywords,
+    ):
+        unknown = sorted(set(v1_keywords) - set(_V1_KEYWORDS))
+        if unknown:
+            raise PluginError(f"controller {name!r}: unknown keyword(s) {unknown}")
+        homes = {
+            "presentation": presentation or Presentation(),
+            "analysis": analysis or AnalysisHooks(),
+        }
+        for kw, value in v1_keywords.items():
+            home, attr = _V1_KEYWORDS[kw]
+            homes[home] = dataclasses.replace(homes[home], **{attr: value})
+        if not homes["presentation"].label:
+            homes["presentation"] = dataclasses.replace(homes["presentation"], label=name)
+        values = dict(
+            name=name, config=config, law=law, states=states, initial_state=initial_state,
+            update=update, setup=setup, signals=signals, tunables=tunables, section=section,
+            prefix=prefix, version=version, blocks=blocks,
+            uses_world_position=bool(uses_world_position), **homes,
+        )  # fmt: skip
+        for k, v in values.items():
+            object.__setattr__(self, k, v)
+        self.__post_init__()
+        self._adapt_v1(v1_keywords)
+
+    def _adapt_v1(self, v1_keywords):
+        """Wrap v1 functions (:mod:`.v1`); one FutureWarning naming everything to change."""
+        changes = []
+        law_v2, update_v2 = self.law, self.update
+        if is_v1(self.law, 7):
+            law_v2 = law_from_v1(self.law)
+            changes.append(f"{V1_LAW} -> law(step) returning Command(v, w, logged)")
+        if self.update is not _keep_state and is_v1(self.update, 9):
+            update_v2 = update_from_v1(self.update)
+            changes.append(f"{V1_UPDATE} -> update(step, sent)")
+        for kw in v1_keywords:
+            home, attr = _V1_KEYWORDS[kw]
+            cls = "Presentation" if home == "presentation" else "AnalysisHooks"
+            changes.append(f"{kw}= -> {home}={cls}({attr}=...)")
+        object.__setattr__(self, "_law_v2", law_v2)
+        object.__setattr__(self, "_update_v2", update_v2)
+        if changes:
+            warnings.warn(
+                f"controller {self.name!r} uses the v1 plug-in interface, removed in the next "
+                f"release: {'; '.join(changes)} (see {DOCS})",
+                FutureWarning,
+                stacklevel=3,
+            )
+
+    @property
+    def label(self) -> str:
+        """Its name in legends and tables (``presentation.label``)."""
+        return self.presentation.label
+
+    @property
+    def style(self) -> Mapping[str, Any]:
+        """matplotlib keyword arguments of its lines (``presentation.style``)."""
+        return self.presentation.style
 
     def __post_init__(self):
         from ..scenario import Section
@@ -272,9 +429,14 @@ class Controller:
             if not _NAME.match(getattr(self, attr)):
                 raise bad(f"{attr} must be a Python identifier, got {getattr(self, attr)!r}")
         if not callable(self.law):
-            raise bad("law must be a function (t, e, r, q, z, g, s) -> (v_cmd, w_cmd, logged)")
+            raise bad("law must be a function law(step) -> Command(v, w, logged)")
+        if not isinstance(self.presentation, Presentation):
+            raise bad("presentation must be a Presentation(label, style, citation)")
+        if not isinstance(self.analysis, AnalysisHooks):
+            raise bad("analysis must be AnalysisHooks(linearization, tracking_state, ...)")
         states = tuple(self.states)
         object.__setattr__(self, "states", states)
+        object.__setattr__(self, "_state_index", {n: i for i, n in enumerate(states)})
         if len(set(states)) != len(states):
             raise bad(f"duplicate state names in {states}")
         if states and self.update is None:
@@ -367,8 +529,16 @@ class Controller:
         if reference is None:
             reference = make_reference(scenario.reference, sim.duration)
         config = scenario.controller_config(self)
+        context = Context(sim.dt, reference, sim.duration)
+        setup = self._run_setup(config, context)
+        if not self.__dict__.get("_checked"):
+            self._check_contract(config, setup, context)
+            object.__setattr__(self, "_checked", True)
+        return setup
+
+    def _run_setup(self, config, context):
         try:
-            setup = self.setup(config, Context(sim.dt, reference, sim.duration))
+            return self.setup(config, context)
         except (ValueError, ArithmeticError) as exc:
             # A setup that cannot be built for these settings (e.g. a gain design that fails) is
             # the scenario's problem, stated in one line.
@@ -378,30 +548,29 @@ class Controller:
             if is_signal(exc) or lets_through(exc, self.setup):
                 raise
             raise user_failure(self, "setup", exc, self.setup, None) from None
-        if not self.__dict__.get("_checked"):
-            self._check_contract(config, setup, reference)
-            object.__setattr__(self, "_checked", True)
-        return setup
 
-    def _check_contract(self, config, setup, reference):
+    def _check_contract(self, config, setup, context):
         """Call the law and the update for one run and for a batch of two, and check them.
 
         Run at the first use of the controller, so that a plug-in that breaks the contract gets
         one clear line naming what is wrong instead of wrong numbers or a deep traceback. The
         two runs of the batch have different gains and poses, and each must get exactly what
         it gets alone: a law that mixes runs (run 0's gain for every run) would give a sweep
-        cell another cell's numbers. The inputs are read-only (:func:`call_law`), so a law
-        that writes into them fails here rather than making the engines disagree.
+        cell another cell's numbers. The inputs are read-only (:func:`make_step`), so a law
+        that writes into them fails here rather than making the engines disagree. Last, the
+        sample is repeated in a world frame shifted by :data:`_SHIFT` (:meth:`_check_shift`).
         """
-        r0 = reference(0.0)
-        r = np.array([r0.x, r0.y, r0.theta, r0.v, r0.w], dtype=float)
+        reference = context.reference
+        r = _row(reference(0.0))
         base = {k: float(v) for k, v in self.gains(self.params(config)).items()}
         # An error that is not zero, so that every feedback gain shows in the command.
         q2 = r[0:3] + np.array([[0.05, -0.04, 0.03], [-0.03, 0.06, -0.05]])
         g2 = {k: np.array([v, v * 1.25 + 0.1 if math.isfinite(v) else v]) for k, v in base.items()}
-        batch = self._sample(config, setup, r, q2, g2)
+        batch = self._sample(config, setup, context.dt, r, q2, g2)
         for i in range(2):
-            alone = self._sample(config, setup, r, q2[i], {k: float(v[i]) for k, v in g2.items()})
+            alone = self._sample(
+                config, setup, context.dt, r, q2[i], {k: float(v[i]) for k, v in g2.items()}
+            )
             for name, got in batch.items():
                 got_i = np.broadcast_to(got, (2,) + np.shape(alone[name]))[i]
                 if not np.allclose(got_i, alone[name], rtol=1e-9, atol=1e-12, equal_nan=True):
@@ -411,12 +580,63 @@ class Controller:
                         f"{np.ravel(alone[name])[:3].tolist()} alone: each run must use only "
                         f"its own gains and inputs, e.g. not np.ravel(g[key])[0] (see {DOCS})"
                     )
+        if not self.uses_world_position:
+            self._check_shift(config, setup, context, r, q2[0], base)
 
-    def _sample(self, config, setup, r, q, g):
-        """One sample of the law and the update for poses ``q`` (3,) or (2, 3): the contract's
-        shape checks; the values by name (``v_cmd``, ``w_cmd``, the signals, ``z_next``)."""
-        shape = q.shape[:-1]
+    def _check_shift(self, config, setup, context, r, q, g):
+        """The sample again with the world frame shifted by :data:`_SHIFT`: the same command.
+
+        A tracking law depends on the error and the reference's velocities, not on where the
+        world frame's origin is; a law that reads ``step.pose`` where it means ``step.error``
+        (or swaps them) does not, and would give wrong numbers without a word. The reference
+        (the row and the function given to ``setup``, for look-ahead laws), the pose and the
+        state columns declared pose triples (``AnalysisHooks.pose_states``) are shifted; the
+        command, the logged signals and the next state (its pose triples shifted back) must
+        agree to 1e-6 (relative and absolute: rounding of the shifted coordinates is ~1e-13).
+        """
+        dx, dy = _SHIFT
+        shifted = Context(context.dt, _shifted_reference(context.reference), context.duration)
+        setup_s = self._run_setup(config, shifted)
+        move = np.array([dx, dy, 0.0])
         z = call_initial_state(self, q, config)
+        here = self._sample(config, setup, context.dt, r, q, g, z)
+        there = self._sample(
+            config, setup_s, context.dt, r + np.r_[move, 0.0, 0.0], q + move, g,
+            self._pose_columns(z, move),
+        )  # fmt: skip
+        there["z_next"] = self._pose_columns(there["z_next"], -move)
+        for name, want in here.items():
+            got = there[name]
+            if not np.allclose(got, want, rtol=1e-6, atol=1e-6, equal_nan=True):
+                what = "next state" if name == "z_next" else name
+                hint = (
+                    "; a state that stores a pose is declared in AnalysisHooks(pose_states=...)"
+                    if name == "z_next"
+                    else ""
+                )
+                raise PluginError(
+                    f"controller {self.name!r}: its {what} changes when the world frame is "
+                    f"shifted by ({dx:g}, {dy:g}) m ({np.ravel(want)[:3].tolist()} -> "
+                    f"{np.ravel(got)[:3].tolist()}): a tracking law reads step.error, not "
+                    f"step.pose{hint} (a law that uses the absolute position on purpose "
+                    f"declares uses_world_position=True; see {DOCS})"
+                )
+
+    def _pose_columns(self, z, move):
+        """``z`` with the (x, y) columns of its pose triples moved by ``move[0:2]``."""
+        z = np.array(z, dtype=float, copy=True)
+        for first, _ in self.analysis.pose_states:
+            i = self.states.index(first)
+            z[..., i : i + 2] += move[0:2]
+        return z
+
+    def _sample(self, config, setup, dt, r, q, g, z=None):
+        """One sample of the law and the update for poses ``q`` (3,) or (2, 3) (state ``z``,
+        default the initial state): the contract's shape checks; the values by name
+        (``v_cmd``, ``w_cmd``, the signals, ``z_next``)."""
+        shape = q.shape[:-1]
+        if z is None:
+            z = call_initial_state(self, q, config)
         if z.shape != shape + (len(self.states),):
             raise PluginError(
                 f"controller {self.name!r}: initial_state returned shape {z.shape} for poses "
@@ -425,8 +645,9 @@ class Controller:
         e = posture_error(r[0:3], q)
         gains = read_only_gains({k: np.asarray(v) for k, v in g.items()} if shape else g)
         try:
-            v, w, logged = call_law(self, 0.0, e, r, q, z, gains, setup)
-            z1 = call_update(self, 0.0, e, r, q, z, saturate(v, w), logged, gains, setup)
+            step = make_step(self, 0.0, dt, e, r, q, z, gains, setup)
+            v, w, logged = call_law(self, step)
+            z1 = call_update(self, step, Command(*saturate(v, w), logged))
         except UserCodeError as exc:
             if exc.raised:
                 # Its code failed: the user-code failure, said to be the first-use check's.
@@ -440,6 +661,28 @@ class Controller:
 
     def __repr__(self):
         return f"<Controller {self.name!r} ({self.label})>"
+
+
+#: The shift of the world frame in the first-use check [m]: not round, so that no law's
+#: arithmetic cancels it by chance.
+_SHIFT = (3.7, -2.9)
+
+
+def _row(sample):
+    return np.array([sample.x, sample.y, sample.theta, sample.v, sample.w], dtype=float)
+
+
+def _shifted_reference(reference):
+    """``reference`` in a world frame whose origin is moved by ``-_SHIFT`` (positions + shift)."""
+    from ..core.trajectory import ReferenceSample
+
+    dx, dy = _SHIFT
+
+    def shifted(t):
+        r = reference(t)
+        return ReferenceSample(np.asarray(r.x) + dx, np.asarray(r.y) + dy, r.theta, r.v, r.w)
+
+    return shifted
 
 
 # Signals every loop logs (and the time-series columns derived from them); a controller's own

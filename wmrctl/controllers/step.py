@@ -16,7 +16,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..core.posture import posture_error
-from .guarded import _law, _update, _views
+from .guarded import call_law, call_update, make_step
+from .signals import Command
 
 __all__ = ["COMMON_SIGNALS", "StepResult", "control_step", "loop_signals", "saturate"]
 
@@ -64,7 +65,7 @@ def saturate(v, w, v_max=np.inf, w_max=np.inf):
     return np.maximum(np.minimum(v, v_max), -v_max), np.maximum(np.minimum(w, w_max), -w_max)
 
 
-def control_step(spec, t, r, q, z, g, s, v_max=np.inf, w_max=np.inf):
+def control_step(spec, t, r, q, z, g, s, v_max=np.inf, w_max=np.inf, dt=np.nan):
     """One sample of ``spec`` at time ``t``: error, law, limits, state update.
 
     Parameters
@@ -84,15 +85,16 @@ def control_step(spec, t, r, q, z, g, s, v_max=np.inf, w_max=np.inf):
         The controller's setup (:meth:`Controller.make_setup`).
     v_max, w_max : float or array_like
         Actuator limits [m/s], [rad/s].
+    dt : float
+        Controller sample period [s], the law's ``step.dt``.
 
     Returns
     -------
     StepResult
     """
-    e = posture_error(r[0:3], q)
-    # Read-only views, made once for the law and the update: the inputs are the engine's own.
-    e, r, q, z = _views(e, r, q, z)
-    v_cmd, w_cmd, logged = _law(spec, t, e, r, q, z, g, s)
+    # One step for the law and the update (its arrays read-only views: they are the engine's).
+    step = make_step(spec, t, dt, posture_error(r[0:3], q), r, q, z, g, s)
+    v_cmd, w_cmd, logged = call_law(spec, step)
     v, w = saturate(v_cmd, w_cmd, v_max, w_max)
-    z_next = _update(spec, t, e, r, q, z, (v, w), logged, g, s)
-    return StepResult(e, v_cmd, w_cmd, v, w, logged, z_next)
+    z_next = call_update(spec, step, Command(v, w, logged))
+    return StepResult(step.error, v_cmd, w_cmd, v, w, logged, z_next)

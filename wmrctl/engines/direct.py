@@ -167,12 +167,12 @@ def run_loop(
     with np.errstate(over="ignore", invalid="ignore"):
         for k, t in enumerate(times):
             if noise is None:
-                step = control_step(spec, t, ref_rows[k], q, z, g, setup, v_max, w_max)
+                step = control_step(spec, t, ref_rows[k], q, z, g, setup, v_max, w_max, dt)
                 e = step.e
             else:
                 # The law sees the measured pose; the log and the metrics the true error.
                 q_meas = q + noise.at(k)
-                step = control_step(spec, t, ref_rows[k], q_meas, z, g, setup, v_max, w_max)
+                step = control_step(spec, t, ref_rows[k], q_meas, z, g, setup, v_max, w_max, dt)
                 e = posture_error(ref_rows[k][0:3], q)
             v, w = step.v, step.w
             last = k == times.size - 1

@@ -141,7 +141,7 @@ class SteppedController:
         ref = self._reference(t).stacked()
         step = control_step(
             self.spec, t, ref, q, self._state, self._gains, self._setup,
-            p["limiter_v_max"], p["limiter_w_max"],
+            p["limiter_v_max"], p["limiter_w_max"], self.dt,
         )  # fmt: skip
         if not (np.isfinite(step.v) and np.isfinite(step.w)):
             raise DivergedError(t, "non-finite command")

@@ -547,13 +547,17 @@ def _gains_text(spec, config) -> str:
 
 
 def controllers_text(scenario, runs) -> list[str]:
-    """One bullet per controller shown: its role, what it is (``spec.reference``), its gains."""
+    """One bullet per controller shown: its role, what it is (``spec.presentation.citation``), its gains."""
     out = []
     for name in runs:
         spec = get_controller(name)
         role = _role_of(name)
         role_text = f"the paper's {role} controller" if role else "shown beside the paper's pair"
-        what = markdown(spec.reference) if spec.reference else "no reference given by the plug-in"
+        what = (
+            markdown(spec.presentation.citation)
+            if spec.presentation.citation
+            else "no reference given by the plug-in"
+        )
         out.append(
             f"**{_label(name)}** (`{name}`, {role_text}; `{_module_path(spec)}`): {what}. "
             f"Gains `[{spec.section}]`: {_gains_text(spec, scenario.controller_config(name))}."

@@ -33,7 +33,20 @@ from .io import (
     with_overrides,
 )
 from .model import SECTIONS, STATIC_SECTIONS, ControllerSections, Scenario
-from .schema import Pair, Quad, ScenarioError, Section, Triple, key, section
+from .schema import (
+    Check,
+    Pair,
+    Quad,
+    ScenarioError,
+    Section,
+    Triple,
+    between,
+    ge,
+    gt,
+    key,
+    le,
+    section,
+)
 from .sections import (
     DISTURBANCE_KINDS,
     MAX_COORDINATE,
@@ -75,6 +88,7 @@ __all__ = [
     "SENSOR_KINDS",
     "SECTIONS",
     "STATIC_SECTIONS",
+    "Check",
     "CircleConfig",
     "ControllerSections",
     "Disturbance",
@@ -109,4 +123,8 @@ __all__ = [
     "scenario_to_toml",
     "section",
     "with_overrides",
+    "between",
+    "ge",
+    "gt",
+    "le",
 ]

@@ -115,30 +115,46 @@ class NoDesignError(ScenarioError):
 
 
 @dataclass(frozen=True)
-class _Check:
-    """A domain constraint: `text` is shown in errors and in TOML comments."""
+class Check:
+    """A domain constraint on a key's value: ``text`` is shown in errors and in TOML comments.
+
+    Make one with :func:`gt`, :func:`ge`, :func:`le` or :func:`between` and give it to
+    :func:`key`; it applies to the value, or to every element of an array key.
+    """
 
     text: str
     ok: Callable[[Any], bool]
 
 
-def _gt(bound: float) -> _Check:
-    return _Check(f"> {bound:g}", lambda v: v > bound)
+def gt(bound: float) -> Check:
+    """The value must be ``> bound`` (e.g. a time constant that is divided by)."""
+    return Check(f"> {bound:g}", lambda v: v > bound)
 
 
-def _ge(bound: float) -> _Check:
-    return _Check(f">= {bound:g}", lambda v: v >= bound)
+def ge(bound: float) -> Check:
+    """The value must be ``>= bound`` (e.g. a gain that may be zero)."""
+    return Check(f">= {bound:g}", lambda v: v >= bound)
 
 
-def _open(lo: float, hi: float) -> _Check:
-    return _Check(f"in ({lo:g}, {hi:g})", lambda v: lo < v < hi)
+def le(bound: float) -> Check:
+    """The value must be ``<= bound``."""
+    return Check(f"<= {bound:g}", lambda v: v <= bound)
+
+
+def between(lo: float, hi: float) -> Check:
+    """The value must lie in the closed interval ``[lo, hi]``."""
+    return Check(f"within [{lo:g}, {hi:g}]", lambda v: lo <= v <= hi)
+
+
+def _open(lo: float, hi: float) -> Check:
+    return Check(f"in ({lo:g}, {hi:g})", lambda v: lo < v < hi)
 
 
 def key(
     default: Any,
     unit: str = "",
     doc: str = "",
-    *checks: _Check,
+    *checks: Check,
     choices: Callable[[], tuple[str, ...]] | tuple[str, ...] | None = None,
     components: tuple[str, ...] | None = None,
     per_run: bool = True,
@@ -153,8 +169,8 @@ def key(
         Physical unit, e.g. ``"m/s"``; empty when dimensionless.
     doc : str
         One-line description, written as a TOML comment by :func:`scenario_to_toml`.
-    *checks : _Check
-        Domain constraints, applied to the value (or to every element of a tuple).
+    *checks : Check
+        Domain constraints (:func:`gt`, :func:`ge`, :func:`le`, :func:`between`), applied to the value (or to every element of a tuple).
     choices : tuple of str or callable, optional
         Allowed strings (a callable is evaluated at validation time, so that a registry such as
         :data:`PLANT_MODELS` can grow after this module is imported).

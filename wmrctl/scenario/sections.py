@@ -19,7 +19,7 @@ from typing import Literal
 
 import numpy as np
 
-from .schema import Pair, Section, Triple, _Check, _ge, _gt, _open, _show, key
+from .schema import Check, Pair, Section, Triple, _open, _show, ge, gt, key
 
 #: robot of :mod:`wmrctl.systems.mujoco_plant` (configured by the ``[mujoco]`` section).
 PLANT_MODELS: tuple[str, ...] = ("kinematic", "mujoco")
@@ -49,20 +49,20 @@ MAX_COORDINATE = 1e6
 class Simulation(Section):
     """Time grid and initial condition of the run."""
 
-    duration: float = key(60.0, "s", "length of the run, a whole number of samples", _gt(0))
-    dt: float = key(0.01, "s", "controller sample time", _gt(0))
+    duration: float = key(60.0, "s", "length of the run, a whole number of samples", gt(0))
+    dt: float = key(0.01, "s", "controller sample time", gt(0))
     initial_pose: Triple = key(
         (0.0, 0.0, 0.0),
         "m, m, rad",
         "robot pose q(0) = [x, y, theta]",
-        _Check(f"within +-{MAX_COORDINATE:g}", lambda v: abs(v) <= MAX_COORDINATE),
+        Check(f"within +-{MAX_COORDINATE:g}", lambda v: abs(v) <= MAX_COORDINATE),
     )
     substeps: int = key(
         4,
         "",
         "RK4 integration substeps per controller sample",
-        _ge(1),
-        _Check("<= 1000", lambda v: v <= 1000),
+        ge(1),
+        Check("<= 1000", lambda v: v <= 1000),
     )
 
     def _validate(self) -> None:
@@ -103,8 +103,8 @@ class LemniscateConfig(Section):
 
     kind: Literal["lemniscate"] = key("lemniscate", "", "reference trajectory kind")
     center: Pair = key((0.5, 0.5), "m", "centre [cx, cy]")
-    amplitude: Pair = key((1.5, 1.0), "m", "half-widths [ax, ay]", _gt(0))
-    period: float = key(30.0, "s", "time T of one full figure-eight", _gt(0))
+    amplitude: Pair = key((1.5, 1.0), "m", "half-widths [ax, ay]", gt(0))
+    period: float = key(30.0, "s", "time T of one full figure-eight", gt(0))
 
 
 @dataclass(frozen=True)
@@ -113,8 +113,8 @@ class CircleConfig(Section):
 
     kind: Literal["circle"] = key("circle", "", "reference trajectory kind")
     center: Pair = key((0.0, 0.0), "m", "centre [cx, cy]")
-    radius: float = key(1.0, "m", "radius", _gt(0))
-    period: float = key(20.0, "s", "time of one revolution", _gt(0))
+    radius: float = key(1.0, "m", "radius", gt(0))
+    period: float = key(20.0, "s", "time of one revolution", gt(0))
     phase: float = key(0.0, "rad", "initial polar angle")
     clockwise: bool = key(False, "", "turn clockwise instead of counter-clockwise")
 
@@ -126,7 +126,7 @@ class LineConfig(Section):
     kind: Literal["line"] = key("line", "", "reference trajectory kind")
     start: Pair = key((0.0, 0.0), "m", "position at t = 0 [x, y]")
     heading: float = key(0.0, "rad", "direction of travel")
-    speed: float = key(0.3, "m/s", "constant speed", _gt(0))
+    speed: float = key(0.3, "m/s", "constant speed", gt(0))
 
 
 @dataclass(frozen=True)
@@ -137,7 +137,7 @@ class WaypointsConfig(Section):
     points: tuple[Pair, ...] = key(
         ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)), "m", "points [[x, y], ...] (>= 3)"
     )
-    speed: float = key(0.3, "m/s", "nominal speed (sets the knot times)", _gt(0))
+    speed: float = key(0.3, "m/s", "nominal speed (sets the knot times)", gt(0))
 
     def _validate(self) -> None:
         if len(self.points) < 3:
@@ -165,7 +165,7 @@ class Plant(Section):
     """Simulated robot: model and structural uncertainty."""
 
     model: str = key("kinematic", "", "plant model", choices=lambda: PLANT_MODELS)
-    uncertainty: float = key(0.1, "", "Delta: the plant applies (1 + Delta) S(q) u", _gt(-1))
+    uncertainty: float = key(0.1, "", "Delta: the plant applies (1 + Delta) S(q) u", gt(-1))
 
 
 # Disturbances d(t), added to the state derivative: channels x [m/s], y [m/s], theta [rad/s].
@@ -186,7 +186,7 @@ class SinusoidConfig(Section):
 
     kind: Literal["sinusoid"] = key("sinusoid", "", "disturbance kind")
     amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "amplitude [x, y, theta]")
-    frequency: Triple = key((0.1, 0.1, 0.2), "Hz", "frequency [x, y, theta]", _ge(0))
+    frequency: Triple = key((0.1, 0.1, 0.2), "Hz", "frequency [x, y, theta]", ge(0))
     phase: Triple = key((0.0, math.pi / 2, 0.0), "rad", "phase [x, y, theta]")
 
 
@@ -196,7 +196,7 @@ class StepConfig(Section):
 
     kind: Literal["step"] = key("step", "", "disturbance kind")
     amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "step height [x, y, theta]")
-    start_time: float = key(10.0, "s", "time of the step", _ge(0))
+    start_time: float = key(10.0, "s", "time of the step", ge(0))
 
 
 @dataclass(frozen=True)
@@ -204,11 +204,11 @@ class NoiseConfig(Section):
     """Band-limited noise: a sum of random-phase sinusoids up to `bandwidth`, seeded."""
 
     kind: Literal["noise"] = key("noise", "", "disturbance kind")
-    amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "RMS value [x, y, theta]", _ge(0))
-    bandwidth: float = key(0.5, "Hz", "highest frequency", _gt(0))
-    seed: int = key(0, "", "random seed", _ge(0))
+    amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "RMS value [x, y, theta]", ge(0))
+    bandwidth: float = key(0.5, "Hz", "highest frequency", gt(0))
+    seed: int = key(0, "", "random seed", ge(0))
     components: int = key(
-        32, "", "number of sinusoids per channel", _ge(1), _Check("<= 10000", lambda v: v <= 10000)
+        32, "", "number of sinusoids per channel", ge(1), Check("<= 10000", lambda v: v <= 10000)
     )
 
 
@@ -246,23 +246,23 @@ class PoseNoiseConfig(Section):
         0.01,
         "m",
         "RMS (standard deviation) of the noise on each of x and y",
-        _ge(0),
-        _Check(f"<= {MAX_COORDINATE:g}", lambda v: v <= MAX_COORDINATE),
+        ge(0),
+        Check(f"<= {MAX_COORDINATE:g}", lambda v: v <= MAX_COORDINATE),
     )
     heading_rms: float = key(
         0.01,
         "rad",
         "RMS (standard deviation) of the noise on theta",
-        _ge(0),
+        ge(0),
         # Beyond pi the wrapped heading is all but uniform on the circle: no sensor at all.
-        _Check("<= pi", lambda v: v <= math.pi),
+        Check("<= pi", lambda v: v <= math.pi),
     )
     seed: int = key(
         0,
         "",
         "noise seed: the same seed gives the same noise at every sample",
-        _ge(0),
-        _Check("<= 2**53", lambda v: v <= MAX_SENSOR_SEED),
+        ge(0),
+        Check("<= 2**53", lambda v: v <= MAX_SENSOR_SEED),
     )
 
 
@@ -276,8 +276,8 @@ SENSOR_KINDS: dict[str, type] = _kind_table(NoSensorConfig, PoseNoiseConfig)
 class Robot(Section):
     """Actuator limits; an omitted limit means no saturation."""
 
-    v_max: float | None = key(None, "m/s", "linear speed limit |v| <= v_max", _gt(0))
-    w_max: float | None = key(None, "rad/s", "angular speed limit |w| <= w_max", _gt(0))
+    v_max: float | None = key(None, "m/s", "linear speed limit |v| <= v_max", gt(0))
+    w_max: float | None = key(None, "rad/s", "angular speed limit |w| <= w_max", gt(0))
 
 
 @dataclass(frozen=True)
@@ -285,9 +285,9 @@ class Metrics(Section):
     """Settings of the performance metrics."""
 
     band: float = key(
-        0.05, "m", "settling band of the position errors e_x, e_y, err_x, err_y", _gt(0)
+        0.05, "m", "settling band of the position errors e_x, e_y, err_x, err_y", gt(0)
     )
-    band_theta: float = key(0.05, "rad", "settling band of the heading error e_theta", _gt(0))
+    band_theta: float = key(0.05, "rad", "settling band of the heading error e_theta", gt(0))
     steady_fraction: float = key(
         0.2, "", "final fraction of the run used for steady-state RMS", _open(0, 1)
     )
@@ -306,29 +306,29 @@ class MujocoConfig(Section):
         0.05,
         "m",
         "true wheel radius (Delta: the controller assumes wheel_radius / (1 + Delta))",
-        _gt(0),
+        gt(0),
     )
-    track_width: float = key(0.30, "m", "distance between the wheels' mid-planes", _gt(0))
-    chassis_mass: float = key(2.0, "kg", "mass of the box chassis", _gt(0))
-    wheel_mass: float = key(0.2, "kg", "mass of each wheel", _gt(0))
+    track_width: float = key(0.30, "m", "distance between the wheels' mid-planes", gt(0))
+    chassis_mass: float = key(2.0, "kg", "mass of the box chassis", gt(0))
+    wheel_mass: float = key(0.2, "kg", "mass of each wheel", gt(0))
     servo_gain: float = key(
-        0.3, "N*m*s/rad", "wheel velocity servo: torque = servo_gain (omega_set - omega)", _gt(0)
+        0.3, "N*m*s/rad", "wheel velocity servo: torque = servo_gain (omega_set - omega)", gt(0)
     )
-    torque_limit: float = key(0.5, "N*m", "saturation of each wheel torque", _gt(0))
-    max_wheel_speed: float = key(40.0, "rad/s", "saturation of each wheel-speed set point", _gt(0))
-    floor_friction: float = key(1.0, "", "wheel/floor sliding friction coefficient", _ge(0))
+    torque_limit: float = key(0.5, "N*m", "saturation of each wheel torque", gt(0))
+    max_wheel_speed: float = key(40.0, "rad/s", "saturation of each wheel-speed set point", gt(0))
+    floor_friction: float = key(1.0, "", "wheel/floor sliding friction coefficient", ge(0))
     wheel_contact: str = key(
         "sphere",
         "",
         "tyre shape: crowned, one contact point; or flat, scrubs when turning",
         choices=("sphere", "cylinder"),
     )
-    timestep: float = key(0.001, "s", "MuJoCo integration step, dividing [simulation] dt", _gt(0))
+    timestep: float = key(0.001, "s", "MuJoCo integration step, dividing [simulation] dt", gt(0))
     disturbance_force_gain: float = key(
-        24.0, "N*s/m", "force on the chassis per m/s of d_x, d_y (mass / 0.1 s)", _ge(0)
+        24.0, "N*s/m", "force on the chassis per m/s of d_x, d_y (mass / 0.1 s)", ge(0)
     )
     disturbance_torque_gain: float = key(
-        0.3, "N*m*s/rad", "yaw torque per rad/s of d_theta (yaw inertia / 0.1 s)", _ge(0)
+        0.3, "N*m*s/rad", "yaw torque per rad/s of d_theta (yaw inertia / 0.1 s)", ge(0)
     )
 
     def _validate(self) -> None:
@@ -358,16 +358,16 @@ class MonteCarlo(Section):
         1000,
         "",
         "number of sampled cases, each run by every controller studied",
-        _ge(1),
-        _Check(f"<= {MAX_MONTECARLO_RUNS}", lambda v: v <= MAX_MONTECARLO_RUNS),
+        ge(1),
+        Check(f"<= {MAX_MONTECARLO_RUNS}", lambda v: v <= MAX_MONTECARLO_RUNS),
     )
-    seed: int = key(0, "", "seed of the sampling (the same seed draws the same cases)", _ge(0))
-    uncertainty: Pair = key((-0.2, 0.2), "", "range [min, max] of Delta", _gt(-1))
+    seed: int = key(0, "", "seed of the sampling (the same seed draws the same cases)", ge(0))
+    uncertainty: Pair = key((-0.2, 0.2), "", "range [min, max] of Delta", gt(-1))
     amplitude_min: Triple = key(
-        (0.0, 0.0, 0.0), _CHANNELS, "lowest disturbance amplitude [x, y, theta]", _ge(0)
+        (0.0, 0.0, 0.0), _CHANNELS, "lowest disturbance amplitude [x, y, theta]", ge(0)
     )
     amplitude_max: Triple = key(
-        (0.04, 0.04, 0.1), _CHANNELS, "highest disturbance amplitude [x, y, theta]", _ge(0)
+        (0.04, 0.04, 0.1), _CHANNELS, "highest disturbance amplitude [x, y, theta]", ge(0)
     )
     phase_min: Triple = key((0.0, 0.0, 0.0), "rad", "lowest sinusoid phase [x, y, theta]")
     phase_max: Triple = key(
@@ -377,7 +377,7 @@ class MonteCarlo(Section):
         (0.2, 0.2, 0.5),
         "m, m, rad",
         "half-widths of the uniform offsets added to [simulation] initial_pose [x, y, theta]",
-        _ge(0),
+        ge(0),
     )
 
     def _validate(self) -> None:

@@ -19,7 +19,8 @@ import control as ct
 import numpy as np
 
 from ..controllers import params as P
-from ..controllers.guarded import call_law, call_update, read_only_gains
+from ..controllers.guarded import call_law, call_update, make_step, read_only_gains
+from ..controllers.signals import Command
 from ..controllers.step import saturate
 from ..core.cache import LastValue
 from ..core.disturbance import SIGNALS as DISTURBANCE_SIGNALS
@@ -214,7 +215,8 @@ def controller_block(spec, params, setup, dt, name=None):
 
     def out(t, x, u, p):
         g = read_only_gains(spec.gains(p))
-        v_cmd, w_cmd, logged = call_law(spec, t, u[0:3], u[3:8], u[8:11], x, g, setup)
+        step = make_step(spec, t, dt, u[0:3], u[3:8], u[8:11], x, g, setup)
+        v_cmd, w_cmd, logged = call_law(spec, step)
         return np.array([v_cmd, w_cmd, *(logged[s] for s in spec.signals)], dtype=float)
 
     out = LastValue(out, spec.param_names, n_used=n_in)
@@ -223,7 +225,8 @@ def controller_block(spec, params, setup, dt, name=None):
         y = out(t, x, u, p)
         logged = dict(zip(spec.signals, y[2:], strict=True))
         g = read_only_gains(spec.gains(p))
-        z = call_update(spec, t, u[0:3], u[3:8], u[8:11], x, (u[11], u[12]), logged, g, setup)
+        step = make_step(spec, t, dt, u[0:3], u[3:8], u[8:11], x, g, setup)
+        z = call_update(spec, step, Command(u[11], u[12], logged))
         return np.asarray(z, dtype=float).reshape(-1)
 
     states = list(spec.states) if dt else []
