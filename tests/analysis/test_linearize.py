@@ -12,7 +12,7 @@ import wmrctl
 from wmrctl.analysis import linearize as L
 from wmrctl.analysis import stability as S
 from wmrctl.analysis import studies
-from wmrctl.controllers import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.controllers.fuzzy import make_flcs
 from wmrctl.core.trajectory import make_reference
 from wmrctl.registry import (
@@ -177,21 +177,25 @@ class _PConfig(Section):
     a: float = key(0.5, "", "pole of the e_x filter")
 
 
-def _p_law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["kx"] * z[..., 0]
-    w = r[4] + r[3] * (g["ky"] * e[..., 1] + g["kt"] * np.sin(e[..., 2]))
-    return v, w, {}
+def _p_law(step):
+    g, r = step.gains, step.reference
+    v = r.v * np.cos(step.e_theta) + g["kx"] * step.state["ex_filtered"]
+    w = r.w + r.v * (g["ky"] * step.e_y + g["kt"] * np.sin(step.e_theta))
+    return Command(v, w)
 
 
-def _p_update(t, e, r, q, z, u, logged, g, s):
-    return (g["a"] * z[..., 0] + (1 - g["a"]) * e[..., 0])[..., None]
+def _p_update(step, sent):
+    a = step.gains["a"]
+    return {"ex_filtered": a * step.state["ex_filtered"] + (1 - a) * step.e_x}
 
 
 @pytest.fixture
 def numeric_only():
     spec = register_controller(
-        Controller(name="lin_test_p", label="filtered P (test)", config=_PConfig, law=_p_law,
-                   update=_p_update, states=("ex_filtered",), style={"color": "tab:green"})
+        Controller(name="lin_test_p", config=_PConfig, law=_p_law, update=_p_update,
+                   states=("ex_filtered",),
+                   presentation=Presentation(label="filtered P (test)",
+                                             style={"color": "tab:green"}))
     )  # fmt: skip
     yield spec
     unregister_controller(spec.name)

@@ -19,7 +19,7 @@ from wmrctl.analysis.montecarlo import (
     summary_table,
 )
 from wmrctl.cli import main as cli
-from wmrctl.controllers.spec import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
 from wmrctl.registry import register_controller, unregister_controller
 from wmrctl.scenario import MonteCarlo, ScenarioError, parse_scenario, scenario_to_toml
@@ -233,10 +233,11 @@ class _ProportionalConfig(Section):
     ktheta: float = key(2.0, "1/s", "gain on e_theta", ge(0))
 
 
-def _proportional_law(t, e, r, q, z, g, s):
-    v = r[3] + g["kx"] * e[..., 0]
-    w = r[4] + g["ky"] * e[..., 1] + g["ktheta"] * e[..., 2]
-    return v, w, {}
+def _proportional_law(step):
+    g, r = step.gains, step.reference
+    v = r.v + g["kx"] * step.e_x
+    w = r.w + g["ky"] * step.e_y + g["ktheta"] * step.e_theta
+    return Command(v, w)
 
 
 @pytest.fixture
@@ -245,10 +246,9 @@ def proportional():
     spec = register_controller(
         Controller(
             name="tunemc_proportional",
-            label="proportional test law",
             config=_ProportionalConfig,
             law=_proportional_law,
-            style={"color": "tab:green"},
+            presentation=Presentation(label="proportional test law", style={"color": "tab:green"}),
         )
     )
     yield spec

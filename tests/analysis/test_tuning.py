@@ -17,7 +17,7 @@ from wmrctl.analysis.tuning import (
     tune,
 )
 from wmrctl.cli.main import main
-from wmrctl.controllers.spec import Controller, Tunable
+from wmrctl.controllers import Command, Controller, Presentation, Tunable
 from wmrctl.registry import default_controllers, register_controller, unregister_controller
 from wmrctl.scenario import load_scenario, parse_scenario, with_overrides
 from wmrctl.scenario.schema import Pair, Section, ge, key
@@ -209,10 +209,11 @@ class _LinearConfig(Section):
     ktheta: float = key(0.3, "1/m", "gain on sin e_theta, times v_r", ge(0))
 
 
-def _linear_law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["k_x"] * e[..., 0]
-    w = r[4] + r[3] * (g["k_y"] * e[..., 1] + g["ktheta"] * np.sin(e[..., 2]))
-    return v, w, {}
+def _linear_law(step):
+    g, r = step.gains, step.reference
+    v = r.v * np.cos(step.e_theta) + g["k_x"] * step.e_x
+    w = r.w + r.v * (g["k_y"] * step.e_y + g["ktheta"] * np.sin(step.e_theta))
+    return Command(v, w)
 
 
 @pytest.fixture
@@ -222,7 +223,7 @@ def linear_law():
     spec = register_controller(
         Controller(
             name="tunemc_linear",
-            label="linear test law",
+            presentation=Presentation(label="linear test law"),
             config=_LinearConfig,
             law=_linear_law,
             tunables=(
@@ -261,7 +262,7 @@ def test_tune_improves_the_objective_of_any_registered_controller(training, line
 def test_a_controller_without_tunables_is_a_clear_error(training):
     """Nothing to search is a one-line ValueError naming the controller, not a scipy error."""
     spec = register_controller(
-        Controller(name="tunemc_fixed", label="fixed", config=_LinearConfig, law=_linear_law)
+        Controller(name="tunemc_fixed", config=_LinearConfig, law=_linear_law)
     )
     try:
         assert parameters(spec.name) == ()

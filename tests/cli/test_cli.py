@@ -138,7 +138,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl import Controller, Tunable
+from wmrctl.controllers import Command, Controller, Presentation, Tunable
 from wmrctl.scenario import Section, key
 
 
@@ -150,14 +150,16 @@ class PConfig(Section):
     ky: float = key(8.0, "1/m^2", "gain on e_y, times v_r")
 
 
-def law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["k"] * e[..., 0]
-    w = r[4] + r[3] * g["ky"] * e[..., 1] + g["k"] * e[..., 2]
-    return v, w, {}
+def law(step):
+    g, r = step.gains, step.reference
+    v = r.v * np.cos(step.e_theta) + g["k"] * step.e_x
+    w = r.w + r.v * g["ky"] * step.e_y + g["k"] * step.e_theta
+    return Command(v, w)
 
 
 CONTROLLER = Controller(
-    name="ptest", label="proportional (test plug-in)", config=PConfig, law=law,
+    name="ptest", config=PConfig, law=law,
+    presentation=Presentation(label="proportional (test plug-in)"),
     tunables=(Tunable("k", "k", 0.1, 10.0), Tunable("ky", "ky", 0.5, 50.0)),
 )
 '''
@@ -251,7 +253,7 @@ BROKEN = [
     (
         "contract",
         "from wmrctl import Controller\nfrom wmrctl.scenario import Section\n"
-        "Controller(name='Bad Name', label='x', config=Section, law=print)\n",
+        "Controller(name='Bad Name', config=Section, law=print)\n",
         "Bad Name",
     ),
 ]

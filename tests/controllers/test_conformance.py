@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import wmrctl
-from wmrctl.controllers import Controller, PluginError, Tunable, get_controller
+from wmrctl.controllers import Command, Controller, PluginError, Tunable, get_controller
 from wmrctl.controllers.params import UnknownParameterError
 from wmrctl.engines.batch import run_batch
 from wmrctl.registry import (
@@ -148,8 +148,8 @@ def test_an_unknown_controller_is_one_line_naming_the_known_ones(short2):
         assert "\n" not in str(err.value) and "fuzzy" in str(err.value)
 
 
-def _law(t, e, r, q, z, g, s):
-    return r[3] + 0 * e[..., 0], r[4] + 0 * e[..., 0], {}
+def _law(step):
+    return Command(step.reference.v + 0 * step.e_x, step.reference.w + 0 * step.e_x)
 
 
 def test_a_controller_that_breaks_the_contract_is_refused_in_one_line(short2):
@@ -175,19 +175,19 @@ def test_a_controller_that_breaks_the_contract_is_refused_in_one_line(short2):
         (dict(signals=("v",)), "common signals"),
     ]
     for change, match in cases:
-        kwargs = {**dict(name="broken", label="broken", config=Gains, law=_law), **change}
+        kwargs = {**dict(name="broken", config=Gains, law=_law), **change}
         with pytest.raises(PluginError, match=match) as err:
             Controller(**kwargs)
         assert "\n" not in str(err.value)
 
-    def wrong_signals(t, e, r, q, z, g, s):
-        return r[3], r[4], {"surprise": 0.0}
+    def wrong_signals(step):
+        return Command(step.reference.v, step.reference.w, {"surprise": 0.0})
 
-    def wrong_shape(t, e, r, q, z, g, s):
-        return np.zeros(5), r[4], {}
+    def wrong_shape(step):
+        return Command(np.zeros(5), step.reference.w)
 
     for law, match in ((wrong_signals, "declares signals"), (wrong_shape, "shape")):
-        spec = Controller(name="broken_at_use", label="broken", config=Gains, law=law)
+        spec = Controller(name="broken_at_use", config=Gains, law=law)
         register_controller(spec)
         try:
             with pytest.raises(PluginError, match=match):
@@ -199,11 +199,11 @@ def test_a_controller_that_breaks_the_contract_is_refused_in_one_line(short2):
 def test_a_second_registration_of_a_name_or_section_is_refused():
     """Two plug-ins cannot silently shadow each other (or a built-in)."""
     spec = get_controller("backstepping")
-    clone = Controller(name="backstepping", label="x", config=spec.config, law=spec.law,
+    clone = Controller(name="backstepping", config=spec.config, law=spec.law,
                        prefix="bs2")  # fmt: skip
     with pytest.raises(PluginError, match="already registered"):
         register_controller(clone)
-    other = Controller(name="other", label="x", config=spec.config, law=spec.law,
+    other = Controller(name="other", config=spec.config, law=spec.law,
                        section="backstepping", prefix="oth")  # fmt: skip
     with pytest.raises(PluginError, match="already used"):
         register_controller(other)

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import wmrctl
-from wmrctl.controllers import get_controller
+from wmrctl.controllers import Command, get_controller
+from wmrctl.controllers.guarded import make_step
 from wmrctl.engines.batch import case_scenario, run_batch
 from wmrctl.scenario import ScenarioError, with_overrides
 
@@ -49,8 +50,9 @@ def call(e, v_r, w_r, z, g):
     r = np.array([0.0, 0.0, 0.0, v_r, w_r])
     e, z = np.asarray(e, dtype=float), np.asarray(z, dtype=float)
     q = np.zeros(e.shape)
-    v, w, logged = SPEC.law(0.0, e, r, q, z, g, DT)
-    z_next = SPEC.update(0.0, e, r, q, z, (v, w), logged, g, DT)
+    step = make_step(SPEC, 0.0, DT, e, r, q, z, g, DT)
+    v, w, logged = SPEC.law(step)
+    z_next = SPEC.update(step, Command(v, w, logged))
     return v, w, logged, z_next
 
 

@@ -7,6 +7,7 @@ import pytest
 
 import wmrctl
 from wmrctl.controllers import get_controller
+from wmrctl.controllers.guarded import make_step
 from wmrctl.engines.batch import case_scenario, run_batch
 from wmrctl.scenario import ScenarioError, with_overrides
 
@@ -15,6 +16,11 @@ from ..conftest import max_abs, nominal, on_reference
 NAME = "linear"
 SPEC = get_controller(NAME)
 DEFAULTS = SPEC.gains(SPEC.params(SPEC.config()))
+
+
+def _law(e, r, q, z, g):
+    """The registered law at t = 0 (stateless: it reads neither dt nor a setup)."""
+    return SPEC.law(make_step(SPEC, 0.0, 0.01, np.asarray(e, dtype=float), r, q, z, g, None))
 
 
 def hand_law(e, v_r, w_r, zeta, g):
@@ -38,9 +44,7 @@ def test_law_matches_a_hand_computation(e, v_r, w_r, zeta, g):
     """v = v_r cos e_θ + k1 e_x, w = w_r + g v_r e_y + k1 e_θ with k1 = 2ζ sqrt(w_r² + g v_r²),
     evaluated through the registered controller's ``law`` with its gains mapping."""
     r = np.array([0.0, 0.0, 0.0, v_r, w_r])
-    v, w, logged = SPEC.law(
-        0.0, np.array(e), r, np.zeros(3), np.zeros(0), {"zeta": zeta, "g": g}, None
-    )
+    v, w, logged = _law(np.array(e), r, np.zeros(3), np.zeros(0), {"zeta": zeta, "g": g})
     want_v, want_w = hand_law(e, v_r, w_r, zeta, g)
     assert v == pytest.approx(want_v, abs=1e-14) and w == pytest.approx(want_w, abs=1e-14)
     assert logged["k1"] == pytest.approx(2 * zeta * math.sqrt(w_r**2 + g * v_r**2), abs=1e-14)
@@ -52,8 +56,8 @@ def test_law_broadcasts_over_runs():
     zeta = np.array([p[3] for p in POINTS])
     g = np.array([p[4] for p in POINTS])
     v_r, w_r = 0.4, -0.3  # one reference sample for all runs, as in a batch
-    v, w, _ = SPEC.law(0.0, e, np.array([0, 0, 0, v_r, w_r]), np.zeros((4, 3)),
-                       np.zeros((4, 0)), {"zeta": zeta, "g": g}, None)  # fmt: skip
+    v, w, _ = _law(e, np.array([0.0, 0, 0, v_r, w_r]), np.zeros((4, 3)), np.zeros((4, 0)),
+                   {"zeta": zeta, "g": g})  # fmt: skip
     assert v.shape == w.shape == (4,)
     for i in range(4):
         want = hand_law(e[i], v_r, w_r, zeta[i], g[i])
@@ -71,8 +75,8 @@ def test_linearization_is_the_jacobian_of_the_law(v_r, w_r):
     for j in range(3):
         de = np.zeros(3)
         de[j] = h
-        up = SPEC.law(0.0, de, r, np.zeros(3), np.zeros(0), g, None)
-        down = SPEC.law(0.0, -de, r, np.zeros(3), np.zeros(0), g, None)
+        up = _law(de, r, np.zeros(3), np.zeros(0), g)
+        down = _law(-de, r, np.zeros(3), np.zeros(0), g)
         D[:, j] = (np.array(up[:2]) - np.array(down[:2])) / (2 * h)
     np.testing.assert_allclose(lin.D, D, rtol=0, atol=1e-8)
     assert lin.H.shape == (2, 0) and lin.F.shape == (0, 0) and lin.G.shape == (0, 3)

@@ -11,6 +11,7 @@ import pytest
 import wmrctl
 from wmrctl import simulate, with_overrides
 from wmrctl.controllers import get_controller
+from wmrctl.controllers.guarded import make_step
 from wmrctl.controllers.lqr import zoh
 from wmrctl.core.posture import posture_error
 from wmrctl.core.trajectory import make_reference
@@ -22,6 +23,11 @@ NAME = "lqr"
 LINE = {"kind": "line", "start": [0.0, 0.0], "heading": 0.3, "speed": 0.4}
 CIRCLE = {"kind": "circle", "center": [0.0, 0.0], "radius": 1.0, "period": 20.0}
 WEIGHTS = {"q_x": 1.0, "q_y": 10.0, "q_theta": 1.0, "r_v": 1.0, "r_w": 1.0}
+
+
+def _law(spec, t, e, r, q, g, s):
+    """The law at one sample (stateless: an empty state; the law does not read dt)."""
+    return spec.law(make_step(spec, t, 0.01, e, r, q, np.zeros(q.shape[:-1] + (0,)), g, s))
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +80,7 @@ def test_the_schedule_is_control_dlqr_at_every_sample(paper, spec):
     t, r = sc.times[k], ref(sc.times).stacked()[k]
     q = np.array([[r[0] - 0.1, r[1] + 0.05, r[2] + 0.2], [r[0], r[1], r[2]], [0.0, 0.0, 3.0]])
     e = posture_error(r[0:3], q)
-    v, w, _ = spec.law(t, e, r, q, None, g, s)
+    v, w, _ = _law(spec, t, e, r, q, g, s)
     _, _, K = hand_dlqr(r[3], r[4], sc.simulation.dt)
     np.testing.assert_allclose(v, r[3] * np.cos(e[:, 2]) - e @ K[0], atol=1e-12)
     np.testing.assert_allclose(w, r[4] - e @ K[1], atol=1e-12)
@@ -94,10 +100,10 @@ def test_per_run_weights_give_each_run_its_own_gain(paper, spec):
     r = make_reference(sc.reference, 2.0)(sc.times).stacked()[50]
     q = np.array([r[0] - 0.1, r[1] + 0.05, r[2] + 0.2])
     e = posture_error(r[0:3], q)
-    v, w, _ = spec.law(t, e, r, q, None, g, s)
+    v, w, _ = _law(spec, t, e, r, q, g, s)
     for i in range(3):
         gi = {k: (val[i] if np.ndim(val) else val) for k, val in g.items()}
-        vi, wi, _ = spec.law(t, e, r, q, None, gi, s)
+        vi, wi, _ = _law(spec, t, e, r, q, gi, s)
         assert (vi, wi) == pytest.approx((v[i], w[i]), abs=1e-14)
     assert abs(w[0] - w[1]) > 1e-3
     scaled = {k: 100.0 * val for k, val in WEIGHTS.items()}

@@ -281,7 +281,7 @@ def test_a_controller_named_all_is_refused():
 
     b = get_controller("backstepping")
     with pytest.raises(PluginError, match="reserved"):
-        Controller(name="all", label="x", config=b.config, law=b.law)
+        Controller(name="all", config=b.config, law=b.law)
 
 
 def test_replacing_a_builtin_warns():
@@ -290,7 +290,7 @@ def test_replacing_a_builtin_warns():
     from wmrctl.registry import register_controller
 
     original = get_controller("backstepping")
-    clone = Controller(name="backstepping", label="mine", config=original.config, law=original.law)
+    clone = Controller(name="backstepping", config=original.config, law=original.law)
     try:
         with pytest.warns(UserWarning, match="replaces the built-in"):
             register_controller(clone, replace=True)
@@ -309,7 +309,7 @@ def test_a_plugin_that_prints_at_import_keeps_stdout_clean(capsys, tmp_path):
         "print('hello from the plug-in')\n"
         "from wmrctl.controllers import Controller, get_controller\n"
         "b = get_controller('backstepping')\n"
-        "CONTROLLER = Controller(name='noisy_test', label='n', config=b.config, law=b.law)\n",
+        "CONTROLLER = Controller(name='noisy_test', config=b.config, law=b.law)\n",
         encoding="utf-8",
     )
     try:

@@ -9,6 +9,7 @@ import pytest
 import wmrctl
 from wmrctl import simulate, with_overrides
 from wmrctl.controllers import get_controller, pure_pursuit
+from wmrctl.controllers.guarded import make_step
 from wmrctl.controllers.pure_pursuit import arc_point
 from wmrctl.core.posture import posture_error
 from wmrctl.core.trajectory import make_reference
@@ -33,7 +34,9 @@ def _law(spec, scenario, t, q, **gains):
     s = spec.make_setup(scenario)
     r = make_reference(scenario.reference, scenario.simulation.duration)(t).stacked()
     q = np.asarray(q, dtype=float)
-    return spec.law(t, posture_error(r[0:3], q), r, q, None, g, s)
+    z = np.zeros(q.shape[:-1] + (0,))
+    dt = scenario.simulation.dt
+    return spec.law(make_step(spec, t, dt, posture_error(r[0:3], q), r, q, z, g, s))
 
 
 def test_law_matches_a_hand_computation_and_broadcasts_over_runs(paper, spec):

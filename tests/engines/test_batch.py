@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from wmrctl import simulate, with_overrides
-from wmrctl.controllers.spec import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.core.disturbance import Sinusoid
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
 from wmrctl.core.plant import unicycle_rhs, unicycle_step
@@ -64,14 +64,16 @@ class _IntegralConfig(Section):
     limit: float = key(0.5, "m*s", "anti-windup bound of the integral", ge(0))
 
 
-def _integral_law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["kx"] * e[..., 0] + g["ki"] * z[..., 0]
-    w = r[4] + r[3] * (g["ky"] * e[..., 1] + g["ktheta"] * np.sin(e[..., 2]))
-    return v, w, {"int_e_x": z[..., 0]}
+def _integral_law(step):
+    g, r, integral = step.gains, step.reference, step.state["int_e_x"]
+    v = r.v * np.cos(step.e_theta) + g["kx"] * step.e_x + g["ki"] * integral
+    w = r.w + r.v * (g["ky"] * step.e_y + g["ktheta"] * np.sin(step.e_theta))
+    return Command(v, w, {"int_e_x": integral})
 
 
-def _integral_update(t, e, r, q, z, u, logged, g, s):
-    return np.clip(z[..., 0] + s * e[..., 0], -g["limit"], g["limit"])[..., None]
+def _integral_update(step, sent):
+    g = step.gains
+    return {"int_e_x": np.clip(step.state["int_e_x"] + step.dt * step.e_x, -g["limit"], g["limit"])}
 
 
 PLUGIN = "tunemc_engine_plugin"
@@ -87,13 +89,12 @@ def any_controller(request):
     spec = register_controller(
         Controller(
             name=PLUGIN,
-            label="Kanayama + clamped integral of e_x (test)",
             config=_IntegralConfig,
             law=_integral_law,
             update=_integral_update,
-            setup=lambda config, context: context.dt,
             states=("int_e_x",),
             signals=("int_e_x",),
+            presentation=Presentation(label="Kanayama + clamped integral of e_x (test)"),
         )
     )
     yield spec.name

@@ -217,7 +217,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl.controllers import Controller
+from wmrctl.controllers import Command, Controller
 from wmrctl.scenario import Section, key
 
 
@@ -228,11 +228,11 @@ class NanConfig(Section):
     k: float = key(1.0, "1/s", "a gain")
 
 
-def law(t, e, r, q, z, g, s):
-    return np.full(np.shape(e[..., 0]), np.nan), r[4] + 0.0 * e[..., 0], {}
+def law(step):
+    return Command(np.full(np.shape(step.e_x), np.nan), step.reference.w + 0.0 * step.e_x)
 
 
-CONTROLLER = Controller(name="nanlaw", label="NaN law", config=NanConfig, law=law)
+CONTROLLER = Controller(name="nanlaw", config=NanConfig, law=law)
 '''
 
 

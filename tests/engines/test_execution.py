@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.scenario import Section, key
 
 
@@ -56,16 +56,17 @@ class XConfig(Section):
     ky: float = key(8.0, "1/m^2", "gain on e_y, times v_r")
 
 
-def law(t, e, r, q, z, g, s):
+def law(step):
+    g, r = step.gains, step.reference
     if np.any(np.asarray(g["k"]) > 50.0):
         raise ValueError("k above 50 is refused by this test law")
-    v = r[3] * np.cos(e[..., 2]) + g["k"] * e[..., 0]
-    w = r[4] + r[3] * g["ky"] * e[..., 1] + g["k"] * e[..., 2]
-    return v, w, {}
+    v = r.v * np.cos(step.e_theta) + g["k"] * step.e_x
+    w = r.w + r.v * g["ky"] * step.e_y + g["k"] * step.e_theta
+    return Command(v, w)
 
 
-CONTROLLER = Controller(name="xtest", label="proportional (execution test)", config=XConfig,
-                        law=law)
+CONTROLLER = Controller(name="xtest", config=XConfig, law=law,
+                        presentation=Presentation(label="proportional (execution test)"))
 '''
 
 

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.scenario import Section, key
 
 MODE = os.environ.get("WMRCTL_TEST_MODE", "never")
@@ -69,15 +69,17 @@ def _die():
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def law(t, e, r, q, z, g, s):
-    if MODE != "never" and t > 0.5 and multiprocessing.parent_process() is not None:
+def law(step):
+    if MODE != "never" and step.t > 0.5 and multiprocessing.parent_process() is not None:
         _die()
-    v = r[3] * np.cos(e[..., 2]) + g["k"] * e[..., 0]
-    w = r[4] + r[3] * 8.0 * e[..., 1] + g["k"] * e[..., 2]
-    return v, w, {}
+    r, k = step.reference, step.gains["k"]
+    v = r.v * np.cos(step.e_theta) + k * step.e_x
+    w = r.w + r.v * 8.0 * step.e_y + k * step.e_theta
+    return Command(v, w)
 
 
-CONTROLLER = Controller(name="dying", label="kills its worker (test)", config=DConfig, law=law)
+CONTROLLER = Controller(name="dying", config=DConfig, law=law,
+                        presentation=Presentation(label="kills its worker (test)"))
 '''
 
 

@@ -16,7 +16,7 @@ import pytest
 from PIL import Image
 
 from wmrctl.cli.main import main
-from wmrctl.controllers import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.core.metrics import trapezoid
 from wmrctl.engines.simulate import SimulationResult, simulate
 from wmrctl.registry import (
@@ -172,11 +172,12 @@ class _LinearConfig(Section):
     k3: float = key(3.0, "1/s", "gain on e_theta")
 
 
-def _linear_law(t, e, r, q, z, g, s):
+def _linear_law(step):
     # v = v_r cos e_θ + k1 e_x, w = w_r + k2 v_r e_y + k3 e_θ (Klančar et al. 2017, §3.3 form).
-    v = r[3] * np.cos(e[..., 2]) + g["k1"] * e[..., 0]
-    w = r[4] + g["k2"] * r[3] * e[..., 1] + g["k3"] * e[..., 2]
-    return v, w, {}
+    g, r = step.gains, step.reference
+    v = r.v * np.cos(step.e_theta) + g["k1"] * step.e_x
+    w = r.w + g["k2"] * r.v * step.e_y + g["k3"] * step.e_theta
+    return Command(v, w)
 
 
 @pytest.fixture
@@ -185,10 +186,12 @@ def extra():
     spec = register_controller(
         Controller(
             name="report_linear",
-            label="linear (report test)",
             config=_LinearConfig,
             law=_linear_law,
-            reference="linear posture-error feedback, Klancar et al. 2017 §3.3",
+            presentation=Presentation(
+                label="linear (report test)",
+                citation="linear posture-error feedback, Klancar et al. 2017 §3.3",
+            ),
         )  # fmt: skip
     )
     try:

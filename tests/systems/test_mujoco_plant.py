@@ -20,7 +20,7 @@ import pytest
 import wmrctl
 from wmrctl.analysis import physics_report
 from wmrctl.cli.main import main
-from wmrctl.controllers.spec import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.core.disturbance import make_disturbance
 from wmrctl.engines import mujoco as mujoco_engine
 from wmrctl.registry import register_controller, unregister_controller
@@ -335,14 +335,15 @@ class _IntegralConfig(Section):
     ki: float = key(0.5, "1/(m*s)", "gain on the integral of e_y", ge(0))
 
 
-def _integral_law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["kx"] * e[..., 0]
-    w = r[4] + r[3] * (g["ky"] * e[..., 1] + g["ktheta"] * np.sin(e[..., 2])) + g["ki"] * z[..., 0]
-    return v, w, {"int_e_y": z[..., 0]}
+def _integral_law(step):
+    g, r, integral = step.gains, step.reference, step.state["int_e_y"]
+    v = r.v * np.cos(step.e_theta) + g["kx"] * step.e_x
+    w = r.w + r.v * (g["ky"] * step.e_y + g["ktheta"] * np.sin(step.e_theta)) + g["ki"] * integral
+    return Command(v, w, {"int_e_y": integral})
 
 
-def _integral_update(t, e, r, q, z, u, logged, g, s):
-    return (z[..., 0] + s * e[..., 1])[..., None]
+def _integral_update(step, sent):
+    return {"int_e_y": step.state["int_e_y"] + step.dt * step.e_y}
 
 
 @pytest.fixture
@@ -351,13 +352,12 @@ def integral_law():
     spec = register_controller(
         Controller(
             name="tunemc_integral",
-            label="Kanayama + integral of e_y (test)",
             config=_IntegralConfig,
             law=_integral_law,
             update=_integral_update,
-            setup=lambda config, context: context.dt,
             states=("int_e_y",),
             signals=("int_e_y",),
+            presentation=Presentation(label="Kanayama + integral of e_y (test)"),
         )
     )
     yield spec
