@@ -188,6 +188,16 @@ def test_math_on_a_batch_says_the_law_was_called_on_a_batch(tiny):
     assert "docs/adding-a-controller.md" in text and "misbehaving.py:" in text
 
 
+def test_a_law_that_reads_the_pose_as_the_error_is_refused_at_first_use(tiny):
+    """The pose where the error is meant (``pose_as_error``): the first-use check runs the law
+    again in a world frame shifted by a fixed (dx, dy), the command changes, and the plug-in is
+    refused in one line saying to read step.error, not step.pose (was: wrong numbers)."""
+    with pytest.raises(PluginError, match="reads step.error, not step.pose") as err:
+        wmrctl.simulate(tiny, "pose_as_error", engine="direct", checks=False)
+    assert "\n" not in str(err.value) and "'pose_as_error'" in str(err.value)
+    assert "uses_world_position=True" in str(err.value)
+
+
 def test_user_code_error_survives_pickling():
     """The error crosses process boundaries (pool, Dask) with its fields and its line."""
     import pickle
