@@ -17,6 +17,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import wmrctl
@@ -145,6 +146,28 @@ def test_readme_python_example_runs(capsys):
 
 # --------------------------------------------------------------------------------------------------
 # Docstring examples
+
+
+def test_the_controller_guides_examples_run():
+    """The python blocks of docs/adding-a-controller.md, run in order, define working v2
+    controllers: each, registered, simulates a short run without a warning."""
+    import warnings
+
+    text = (ROOT / "docs" / "adding-a-controller.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 2
+    namespace = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        exec(compile("\n".join(blocks), "adding-a-controller.md", "exec"), namespace)
+    for spec in (namespace["PROPORTIONAL"], namespace["INTEGRAL"]):
+        wmrctl.register_controller(spec)
+        try:
+            sc = wmrctl.with_overrides(wmrctl.load_scenario(), {"simulation.duration": 0.2})
+            result = wmrctl.simulate(sc, spec.name, engine="direct", checks=False)
+            assert np.all(np.isfinite(result.timeseries["v_cmd"].to_numpy()))
+        finally:
+            wmrctl.unregister_controller(spec.name)
 
 
 def test_docstring_examples_pass():

@@ -178,7 +178,8 @@ def controller_pages() -> str:
             f"*Scenario section:* ``[{ctrl.section}]``; block parameters ``{ctrl.prefix}_<key>``;",
             f"state: {', '.join(f'``{s}``' for s in ctrl.states) or 'none'};",
             f"tuned by ``wmrctl tune``: {', '.join(f'``{t.name}``' for t in ctrl.tunables)};",
-            f"analytic linearisation: {'yes' if ctrl.analysis.linearization else 'no (numerical)'}.",
+            "analytic linearisation: "
+            f"{'yes' if ctrl.analysis.linearization else 'no (numerical)'}.",
             "",
         ]
         module = ctrl.law.__module__
