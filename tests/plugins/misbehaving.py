@@ -3,7 +3,8 @@
 Each controller is Kanayama's law, correct at the first sample (so that it passes the first-use
 check of the contract) and misbehaving in its own way from ``t >= LATE`` on; the ``mixes_runs``,
 ``writes_*``, ``math_cos`` and ``pose_as_error`` controllers misbehave from the start (the
-first-use check must catch them). ``tests/controllers/test_plugin_failures.py`` unregisters them after each test.
+first-use check must catch them). ``tests/controllers/test_plugin_failures.py`` unregisters
+them after each test.
 """
 
 import math

@@ -305,8 +305,8 @@ def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=N
     tracking state (:func:`wmrctl.analysis.stability.tracking_state`), the command sent equal
     to the command (the actuator limits are inactive at perfect tracking of a reference within
     them). In error coordinates: the measured pose is q(δe) (eq. 4 inverted, δq = E⁻¹ δe) and
-    each pose state triple of ``spec.analysis.pose_states`` is the posture error of the pose it holds
-    with respect to the reference sample it tracks; the command sent enters the state update,
+    each pose state triple of ``spec.analysis.pose_states`` is the posture error of the pose it
+    holds with respect to the reference sample it tracks; the command sent enters the state update,
     so ``F = T₁ (A + B_u C) T₀⁻¹``, ``G = T₁ (B_e + B_u D)``, ``H = C T₀⁻¹``.
 
     Parameters
@@ -405,7 +405,7 @@ def _stack(lins):
 
 
 def has_analytic(controller):
-    """True when the controller declares an analytic linearisation (``spec.analysis.linearization``)."""
+    """True when the controller declares an analytic linearisation (``analysis.linearization``)."""
     return get_controller(controller).analysis.linearization is not None
 
 

@@ -27,6 +27,9 @@ from ..core.exceptions import DivergedError, SignalInterrupt
 from ..registry import UserCodeError
 from .signals import Command, State, Step, reference_sample
 
+#: The default ``logged`` of a Command (no signals).
+_NO_SIGNALS = Command._field_defaults["logged"]
+
 __all__ = [
     "DOCS",
     "call_initial_state",
@@ -124,7 +127,8 @@ def user_failure(spec, what, exc, fn, t, e=None):
         hint = "; the controller's inputs are read-only: copy an array before changing it"
     elif e is not None and np.ndim(e) > 1 and _looks_scalar_only(exc):
         hint = (
-            f"; the law was called with step.error of shape {np.shape(e)}: it must broadcast over runs "
+            f"; the law was called with step.error of shape {np.shape(e)}: it must broadcast "
+            f"over runs "
             f"(NumPy functions, not math; see {DOCS})"
         )
     tb = "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
@@ -227,9 +231,11 @@ def check_law_output(spec, out, run_shape):
         got = f"a {type(out).__name__}" if not isinstance(out, tuple) else f"{len(out)} values"
         return f"returned {got}, expected Command(v, w, logged)"
     v, w, logged = out
-    if type(logged) is not dict and not isinstance(logged, Mapping):
+    if logged is _NO_SIGNALS and not spec._signal_set:
+        pass  # Command(v, w): the common case of a law without signals, checked at once
+    elif type(logged) is not dict and not isinstance(logged, Mapping):
         return f"returned logged = {type(logged).__name__}, expected a dict of its signals"
-    if logged.keys() != spec._signal_set:
+    elif logged.keys() != spec._signal_set:
         missing = sorted(spec._signal_set - set(logged))
         extra = sorted(set(logged) - spec._signal_set)
         parts = ([f"missing {missing}"] if missing else []) + ([f"extra {extra}"] if extra else [])

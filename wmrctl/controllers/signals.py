@@ -142,15 +142,23 @@ class Command(NamedTuple):
     logged: Mapping[str, Any] = _EMPTY
 
 
-_FIELDS = ("x", "y", "theta", "v", "w")
+class _ReferenceRow(ReferenceSample):
+    """A :class:`ReferenceSample` read from a ``(5,)`` row ``(x_r, y_r, θ_r, v_r, w_r)``.
 
-
-def reference_sample(r, _new=object.__new__, _cls=ReferenceSample):
-    """The :class:`ReferenceSample` of a ``(5,)`` row ``(x_r, y_r, θ_r, v_r, w_r)`` (floats).
-
-    Built without the frozen dataclass's ``__init__`` (five guarded attribute writes): this
-    runs at every sample of every engine.
+    The fields are read from the row when asked for: building a sample per sample time costs
+    one attribute write instead of five (this runs at every sample of every engine), and a law
+    pays only for the fields it reads (each ``row[i]``, as v1's ``r[3]``, the same numbers).
     """
+
+    x = property(lambda self: self.__dict__["_row"][0])
+    y = property(lambda self: self.__dict__["_row"][1])
+    theta = property(lambda self: self.__dict__["_row"][2])
+    v = property(lambda self: self.__dict__["_row"][3])
+    w = property(lambda self: self.__dict__["_row"][4])
+
+
+def reference_sample(r, _new=object.__new__, _cls=_ReferenceRow):
+    """The :class:`ReferenceSample` of a read-only ``(5,)`` row ``(x_r, y_r, θ_r, v_r, w_r)``."""
     sample = _new(_cls)
-    sample.__dict__.update(zip(_FIELDS, r.tolist() if type(r) is np.ndarray else r, strict=True))
+    sample.__dict__["_row"] = r
     return sample

@@ -40,6 +40,12 @@ def is_v1(fn, n_v1):
 
 
 def _row(reference):
+    # The engine's row itself when the step was built from one (v1's r, read-only).
+    row = reference.__dict__.get("_row")
+    if row is not None:
+        out = row.view()
+        out.setflags(write=False)
+        return out
     row = np.array(
         [reference.x, reference.y, reference.theta, reference.v, reference.w], dtype=float
     )
