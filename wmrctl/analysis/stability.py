@@ -21,15 +21,15 @@ loop, so the Jacobian is the variational equation along a true trajectory; with 
 the robot cannot sit on the reference and "zero error" is not a state the loop passes through.
 What Δ and d do is a robustness question, for Monte Carlo and the sweeps. At sample t_k the
 robot is on the reference pose q_ref(t_k) and the controller's state is
-``spec.analysis.tracking_state(r(t_{k−1}), r(t_k), config)``, its state when it has tracked perfectly so
-far (default, when a controller gives none: ``spec.initial_state(q_ref(t_k), config)``, which is
+``spec.analysis.tracking_state(r(t_{k−1}), r(t_k), config)``, its state when it has tracked
+perfectly so far (default, when a controller gives none: ``spec.initial_state(q_ref(t_k), config)``, which is
 right for a stateless law and for integrators that start at zero).
 
 The loop's state is in world coordinates, in which even a perfect tracker moves; the Jacobian
 ``A_k`` is therefore expressed in error coordinates, where the perturbation of the robot pose is
 the posture error of eq. (4) linearised at zero error, δe = −[R(θ_ref) 0; 0 1] δq. Controller
-state triples that are poses (``spec.analysis.pose_states``: e.g. the paper controller's stored previous
-pose, which tracks the reference one sample earlier) are mapped the same way with θ_ref of the
+state triples that are poses (``spec.analysis.pose_states``: e.g. the paper controller's stored
+previous pose, which tracks the reference one sample earlier) are mapped the same way with θ_ref of the
 sample they track: ``M_k = T_{k+1} A_k T_k⁻¹``. The loop is invariant to translations and
 rotations of the world, so for a reference with constant v_r, w_r (line, circle) ``M_k`` is the
 same at every sample and its spectral radius ρ decides local stability exactly: ρ < 1 stable,
