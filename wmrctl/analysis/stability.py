@@ -22,8 +22,8 @@ the robot cannot sit on the reference and "zero error" is not a state the loop p
 What Δ and d do is a robustness question, for Monte Carlo and the sweeps. At sample t_k the
 robot is on the reference pose q_ref(t_k) and the controller's state is
 ``spec.analysis.tracking_state(r(t_{k−1}), r(t_k), config)``, its state when it has tracked
-perfectly so far (default, when a controller gives none: ``spec.initial_state(q_ref(t_k), config)``, which is
-right for a stateless law and for integrators that start at zero).
+perfectly so far (default, when a controller gives none: ``spec.initial_state(q_ref(t_k),
+config)``, which is right for a stateless law and for integrators that start at zero).
 
 The loop's state is in world coordinates, in which even a perfect tracker moves; the Jacobian
 ``A_k`` is therefore expressed in error coordinates, where the perturbation of the robot pose is
