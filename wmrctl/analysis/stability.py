@@ -29,8 +29,8 @@ The loop's state is in world coordinates, in which even a perfect tracker moves;
 ``A_k`` is therefore expressed in error coordinates, where the perturbation of the robot pose is
 the posture error of eq. (4) linearised at zero error, δe = −[R(θ_ref) 0; 0 1] δq. Controller
 state triples that are poses (``spec.analysis.pose_states``: e.g. the paper controller's stored
-previous pose, which tracks the reference one sample earlier) are mapped the same way with θ_ref of the
-sample they track: ``M_k = T_{k+1} A_k T_k⁻¹``. The loop is invariant to translations and
+previous pose, which tracks the reference one sample earlier) are mapped the same way with θ_ref
+of the sample they track: ``M_k = T_{k+1} A_k T_k⁻¹``. The loop is invariant to translations and
 rotations of the world, so for a reference with constant v_r, w_r (line, circle) ``M_k`` is the
 same at every sample and its spectral radius ρ decides local stability exactly: ρ < 1 stable,
 ρ > 1 errors grow by ρ per sample. For a reference whose v_r, w_r vary (lemniscate, waypoints)
