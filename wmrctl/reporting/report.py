@@ -547,7 +547,7 @@ def _gains_text(spec, config) -> str:
 
 
 def controllers_text(scenario, runs) -> list[str]:
-    """One bullet per controller shown: its role, what it is (``spec.presentation.citation``), its gains."""
+    """One bullet per controller shown: its role, what it is (its citation), its gains."""
     out = []
     for name in runs:
         spec = get_controller(name)
