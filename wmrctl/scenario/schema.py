@@ -170,7 +170,8 @@ def key(
     doc : str
         One-line description, written as a TOML comment by :func:`scenario_to_toml`.
     *checks : Check
-        Domain constraints (:func:`gt`, :func:`ge`, :func:`le`, :func:`between`), applied to the value (or to every element of a tuple).
+        Domain constraints (:func:`gt`, :func:`ge`, :func:`le`, :func:`between`), applied to
+        the value (or to every element of a tuple).
     choices : tuple of str or callable, optional
         Allowed strings (a callable is evaluated at validation time, so that a registry such as
         :data:`PLANT_MODELS` can grow after this module is imported).
