@@ -97,10 +97,12 @@ def math_cos(step):
 
 def pose_as_error(step):
     # The mistake the first-use check's shift of the world frame catches: the pose read where
-    # the error is meant (right at the origin, wrong anywhere else).
+    # the error is meant (v1's e and q swapped), a law that is right only at the origin.
     r, g, q = step.reference, step.gains, step.pose
-    v = r.v * np.cos(step.e_theta) + g["kx"] * (r.x - q[..., 0])
-    return Command(v, r.w + r.v * g["ky"] * (r.y - q[..., 1]), {"u_fb": 0.0 * v})
+    ex, ey, eth = q[..., 0], q[..., 1], q[..., 2]
+    v = r.v * np.cos(eth) + g["kx"] * ex
+    w = r.w + r.v * (g["ky"] * ey + g["kth"] * np.sin(eth))
+    return Command(v, w, {"u_fb": g["kx"] * ex})
 
 
 _LAWS = {name: _late(fn) for name, fn in LATE_LAWS.items()}
