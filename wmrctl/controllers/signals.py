@@ -8,7 +8,11 @@ would change one engine's next sample only).
 
 Both types are tuples underneath (:class:`typing.NamedTuple`): the engines build one step per
 sample, and a tuple is the cheapest immutable object Python builds (a frozen dataclass costs
-several times more per sample, measured).
+several times more per sample, measured). The reference sample reads the engine's row lazily.
+Measured against the v1 calls on the shared 2-core machine (load 6-23, old and new alternated
+in one session): ``control_step`` per call and the batch engine (fuzzy and backstepping, 1 and
+1000 runs of 10 s) differ by less than the measurement's own scatter (±30 %), in both
+directions.
 """
 
 from __future__ import annotations
