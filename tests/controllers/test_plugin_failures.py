@@ -184,8 +184,18 @@ def test_math_on_a_batch_says_the_law_was_called_on_a_batch(tiny):
     with pytest.raises(UserCodeError) as err:
         wmrctl.simulate(tiny, "math_cos", engine="direct", checks=False)
     text = str(err.value)
-    assert "e of shape (2, 3)" in text and "broadcast over runs" in text
+    assert "error of shape (2, 3)" in text and "broadcast over runs" in text
     assert "docs/adding-a-controller.md" in text and "misbehaving.py:" in text
+
+
+def test_a_law_that_reads_the_pose_as_the_error_is_refused_at_first_use(tiny):
+    """The pose where the error is meant (``pose_as_error``): the first-use check runs the law
+    again in a world frame shifted by a fixed (dx, dy), the command changes, and the plug-in is
+    refused in one line saying to read step.error, not step.pose (was: wrong numbers)."""
+    with pytest.raises(PluginError, match="reads step.error, not step.pose") as err:
+        wmrctl.simulate(tiny, "pose_as_error", engine="direct", checks=False)
+    assert "\n" not in str(err.value) and "'pose_as_error'" in str(err.value)
+    assert "uses_world_position=True" in str(err.value)
 
 
 def test_user_code_error_survives_pickling():
@@ -281,7 +291,7 @@ def test_a_controller_named_all_is_refused():
 
     b = get_controller("backstepping")
     with pytest.raises(PluginError, match="reserved"):
-        Controller(name="all", label="x", config=b.config, law=b.law)
+        Controller(name="all", config=b.config, law=b.law)
 
 
 def test_replacing_a_builtin_warns():
@@ -290,7 +300,7 @@ def test_replacing_a_builtin_warns():
     from wmrctl.registry import register_controller
 
     original = get_controller("backstepping")
-    clone = Controller(name="backstepping", label="mine", config=original.config, law=original.law)
+    clone = Controller(name="backstepping", config=original.config, law=original.law)
     try:
         with pytest.warns(UserWarning, match="replaces the built-in"):
             register_controller(clone, replace=True)
@@ -309,7 +319,7 @@ def test_a_plugin_that_prints_at_import_keeps_stdout_clean(capsys, tmp_path):
         "print('hello from the plug-in')\n"
         "from wmrctl.controllers import Controller, get_controller\n"
         "b = get_controller('backstepping')\n"
-        "CONTROLLER = Controller(name='noisy_test', label='n', config=b.config, law=b.law)\n",
+        "CONTROLLER = Controller(name='noisy_test', config=b.config, law=b.law)\n",
         encoding="utf-8",
     )
     try:
