@@ -1,4 +1,5 @@
-"""Shared fixtures: the built-in scenario and short, nominal variants of it; a Dask cluster."""
+"""Shared fixtures: the built-in scenario and short, nominal variants of it; a Dask cluster;
+the controller registry restored after every test module."""
 
 import logging
 
@@ -7,6 +8,11 @@ import pytest
 
 from wmrctl.core.trajectory import make_reference
 from wmrctl.scenario import load_scenario, with_overrides
+
+from .helpers import registry_restored, registry_snapshot, restore_registry, same_registry
+
+# pytester: tests/test_registry_fixture.py runs small pytest sessions to check the fixture below.
+pytest_plugins = ["pytester"]
 
 
 @pytest.fixture(scope="session")
@@ -52,11 +58,42 @@ def max_abs(df, cols):
     return float(np.abs(df[list(cols)].to_numpy()).max())
 
 
+# The controller registry is global: a controller one test module registers would be seen by
+# every module after it (a parametrisation over the registry would change with the order the
+# files run in, and with how pytest-xdist shares them out). So nothing registers at collection
+# time (checked below), and every module gets the registry back as it found it.
+_REGISTRY_AT_START = pytest.StashKey()
+
+
 # Tests marked ``slow`` (minutes each, e.g. the 1-hour run of
 # tests/core/test_hard_trajectories.py) stay out of the quick default run; ``pytest -m slow``
 # runs them (CI should run both).
 def pytest_configure(config):
     config.addinivalue_line("markers", "slow: takes minutes; skipped unless selected with -m slow")
+    config.stash[_REGISTRY_AT_START] = registry_snapshot()
+
+
+def pytest_collection_finish(session):
+    """A test module that registered a controller when imported is an error, named."""
+    before = session.config.stash[_REGISTRY_AT_START]
+    now = registry_snapshot()
+    if not same_registry(now, before):
+        changed = {c.name for c in now if all(c is not b for b in before)}
+        changed |= {b.name for b in before if all(b is not c for c in now)}
+        restore_registry(before)
+        raise pytest.UsageError(
+            f"the registry changed while the tests were collected ({', '.join(sorted(changed))}): "
+            "a test module registers controllers at import; register them in a fixture "
+            "(tests/helpers.py: plugin_registered) instead"
+        )
+
+
+@pytest.fixture(autouse=True, scope="module")
+def restored_registry():
+    """Every test module: the controller registry as the module found it, restored after its
+    last test, whatever its tests and fixtures registered, unregistered or replaced."""
+    with registry_restored() as snapshot:
+        yield snapshot
 
 
 def pytest_collection_modifyitems(config, items):

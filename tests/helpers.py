@@ -1,4 +1,4 @@
-"""Helpers shared by several test modules (assertions and child-process set-up)."""
+"""Helpers shared by several test modules (assertions, child-process set-up, the registry)."""
 
 import contextlib
 import signal
@@ -49,3 +49,43 @@ def plugin_registered(path):
     finally:
         for name in set(controller_names()) - before:
             unregister_controller(name)
+
+
+def registry_snapshot():
+    """The registered controllers, in order (the objects themselves): what
+    :func:`registry_restored` puts back. Loads the built-ins first if nothing has yet."""
+    from wmrctl.registry import controllers
+
+    return controllers()
+
+
+def same_registry(a, b):
+    """Two snapshots hold the same controller objects (identity, not equality) in the same order."""
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))
+
+
+def restore_registry(snapshot):
+    """Put the registry back to ``snapshot`` (from :func:`registry_snapshot`): the same
+    controller objects in the same order, whatever was registered, unregistered or replaced
+    since. Through the public API only, so that it holds whatever the registry keeps inside."""
+    from wmrctl.registry import controller_names, register_controller, unregister_controller
+
+    if same_registry(registry_snapshot(), snapshot):
+        return
+    # All out, then back in order: the order is that of tables and figures, and re-registering
+    # in order cannot collide (the snapshot was a valid registry).
+    for name in controller_names():
+        unregister_controller(name)
+    for spec in snapshot:
+        register_controller(spec)
+
+
+@contextlib.contextmanager
+def registry_restored():
+    """The registry as it was on entry, restored on the way out (``tests/conftest.py`` wraps
+    every test module in this)."""
+    snapshot = registry_snapshot()
+    try:
+        yield snapshot
+    finally:
+        restore_registry(snapshot)

@@ -26,7 +26,7 @@ from wmrctl.bench.bootstrap import draw_indices, ratios_to_best
 from wmrctl.bench.procedure import family_cases
 from wmrctl.cli.main import main
 
-from ..helpers import one_line_error
+from ..helpers import one_line_error, plugin_registered
 
 ROOT = Path(__file__).resolve().parents[2]
 COPIES = ROOT / "tests" / "plugins" / "bench_copies.py"
@@ -98,15 +98,8 @@ def _suite(tmp_path, text=None, runs=6, name="tiny.toml"):
 @pytest.fixture(scope="module")
 def copies():
     """The test plug-ins bs_copy and bs_half, registered for the module."""
-    from wmrctl.registry import controller_names, load_plugin, unregister_controller
-
-    before = set(controller_names())
-    load_plugin(COPIES)
-    yield COPIES
-    # Only what this module registered: another test module may have loaded a plug-in first.
-    for name in ("bs_copy", "bs_half"):
-        if name in controller_names() and name not in before:
-            unregister_controller(name)
+    with plugin_registered(COPIES):
+        yield COPIES
 
 
 # ----------------------------------------------------------------------------------------------
@@ -295,9 +288,8 @@ def test_a_user_plugin_runs_end_to_end_on_the_command_line(tmp_path, capsys):
     try:
         assert main(argv) == 0
     finally:
-        # Only if this test registered it (test_conformance loads the example at collection).
-        if "samson" in controller_names() and "samson" not in before:
-            unregister_controller("samson")
+        for name in set(controller_names()) - before:
+            unregister_controller(name)
     printed = capsys.readouterr().out
     assert "samson" in printed and "wall time" in printed
     assert (out / "tuned" / "samson.toml").is_file()

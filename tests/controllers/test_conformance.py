@@ -2,9 +2,11 @@
 
 The built-ins, the test plug-in of ``tests/plugins/integrating.py`` and the example plug-in of
 ``examples/my_controller.py`` (both loaded through the public path, ``load_plugin``, which is
-what ``--plugin`` calls) must all pass. A controller that passes here works in every engine.
+what ``--plugin`` calls, for this module only: nothing registers at collection time) must all
+pass. A controller that passes here works in every engine.
 """
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
@@ -17,20 +19,33 @@ from wmrctl.engines.batch import run_batch
 from wmrctl.registry import (
     UnknownControllerError,
     controller_names,
-    load_plugin,
     register_controller,
     unregister_controller,
 )
 from wmrctl.scenario import Section, key, with_overrides
 
 from ..conftest import nominal, on_reference
+from ..helpers import plugin_registered
 
 ROOT = Path(__file__).resolve().parents[2]
-load_plugin(Path(__file__).parents[1] / "plugins" / "integrating.py")
-load_plugin(ROOT / "examples" / "my_controller.py")
-NAMES = controller_names()
+PLUGINS = (
+    Path(__file__).parents[1] / "plugins" / "integrating.py",
+    ROOT / "examples" / "my_controller.py",
+)
+# The plug-ins' names are written out, not read from the registry at collection time (loading
+# them there would register them for every module after this one); the first test checks them.
+PLUGIN_NAMES = ("integrating_test", "samson")
+BUILTIN_NAMES = controller_names()
+NAMES = BUILTIN_NAMES + PLUGIN_NAMES
 
 SIGNALS = ("x", "y", "theta", "e_x", "e_y", "e_theta", "v_cmd", "w_cmd", "v", "w")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def plugins():
+    """Both plug-ins, registered for this module's tests only."""
+    with contextlib.ExitStack() as stack:
+        yield [stack.enter_context(plugin_registered(path)) for path in PLUGINS]
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +55,10 @@ def short2(paper):
 
 
 def test_the_registry_holds_the_builtins_and_the_plugins():
-    """Every built-in and both plug-ins are registered, each once, the paper's pair first."""
+    """Every built-in and both plug-ins are registered, each once, the paper's pair first, and
+    the plug-ins register exactly the names this module is parametrised over."""
     assert NAMES[:2] == ("fuzzy", "backstepping")
-    assert {"integrating_test", "samson"} <= set(NAMES)
+    assert controller_names() == NAMES
     assert len(set(NAMES)) == len(NAMES)
 
 
