@@ -22,7 +22,7 @@ from wmrctl.registry import (
     register_controller,
     unregister_controller,
 )
-from wmrctl.scenario import Section, key, with_overrides
+from wmrctl.scenario import Section, key, load_scenario, with_overrides
 
 from ..conftest import nominal, on_reference
 from ..helpers import plugin_registered
@@ -46,6 +46,13 @@ def plugins():
     """Both plug-ins, registered for this module's tests only."""
     with contextlib.ExitStack() as stack:
         yield [stack.enter_context(plugin_registered(path)) for path in PLUGINS]
+
+
+@pytest.fixture(scope="module")
+def paper(plugins):
+    """The built-in scenario loaded with the plug-ins registered, so that it has their sections
+    (the session's ``paper`` may have been loaded before, by another module on this worker)."""
+    return load_scenario()
 
 
 @pytest.fixture(scope="module")
