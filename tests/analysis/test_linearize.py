@@ -284,6 +284,7 @@ def test_perfect_tracking_of_a_circle_is_an_equilibrium_of_the_papers_pair(paper
         assert L.equilibrium_residual(circle, c, np.linspace(1.0, 50.0, 7)) < 1e-9
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_study_figures_are_made_outside_pyplot_with_legends_off_the_data(
     paper, monkeypatch, tmp_path
 ):

@@ -195,6 +195,7 @@ def test_summary_counts_diverged_runs(tiny):
     assert sweep.n_diverged["backstepping"] == int(m["diverged"].sum()) >= 1
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_maps_of_three_grids_and_six_controllers(tiny, tmp_path):
     """One figure per metric: a panel per controller and a row per value of the third grid,
     one colour bar, axes in the grids' units (log for a log grid); diverged cells exist."""

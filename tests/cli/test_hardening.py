@@ -395,6 +395,7 @@ def test_a_closed_stdout_is_a_quiet_exit_141_after_a_complete_folder(tmp_path, c
         _complete(tmp_path, files)
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_a_closed_stdout_and_stderr_keep_the_exit_codes_of_errors(tmp_path):
     """With stdout and stderr both closed (``2>&1 | head``): a run is still a quiet 141 with
     its folder complete, and bad input is still exit 2 (its one line has nowhere to go; it is

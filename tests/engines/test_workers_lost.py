@@ -214,6 +214,7 @@ def test_a_worker_killed_in_a_batch_gives_exactly_the_in_process_results(files, 
     pd.testing.assert_frame_equal(got, want, check_exact=True)
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_a_law_that_ends_its_worker_every_time_exits_5_in_one_line(files):
     """A plug-in law calling ``os._exit(0)`` inside a pool worker: montecarlo exits 5
     (EXIT_WORKER_LOST) with one line naming the controller's runs, writes nothing, and does not
