@@ -292,6 +292,7 @@ def test_sigterm_or_ctrl_c_while_writing_leaves_no_half_written_csv(tmp_path, si
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml"]
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_sigkill_while_writing_leaves_no_destination_and_the_next_run_cleans_up(tmp_path):
     """SIGKILL cannot be handled: the destination never appears (only a complete folder is
     renamed into place), a hidden staging folder of the dead process remains, and the next run
@@ -328,11 +329,11 @@ PRINTING = [
     ),
     pytest.param(
         "compare {s} --out {o} --engine direct", ("timeseries_fuzzy.csv", "metrics.csv"),
-        id="compare",
+        id="compare", marks=pytest.mark.slow,  # issue 22: the quick suite <= 5 min
     ),
     pytest.param(
         "montecarlo {s} --runs 2 --out {o}", ("runs.csv", "summary.csv", "distributions.png"),
-        id="montecarlo",
+        id="montecarlo", marks=pytest.mark.slow,  # issue 22: the quick suite <= 5 min
     ),
     pytest.param(
         "tune {s} --controller backstepping --budget 5 --population 5 --training-runs 1 --out {o}",

@@ -224,6 +224,7 @@ def test_zero_rms_is_no_sensor_bit_for_bit(short_noisy):
         pd.testing.assert_frame_equal(a, b, check_exact=True)
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_kind_none_keeps_the_built_in_numbers(paper):
     """``[sensor] kind = "none"`` written out is the built-in scenario, and its metrics on the
     direct engine are reports/comparison.csv's to the 10 digits written there (the loop
