@@ -33,13 +33,12 @@ def test_registry_restored_undoes_registrations_removals_and_replacements():
         first, second = controller_names()[:2]
         spec = get_controller(second)
         unregister_controller(first)
-        clone = Controller(name=second, label="x", config=spec.config, law=spec.law)
+        clone = Controller(name=second, config=spec.config, law=spec.law)
         with pytest.warns(UserWarning, match="replaces the built-in"):
             register_controller(clone, replace=True)
         register_controller(
             Controller(
                 name="only_here",
-                label="x",
                 config=spec.config,
                 law=spec.law,
                 section="only_here",

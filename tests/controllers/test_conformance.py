@@ -15,6 +15,7 @@ import pytest
 import wmrctl
 from wmrctl.controllers import Command, Controller, PluginError, Tunable, get_controller
 from wmrctl.controllers.params import UnknownParameterError
+from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.engines.batch import run_batch
 from wmrctl.registry import (
     UnknownControllerError,
@@ -22,7 +23,7 @@ from wmrctl.registry import (
     register_controller,
     unregister_controller,
 )
-from wmrctl.scenario import Section, key, load_scenario, with_overrides
+from wmrctl.scenario import Section, key, with_overrides
 
 from ..conftest import nominal, on_reference
 from ..helpers import plugin_registered

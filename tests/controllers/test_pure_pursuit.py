@@ -83,8 +83,10 @@ def test_linearisation_is_the_jacobian_of_the_law_on_a_circle(paper, spec):
         theta = r[2] - e[2]
         c, sn = math.cos(theta), math.sin(theta)
         q = np.array([r[0] - (c * e[0] - sn * e[1]), r[1] - (sn * e[0] + c * e[1]), theta])
-        v, w, _ = spec.law(t, posture_error(r[0:3], q), r, q, None, g, s)
-        return np.array([v, w])
+        e_q = posture_error(r[0:3], q)
+        step = make_step(spec, t, sc.simulation.dt, e_q, r, q, np.zeros(0), g, s)
+        command = spec.law(step)
+        return np.array([command.v, command.w])
 
     np.testing.assert_allclose(u(np.zeros(3)), r[3:5], rtol=1e-13)
     h = 1e-6
