@@ -220,7 +220,7 @@ def error_dynamics_table(reference, times, label, substeps=4, fd_every=1):
 
     Parameters
     ----------
-    reference : wmrctl.trajectory.Reference
+    reference : wmrctl.core.trajectory.Reference
     times : array_like
         Points [s].
     label : str
@@ -615,7 +615,7 @@ def sampled_closed_loop(scenario, controller, times, dt, gain_scale=1.0, referen
     -------
     numpy.ndarray, shape ([D,] P, 3 + n_z, 3 + n_z)
         NaN at a dt where the controller has no design
-        (:class:`~wmrctl.core.exceptions.NoDesignError`, e.g. no stabilising LQR): a finding
+        (:class:`~wmrctl.scenario.schema.NoDesignError`, e.g. no stabilising LQR): a finding
         about that dt (:func:`design_failures` says what), whose ρ is NaN.
     """
     reference = reference or reference_of(scenario)
@@ -647,7 +647,7 @@ def design_failures(scenario, controller, times, dt, numeric=False):
     -------
     dict
         ``{dt: message}`` of each dt at which building the controller model at the points
-        ``times`` raises :class:`~wmrctl.core.exceptions.NoDesignError` (e.g. "no stabilising
+        ``times`` raises :class:`~wmrctl.scenario.schema.NoDesignError` (e.g. "no stabilising
         LQR at dt = 10 s: ..."); empty if it exists everywhere.
     """
     times = np.atleast_1d(np.asarray(times, dtype=float))

@@ -107,7 +107,7 @@ def run_comparison(scenario, controllers=None, engine="direct"):
 
     Returns
     -------
-    list of wmrctl.simulate.SimulationResult
+    list of wmrctl.engines.simulate.SimulationResult
         In the order of :func:`comparison_table`.
     """
     from ..engines.simulate import simulate
@@ -151,7 +151,7 @@ class PlantComparison:
         The scenario of the report's own runs (its plant is one of :data:`PLANTS`).
     controllers : tuple of str
         The controllers compared, in the report's order.
-    results : tuple of wmrctl.simulate.SimulationResult
+    results : tuple of wmrctl.engines.simulate.SimulationResult
         The report's runs, then the same controllers on the other plant; empty if not run.
     not_run : str
         Why the other plant was not run (the optional ``mujoco`` package is missing); empty
@@ -169,7 +169,7 @@ def compare_plants(results, engine="direct") -> PlantComparison:
 
     Parameters
     ----------
-    results : sequence of wmrctl.simulate.SimulationResult
+    results : sequence of wmrctl.engines.simulate.SimulationResult
         The report's runs of its controllers on one plant, all of one scenario; they are not
         repeated.
     engine : {"direct", "interconnect"}

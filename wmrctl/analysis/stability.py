@@ -24,7 +24,7 @@ def stability_boundary(scenario, controller, times, lo, hi, params=None, rtol=1e
     -------
     float
         dt* [s]; NaN if ρ_max − 1 does not change sign on [lo, hi], or if the controller has
-        no design at a dt of the search (:class:`~wmrctl.core.exceptions.NoDesignError`, e.g.
+        no design at a dt of the search (:class:`~wmrctl.scenario.schema.NoDesignError`, e.g.
         no stabilising LQR there: a finding about that dt, not a boundary of ρ).
     """
     from scipy.optimize import brentq

@@ -56,7 +56,7 @@ class Sinusoid:
         # a·sin(ωt + φ) = (a·cos φ)·sin ωt + (a·sin φ)·cos ωt: when only a and φ vary per run (a
         # batch), the sines are taken per time and channel, not per run. The constants are kept
         # channels first, so that the batch's (time, channel, run) products run over contiguous
-        # runs; the result is returned channels last (wmrctl.layout).
+        # runs; the result is returned channels last (wmrctl.core.layout).
         a = np.asarray(self.amplitude, dtype=float)
         phase = np.asarray(self.phase, dtype=float)
         omega = 2.0 * np.pi * np.asarray(self.frequency, dtype=float)

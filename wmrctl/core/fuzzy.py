@@ -275,7 +275,7 @@ class FLC:
         """Memberships of clipped inputs with the terms on the *first* axis: ``(7,) + x.shape``.
 
         A batch of R inputs then gives seven contiguous rows of R numbers, which NumPy's ufuncs
-        and the 7×7 contraction run through far faster than R rows of seven (wmrctl.layout).
+        and the 7×7 contraction run through far faster than R rows of seven (wmrctl.core.layout).
         """
         col = (len(TERMS),) + (1,) * x.ndim
         # In place on one fresh array: a batch step makes no other temporaries of this size.
@@ -496,7 +496,7 @@ def skfuzzy_evaluate(system, x1, x2):
     """
     io = getattr(system, "wmrctl_io", None)
     if io is None:
-        raise ValueError("system was not built by wmrctl.fuzzy.to_skfuzzy")
+        raise ValueError("system was not built by wmrctl.core.fuzzy.to_skfuzzy")
     (label1, label2), output = io
     if np.ndim(x1) or np.ndim(x2):
         raise ValueError("skfuzzy_evaluate() takes scalar inputs")

@@ -133,7 +133,7 @@ def _import_mujoco() -> Any:
         import mujoco
     except ImportError as exc:
         raise MujocoNotInstalledError(
-            f"wmrctl.mujoco_robot needs the 'mujoco' package ({exc}); {_INSTALL_HINT}"
+            f"wmrctl.core.mujoco_robot needs the 'mujoco' package ({exc}); {_INSTALL_HINT}"
         ) from exc
     return mujoco
 

@@ -39,7 +39,7 @@ def posture_error(q_ref, q):
     dy = q_ref[..., 1] - q[..., 1]
     c, s = np.cos(q[..., 2]), np.sin(q[..., 2])
     # Filling a preallocated array costs a fraction of np.stack(np.broadcast_arrays(...)), and
-    # its channel-major layout keeps each channel contiguous in a batch (wmrctl.layout).
+    # its channel-major layout keeps each channel contiguous in a batch (wmrctl.core.layout).
     e = layout.empty(np.broadcast_shapes(q_ref.shape, q.shape)[:-1], 3)
     e[..., 0] = c * dx + s * dy
     e[..., 1] = c * dy - s * dx

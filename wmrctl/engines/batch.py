@@ -161,7 +161,7 @@ class BatchResult:
         The varied keys, each an array with the run on its first axis (see :func:`case_scenario`).
     metrics : pandas.DataFrame
         One row per run (index ``run``): ``status`` and every column of
-        :data:`wmrctl.metrics.COLUMNS` (NaN for a diverged run).
+        :data:`wmrctl.core.metrics.COLUMNS` (NaN for a diverged run).
     diverged_at : numpy.ndarray, shape (R,)
         Time [s] at which each run diverged, NaN where it did not.
     time : numpy.ndarray, shape (K,)

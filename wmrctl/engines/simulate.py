@@ -191,7 +191,7 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
                 f"simulation diverged at t = {t_div:.4g} s: position error "
                 f"{err[beyond[0]]:.3g} m exceeds the bound {bound:.3g} m"
             )
-            # As for a non-finite state (wmrctl.engine): samples from the divergence on are not
+            # As for a non-finite state (wmrctl.engines.direct.run_loop): samples from the divergence on are not
             # results, and values of 1e150 m would only wreck the figures' axes.
             timeseries.iloc[beyond[0] :, 1:] = np.nan
     status = "diverged" if message else "ok"

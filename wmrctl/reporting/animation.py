@@ -183,7 +183,7 @@ def animate(results, path, fps=DEFAULT_FPS, every=None, dpi=DEFAULT_DPI):
 
     Parameters
     ----------
-    results : list of wmrctl.simulate.SimulationResult
+    results : list of wmrctl.engines.simulate.SimulationResult
     path : path-like
         Destination ``.gif``; written through a temporary file and renamed, so a failure leaves
         no partial GIF.

@@ -124,7 +124,7 @@ def write_comparison(folder, results, dpi=120):
     ----------
     folder : path-like
         An existing folder (e.g. the staged output folder of a command).
-    results : sequence of wmrctl.simulate.SimulationResult
+    results : sequence of wmrctl.engines.simulate.SimulationResult
         Both plants for each controller (e.g. :func:`run_comparison`).
 
     Returns

@@ -100,7 +100,7 @@ class MujocoPlant:
 
     Raises
     ------
-    wmrctl.mujoco_robot.MujocoNotInstalledError
+    wmrctl.core.mujoco_robot.MujocoNotInstalledError
         Without the optional ``mujoco`` package.
     ValueError
         If the MuJoCo timestep does not divide ``dt`` (a scenario with ``[plant] model =
