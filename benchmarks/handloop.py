@@ -2,9 +2,10 @@
 
 What someone would write by hand for one run, without blocks or batching: Python floats and
 ``math`` for the per-sample work, NumPy only for the reference on the whole grid. It is a *check
-copy* of the physics of :mod:`wmrctl.plant`, :mod:`wmrctl.errors`, :mod:`wmrctl.controllers` and
-:mod:`wmrctl.fuzzy` (textbook RK4, eq. (4), eq. (9) in "measured" mode, eqs. (10)-(12),
-backstepping) for the sinusoid or no disturbance and no saturation, and exists only to be timed:
+copy* of the physics of :mod:`wmrctl.core.plant`, :mod:`wmrctl.core.posture`,
+:mod:`wmrctl.controllers` and :mod:`wmrctl.core.fuzzy` (textbook RK4, eq. (4), eq. (9) in
+"measured" mode, eqs. (10)-(12), backstepping) for the sinusoid or no disturbance and no
+saturation, and exists only to be timed:
 ``bench_batch.py`` checks that it reproduces the engine's trajectory to 1e-9 before timing it.
 The package never uses it (the package has one copy of the physics).
 """

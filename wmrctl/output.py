@@ -303,6 +303,11 @@ def staged_folder(path, force=False, merge=False):
         this run wrote, each atomically, and keep the rest: for ``reports/``, which the report
         shares with the benchmarks, the hardening report and the fair comparison.
 
+    Yields
+    ------
+    pathlib.Path
+        The temporary folder to write into.
+
     Raises
     ------
     OutputError

@@ -187,7 +187,18 @@ def register_controller(spec, *, replace=False):
 
 
 def unregister_controller(name):
-    """Remove a registered controller (for tests and interactive sessions)."""
+    """Remove a registered controller (for tests and interactive sessions).
+
+    Parameters
+    ----------
+    name : str
+        A name of :func:`controller_names`.
+
+    Raises
+    ------
+    UnknownControllerError
+        If no controller of that name is registered.
+    """
     _ensure_loaded()
     if name not in _REGISTRY:
         raise UnknownControllerError(_unknown(name))
@@ -201,6 +212,16 @@ def _unknown(name):
 
 def get_controller(name):
     """The registered controller called ``name``.
+
+    Parameters
+    ----------
+    name : str
+        A name of :func:`controller_names`.
+
+    Returns
+    -------
+    wmrctl.controllers.Controller
+        Its interface object.
 
     Raises
     ------
@@ -230,7 +251,13 @@ def check_controller(controller):
 
 
 def default_controllers():
-    """The paper's pair (proposed, baseline): the default controllers of the commands."""
+    """The paper's pair (proposed, baseline): the default controllers of the commands.
+
+    Returns
+    -------
+    tuple of str
+        Those of the pair that are registered, proposed first.
+    """
     _ensure_loaded()
     from .controllers.builtin import PAPER_PAIR
 
@@ -244,7 +271,13 @@ def paper_roles():
 
 
 def controller_names():
-    """Names of the registered controllers, in registration order (built-ins first)."""
+    """Names of the registered controllers, in registration order (built-ins first).
+
+    Returns
+    -------
+    tuple of str
+        The names, e.g. ``("fuzzy", "backstepping", ...)``.
+    """
     _ensure_loaded()
     return tuple(_REGISTRY)
 
@@ -283,6 +316,11 @@ def load_plugin(target):
 
     A module may register its controllers itself (``register_controller``) or just define
     :class:`~wmrctl.controllers.Controller` objects at its top level: those are registered.
+
+    Parameters
+    ----------
+    target : str or path-like
+        A module name, or the path of a ``.py`` file.
 
     Returns
     -------

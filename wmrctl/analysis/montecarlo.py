@@ -199,7 +199,8 @@ def run_study(
         Override ``[montecarlo] runs`` and ``seed``.
     controllers : sequence of str, or str, optional
         Registered controllers (see :func:`study_controllers`); default the paper's pair.
-    execution, checks
+    execution : wmrctl.engines.execution.Execution, optional
+    checks : bool, optional
         As for :func:`wmrctl.engines.batch.run_batches`; ``execution.progress`` counts
         run-samples, out of ``len(controllers) × runs × n_samples``, ``execution.prepare`` the
         runs validated before the first is stepped, out of ``runs``; ``checks`` gives every

@@ -386,7 +386,8 @@ def run_sweep(
     metrics : sequence of str, optional
         The metrics of ``summary.csv`` and of the maps (:func:`check_metrics`); default
         :data:`DEFAULT_METRICS`. ``points.csv`` holds every metric whatever is chosen.
-    execution, checks
+    execution : wmrctl.engines.execution.Execution, optional
+    checks : bool, optional
         As for :func:`wmrctl.engines.batch.run_batches` (``execution.progress`` counts run-samples;
         ``checks``: every run's status is the one ``wmrctl.simulate`` gives it).
 

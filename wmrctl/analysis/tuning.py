@@ -149,6 +149,7 @@ class Parameter:
 
     @property
     def search_bounds(self) -> tuple[float, float]:
+        """``(lower, upper)`` in the optimiser's coordinate (:meth:`to_search`)."""
         return (float(self.to_search(self.lower)), float(self.to_search(self.upper)))
 
 
@@ -265,7 +266,9 @@ def evaluate_cases(
     cases : mapping of str -> array_like, optional
         Batch cases (:mod:`wmrctl.engines.batch`), gains included.
     objective : Objective
-    n_runs, execution, checks
+    n_runs : int, optional
+    execution : wmrctl.engines.execution.Execution, optional
+    checks : bool, optional
         As for :func:`wmrctl.engines.batch.run_batches` (``checks``: the statuses
         ``unstable`` and ``inaccurate`` of :mod:`wmrctl.engines.batch_checks`; they do not
         change a run's cost).

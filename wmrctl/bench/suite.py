@@ -77,6 +77,7 @@ class Family:
 
     @property
     def seed(self) -> int:
+        """Monte Carlo seed of the family's cases."""
         return int(self.scenario.montecarlo.seed)
 
     @property
@@ -110,6 +111,23 @@ class Suite:
     source: str
 
     def family(self, name) -> Family:
+        """The family called ``name`` (``training`` included).
+
+        Parameters
+        ----------
+        name : str
+            ``training`` or the name of a ``[family.<name>]`` table.
+
+        Returns
+        -------
+        Family
+            The family of that name.
+
+        Raises
+        ------
+        KeyError
+            For a name the suite does not have.
+        """
         for f in (self.training, *self.families):
             if f.name == name:
                 return f

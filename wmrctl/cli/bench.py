@@ -27,6 +27,7 @@ HELP_DEFAULTS = {
 
 
 def cmd_bench(sub):
+    """Add the ``bench`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     d = HELP_DEFAULTS
     p = sub.add_parser(
         "bench",

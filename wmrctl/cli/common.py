@@ -276,7 +276,18 @@ def backend(args):
     """The executor of ``--scheduler``/``--workers`` as the default of the studies run in the
     block (:func:`wmrctl.engines.execution.use_executor`); a Dask cluster is started on first use
     and stopped on the way out, interrupted or not. A bad or unavailable scheduler, or a task
-    that failed, is one line (``CommandError``)."""
+    that failed, is one line (``CommandError``).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line (``scheduler``, ``workers``).
+
+    Yields
+    ------
+    wmrctl.engines.execution.Executor or None
+        The executor in use in the block; None for a command without execution options.
+    """
     from ..engines.execution import (
         ChunkError,
         SchedulerError,

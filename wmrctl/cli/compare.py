@@ -24,6 +24,7 @@ PLANT_MODELS = ("kinematic", "mujoco")
 
 
 def cmd_simulate(sub):
+    """Add the ``simulate`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser("simulate", help="simulate one controller on a scenario")
     common.add_run_options(p)
     common.add_controller(p)
@@ -50,6 +51,7 @@ def cmd_simulate(sub):
 
 
 def cmd_compare(sub):
+    """Add the ``compare`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser(
         "compare", help="simulate several controllers (default: the paper's pair) and compare them"
     )

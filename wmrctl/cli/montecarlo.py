@@ -20,6 +20,7 @@ from . import common
 
 
 def cmd_montecarlo(sub):
+    """Add the ``montecarlo`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser(
         "montecarlo",
         help="Monte Carlo robustness study: controllers on cases sampled from [montecarlo]",

@@ -43,6 +43,7 @@ def report_controllers(args):
 
 
 def cmd_report(sub):
+    """Add the ``report`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser(
         "report", help="the paper-reproduction report: figures, animation, tables, verdicts"
     )
@@ -116,6 +117,7 @@ def cmd_report(sub):
 
 
 def cmd_animate(sub):
+    """Add the ``animate`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser(
         "animate", help="a GIF of the robots (default: the paper's pair) following the reference"
     )
@@ -158,6 +160,7 @@ def cmd_animate(sub):
 
 
 def cmd_linearize(sub):
+    """Add the ``linearize`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser(
         "linearize", help="the four linearisation studies (plant, error dynamics, loops, dt)"
     )

@@ -83,6 +83,7 @@ def overrides(args):
 
 
 def cmd_scenario(sub):
+    """Add the ``scenario`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser(
         "scenario",
         help="print a scenario as TOML, every default filled in; a template for any reference, "

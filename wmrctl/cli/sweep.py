@@ -20,6 +20,7 @@ from . import common
 
 
 def cmd_sweep(sub):
+    """Add the ``sweep`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     p = sub.add_parser(
         "sweep", help="robustness maps: controllers on a grid of two or three scenario keys"
     )

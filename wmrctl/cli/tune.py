@@ -31,6 +31,7 @@ HELP_DEFAULTS = {
 
 
 def cmd_tune(sub):
+    """Add the ``tune`` command to ``sub`` (the subcommands of the ``wmrctl`` parser)."""
     d = HELP_DEFAULTS
     p = sub.add_parser(
         "tune",

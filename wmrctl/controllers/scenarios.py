@@ -34,6 +34,7 @@ class RegisteredControllers(ControllerCatalogue):
         super().__init__()
 
     def sections(self) -> dict[str, type]:
+        """``{section name: section class}`` of every registered controller, in order."""
         return {spec.section: spec.config for spec in registry.controllers()}
 
     def config_of(self, controller: Any) -> tuple[str, type]:

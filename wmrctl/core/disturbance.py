@@ -32,7 +32,7 @@ def _time_axes(t, params):
 
 @dataclass(frozen=True)
 class NoDisturbance:
-    """d(t) = 0."""
+    """No disturbance: d(t) = 0."""
 
     def __call__(self, t) -> np.ndarray:
         return np.zeros(np.shape(t) + (3,))
@@ -40,7 +40,7 @@ class NoDisturbance:
 
 @dataclass(frozen=True)
 class Sinusoid:
-    """d_i(t) = a_i·sin(2π f_i t + φ_i) per channel.
+    """A sinusoid per channel: d_i(t) = a_i·sin(2π f_i t + φ_i).
 
     Parameters
     ----------
@@ -81,7 +81,7 @@ class Sinusoid:
 
 @dataclass(frozen=True)
 class Step:
-    """d_i(t) = a_i for t >= start_time [s], else 0."""
+    """A step per channel: d_i(t) = a_i for t >= start_time [s], else 0."""
 
     amplitude: np.ndarray
     start_time: float

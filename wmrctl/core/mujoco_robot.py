@@ -376,11 +376,6 @@ class MujocoRobot:
     params : MujocoParams, optional
         Physical and numerical parameters (defaults: ``MujocoParams()``).
 
-    Raises
-    ------
-    MujocoNotInstalledError
-        If the optional ``mujoco`` package is not installed.
-
     Attributes
     ----------
     params : MujocoParams
@@ -389,6 +384,11 @@ class MujocoRobot:
         The compiled model (read-only by convention).
     xml : str
         The MJCF text it was compiled from.
+
+    Raises
+    ------
+    MujocoNotInstalledError
+        If the optional ``mujoco`` package is not installed.
     """
 
     def __init__(self, params: MujocoParams | None = None) -> None:

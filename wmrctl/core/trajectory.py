@@ -120,6 +120,7 @@ class Lemniscate(Reference):
         super().__init__(horizon)
 
     def derivatives(self, t):
+        """Return ``(x, y, ẋ, ẏ, ẍ, ÿ)`` at time(s) ``t`` [s]."""
         om = self.omega
         s1, c1 = np.sin(om * t), np.cos(om * t)
         s2, c2 = np.sin(2 * om * t), np.cos(2 * om * t)
@@ -149,6 +150,7 @@ class Circle(Reference):
         super().__init__(horizon)
 
     def derivatives(self, t):
+        """Return ``(x, y, ẋ, ẏ, ẍ, ÿ)`` at time(s) ``t`` [s]."""
         a = self.phase + self.omega * t
         r, om = self.radius, self.omega
         s, c = np.sin(a), np.cos(a)
@@ -184,6 +186,7 @@ class Line(Reference):
         super().__init__(horizon)
 
     def derivatives(self, t):
+        """Return ``(x, y, ẋ, ẏ, ẍ, ÿ)`` at time(s) ``t`` [s]."""
         t = np.asarray(t, dtype=float)
         vx = self.speed * np.cos(self.heading)
         vy = self.speed * np.sin(self.heading)
@@ -224,6 +227,7 @@ class Waypoints(Reference):
         return float(self.knots[-1])
 
     def derivatives(self, t):
+        """Return ``(x, y, ẋ, ẏ, ẍ, ÿ)`` at time(s) ``t`` [s]."""
         t = np.asarray(t, dtype=float)
         tc = np.clip(t, 0.0, self.knots[-1])
         inside = (t >= 0.0) & (t <= self.knots[-1])

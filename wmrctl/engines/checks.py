@@ -266,7 +266,7 @@ def disturbance_rates(config):
 
     Parameters
     ----------
-    config
+    config : Section or types.SimpleNamespace
         A ``[disturbance]`` section (or the batch engine's per-run namespace of it: amplitudes
         of shape (R, 3) allowed).
 
@@ -451,10 +451,13 @@ def verify_run(scenario, controller, timeseries, params=None, status="ok", messa
 
     Parameters
     ----------
-    scenario, controller, params
+    scenario : wmrctl.scenario.Scenario
+    controller : str or wmrctl.controllers.spec.Controller
         As given to :func:`wmrctl.simulate`.
     timeseries : pandas.DataFrame
         The run's time series.
+    params : dict, optional
+        As given to :func:`wmrctl.simulate`.
     status, message : str
         The run's status (``"ok"`` or ``"diverged"``) and message so far.
 

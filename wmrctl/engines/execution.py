@@ -303,6 +303,7 @@ class LocalExecutor(Executor):
         return max(1, min(n, len(tasks)))
 
     def run(self, tasks, progress=None, min_cost=0.0):
+        """Run ``tasks``; results in submission order (as :meth:`Executor.run`)."""
         tasks = list(tasks)
         n = self.n_workers(tasks, min_cost)
         if n == 1:
@@ -568,6 +569,7 @@ class DaskExecutor(Executor):
         self.client = distributed.Client(self.cluster)
 
     def run(self, tasks, progress=None, min_cost=0.0):
+        """Run ``tasks``; results in submission order (as :meth:`Executor.run`)."""
         tasks = list(tasks)
         client = self._connect()
         if not self._threads_checked:
@@ -613,6 +615,7 @@ class DaskExecutor(Executor):
         return [_unwrap(o) for o in outcomes]
 
     def close(self):
+        """Close the client, and the cluster if this executor started it."""
         with contextlib.suppress(Exception):
             if self.client is not None:
                 self.client.close()
@@ -756,7 +759,18 @@ def current_executor(workers=None, start_method=None):
 
 @contextlib.contextmanager
 def use_executor(executor):
-    """Make ``executor`` the default of the studies run in the block; close it on the way out."""
+    """Make ``executor`` the default of the studies run in the block; close it on the way out.
+
+    Parameters
+    ----------
+    executor : Executor
+        The backend of the block's batch computations.
+
+    Yields
+    ------
+    Executor
+        ``executor`` itself.
+    """
     token = _CURRENT.set(executor)
     try:
         yield executor
@@ -785,11 +799,6 @@ class Execution:
     progress : callable, optional
         Called with the number of run-samples (runs × samples) of each chunk that finishes,
         on every backend (for a progress bar).
-    prepare : callable, optional
-        Called with the number of runs validated, as a batch's cases are validated (every
-        :data:`wmrctl.engines.batch.PREPARE_STEP` runs; in all ``n_runs``), before any run is
-        stepped: for a progress bar of that phase (about half a millisecond per run, serial in
-        the caller: minutes for a million runs).
     tune_memory : bool
         Also tune glibc's allocator in this process
         (:func:`wmrctl.engines.batch.prefer_heap_memory`; chunks may run in-process). It is a
@@ -797,6 +806,11 @@ class Execution:
         The command line turns it on: it is the whole process.
     executor : Executor, optional
         Where the chunks run; default :func:`current_executor` of ``workers``.
+    prepare : callable, optional
+        Called with the number of runs validated, as a batch's cases are validated (every
+        :data:`wmrctl.engines.batch.PREPARE_STEP` runs; in all ``n_runs``), before any run is
+        stepped: for a progress bar of that phase (about half a millisecond per run, serial in
+        the caller: minutes for a million runs).
 
     Examples
     --------

@@ -60,8 +60,13 @@ def held(spawns=False):
         ``LocalCluster``). multiprocessing starts its resource tracker for spawned processes,
         with SIGINT and SIGTERM blocked, and then *unblocks* them in the starting thread; were
         that Dask's event-loop thread, the workers it spawns would inherit an open mask. With
-        ``spawns`` the tracker is started here first, so not again there. (A forked pool needs
-        no tracker.)
+        ``spawns`` the tracker is started here first, so not again there (a forked pool needs
+        no tracker).
+
+    Yields
+    ------
+    None
+        The block runs with the signals deferred.
     """
     if not _in_main_thread():
         yield
@@ -131,6 +136,11 @@ def forks_settled():
 
     For the whole life of a forked pool: it forks replacement workers too, for workers that
     died.
+
+    Yields
+    ------
+    None
+        The block runs with the settling in place.
     """
     global _settling
     _settling += 1

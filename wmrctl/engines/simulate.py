@@ -191,8 +191,9 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
                 f"simulation diverged at t = {t_div:.4g} s: position error "
                 f"{err[beyond[0]]:.3g} m exceeds the bound {bound:.3g} m"
             )
-            # As for a non-finite state (wmrctl.engines.direct.run_loop): samples from the divergence on are not
-            # results, and values of 1e150 m would only wreck the figures' axes.
+            # As for a non-finite state (wmrctl.engines.direct.run_loop): samples from the
+            # divergence on are not results, and values of 1e150 m would only wreck the figures'
+            # axes.
             timeseries.iloc[beyond[0] :, 1:] = np.nan
     status = "diverged" if message else "ok"
     verdict = {}
@@ -213,7 +214,18 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
 
 
 def metrics_table(results) -> pd.DataFrame:
-    """One row per result: ``controller, status`` and the metric columns."""
+    """One row per result: ``controller, status`` and the metric columns.
+
+    Parameters
+    ----------
+    results : iterable of SimulationResult
+        Runs of :func:`simulate`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``controller``, ``status`` and :data:`wmrctl.core.metrics.COLUMNS`.
+    """
     return pd.DataFrame(
         [r.metrics for r in results], columns=["controller", "status", *METRIC_COLUMNS]
     )

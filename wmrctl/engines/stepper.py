@@ -49,15 +49,24 @@ __all__ = ["SteppedController", "controller"]
 class SteppedController:
     """One controller of Fig. 3 with its discrete state, stepped sample by sample.
 
-    Build it with :func:`controller`.
+    Build it with :func:`stepped_controller`.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    name : str
+    params : dict, optional
+        As for :func:`stepped_controller`.
+    binding : wmrctl.controllers.binding.Binding, optional
+        ``bind(scenario, name, params)`` when the caller has built it (its reference and setup
+        are used, not built again).
 
     Attributes
     ----------
     scenario : Scenario
         The scenario it was built from (reference, gains, limits, ``dt``).
     name : str
-        A registered controller (:func:`wmrctl.controller_names`).
-        The controller.
+        The controller, a registered one (:func:`wmrctl.controller_names`).
     dt : float
         Sample time [s]: call :meth:`step` every ``dt`` seconds.
     params : dict
@@ -66,14 +75,6 @@ class SteppedController:
         The named signals of the last step (reference, pose, errors, ``v_cmd, w_cmd`` before
         and ``v, w`` after saturation, and ``v_ff, w_ff, v_fb, w_fb`` for the fuzzy controller),
         for logging; empty after :meth:`reset`.
-
-    Parameters
-    ----------
-    scenario, name, params
-        As for :func:`stepped_controller`.
-    binding : wmrctl.controllers.binding.Binding, optional
-        ``bind(scenario, name, params)`` when the caller has built it (its reference and setup
-        are used, not built again).
     """
 
     def __init__(self, scenario, name, params=None, *, binding=None):
@@ -197,6 +198,18 @@ def controller(scenario, name="fuzzy", params=None):
 
     ``wmrctl.controller`` read like ``wmrctl.Controller`` (the interface) and
     ``wmrctl.controllers`` (the package); the new name says what it returns.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    name : str, optional
+    params : dict, optional
+        As for :func:`stepped_controller`.
+
+    Returns
+    -------
+    SteppedController
+        ``stepped_controller(scenario, name, params)``.
     """
     global _WARNED
     if not _WARNED:

@@ -42,7 +42,7 @@ MARKER_MIN = 7.0
 
 
 class PalettePillowWriter(PillowWriter):
-    """matplotlib's Pillow writer with one shared palette for all frames.
+    """The Pillow writer of matplotlib, with one shared palette for all frames.
 
     The stock writer hands Pillow RGB frames that it quantises one by one, each to its own
     palette: slow, and consecutive frames differ in most pixels' indices, so the GIF cannot
@@ -54,6 +54,8 @@ class PalettePillowWriter(PillowWriter):
     ----------
     palette : PIL.Image.Image
         A ``"P"`` image whose palette every frame is quantised to.
+    **kwargs
+        Passed to matplotlib's ``PillowWriter``.
     """
 
     def __init__(self, palette, **kwargs):
@@ -61,6 +63,13 @@ class PalettePillowWriter(PillowWriter):
         self._palette = palette
 
     def grab_frame(self, **savefig_kwargs):
+        """Grab the figure as the next frame, quantised to the shared palette.
+
+        Parameters
+        ----------
+        **savefig_kwargs
+            Passed to matplotlib's ``PillowWriter.grab_frame``.
+        """
         super().grab_frame(**savefig_kwargs)
         frame = self._frames[-1].convert("RGB")
         self._frames[-1] = frame.quantize(palette=self._palette, dither=Image.Dither.NONE)

@@ -43,6 +43,18 @@ class Scenario:
     section name, each also readable as an attribute (``scenario.fuzzy``, ...).
     :attr:`sections` lists both, in file order. The scenario reads no registry: what its
     controllers are is what it was given.
+
+    Parameters
+    ----------
+    name : str
+        Free text on one line (terminal lines, table cells, headings).
+    simulation, reference, plant, disturbance, sensor, robot, metrics, mujoco, montecarlo : Section
+        The ``[simulation]``, ``[reference]``, ... sections (docs/scenarios.md; the reference,
+        disturbance and sensor sections by their ``kind``); each defaults to its defaults.
+    gains : mapping of str -> Section, optional
+        One section per controller of ``controllers``, keyed by its section name.
+    controllers : ControllerCatalogue, optional
+        The controllers whose sections the scenario may have (default: none).
     """
 
     name: str

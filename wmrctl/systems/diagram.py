@@ -168,8 +168,25 @@ def closed_loop(scenario, controller="fuzzy", *, binding=None):
 
 
 def initial_state(scenario, controller, loop=None, *, binding=None):
-    """Initial state vector of :func:`closed_loop`, in the interconnected system's state order
-    (``binding``: as for :func:`closed_loop`)."""
+    """Initial state vector of :func:`closed_loop`, in the interconnected system's state order.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+        Gives the robot's initial pose and the controller's initial state.
+    controller : str
+        A registered controller (:func:`wmrctl.controller_names`).
+    loop : control.InterconnectedSystem, optional
+        ``closed_loop(scenario, controller)`` when the caller has built it.
+    binding : wmrctl.controllers.binding.Binding, optional
+        As for :func:`closed_loop`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n_states,)
+        Each block's initial state (zeros where it has none), in the order of the loop's
+        subsystems.
+    """
     sys_list, initial = loop_blocks(scenario, controller, binding=binding)
     order = loop.syslist if loop is not None else sys_list
     parts = [np.asarray(initial.get(s.name, np.zeros(s.nstates)), float) for s in order]

@@ -84,7 +84,7 @@ def nominal(scenario):
 
 
 def to_error_frame(theta):
-    """δe = E(θ_ref)·δq, the posture error of eq. (4) linearised at zero error (3, 3)."""
+    """The matrix E(θ_ref) (3, 3) of δe = E(θ_ref)·δq: eq. (4) linearised at zero error."""
     c, s = np.cos(theta), np.sin(theta)
     return -np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
 
@@ -201,16 +201,16 @@ def sampled_error_map(scenario, controller, k=None, params=None, loop=None, refe
         Any registered controller.
     k : int
         Sample index, 1 <= k < N (the map needs the reference at k − 1 and k + 1).
-    t : float, optional
-        Instead of ``k``: the sample instant [s], on the grid or not (the loop is time-varying
-        only through its reference, which is defined at any time); for studies that hold the
-        points along the reference fixed while dt changes.
     params : dict, optional
         Block-parameter overrides (gains), as for :func:`wmrctl.simulate`; ``plant_uncertainty``
         is held at 0.
     loop, reference : optional
         A prebuilt ``closed_loop(nominal(scenario), controller)`` and the scenario's reference
         (for repeated calls).
+    t : float, optional
+        Instead of ``k``: the sample instant [s], on the grid or not (the loop is time-varying
+        only through its reference, which is defined at any time); for studies that hold the
+        points along the reference fixed while dt changes.
 
     Returns
     -------
