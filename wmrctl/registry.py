@@ -46,6 +46,7 @@ __all__ = [
     "get_controller",
     "load_plugin",
     "register_controller",
+    "resolve_names",
     "unregister_controller",
 ]
 

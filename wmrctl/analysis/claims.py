@@ -18,7 +18,7 @@ errors of Fig. 7 (``err_x = x_r − x``, ``err_y = y_r − y``):
 
 The claims are about two *roles* (:func:`wmrctl.registry.paper_roles`): the paper's proposed
 controller and its baseline. :func:`judge` also judges the proposed controller, by the same
-rules, against every other controller shown (:attr:`Verdicts.opponents`) and, given a bench
+rules, against every other controller shown (``Verdicts.opponents``) and, given a bench
 result's judgement, adds the claim under equal tuning. Verdicts of quick runs are
 *provisional* (:attr:`Claim.verdict` says so).
 """
@@ -200,10 +200,10 @@ def assess_claims(results, provisional="", baseline=None):
         Runs of one scenario, including both roles of :func:`wmrctl.registry.paper_roles`
         (other controllers' runs may be present; the claims are not about them).
     provisional : str
-        Why the verdicts are not final (see :func:`provisional_reason`); empty for final ones.
+        Why the verdicts are not final (see :func:`~wmrctl.reporting.report.provisional_reason`); empty for final ones.
     baseline : str, optional
         Judge the proposed controller against this controller of ``results`` instead of the
-        baseline role (the same rules, another opponent: :func:`opponent_table`).
+        baseline role (the same rules, another opponent: :func:`~wmrctl.reporting.report.opponent_table`).
 
     Returns
     -------

@@ -147,7 +147,7 @@ class Study:
 
     @property
     def messages(self) -> dict:
-        """``{controller: {status: why}}`` (:attr:`wmrctl.engines.batch.BatchResult.messages`)."""
+        """``{controller: {status: why}}`` (``messages`` of :class:`~wmrctl.engines.batch.BatchResult`)."""
         return {c: r.messages for c, r in self.results.items()}
 
 

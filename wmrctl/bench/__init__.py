@@ -42,7 +42,8 @@ __all__ = [
     "bench_claims",
     "compare_manifests",
     "load_suite",
-    "manifest",
+    # not "manifest": as a name of this package it is the function, which shadows the module
+    # wmrctl.bench.manifest; the manual documents it there (one entry for one dotted name).
     "read_manifest",
     "result_claims",
     "run_bench",

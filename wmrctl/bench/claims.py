@@ -136,9 +136,9 @@ class BenchTables:
     leaderboard : pandas.DataFrame
         At least ``rank`` and ``controller`` (``leaderboard.csv``).
     pairs : pandas.DataFrame
-        :attr:`wmrctl.bench.scoring.Scores.pairs` (``pairs.csv``).
+        ``pairs`` of :class:`~wmrctl.bench.scoring.Scores` (``pairs.csv``).
     runs : pandas.DataFrame
-        :attr:`wmrctl.bench.procedure.BenchResult.runs` (``runs.csv``).
+        ``runs`` of :class:`~wmrctl.bench.procedure.BenchResult` (``runs.csv``).
     """
 
     where: str

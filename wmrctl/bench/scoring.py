@@ -1,6 +1,6 @@
 """Scores of a bench: per family and controller, across families, with bootstrap intervals.
 
-Per family and controller (:func:`family_table`), over the family's cases: the score, the mean
+Per family and controller (``Scores.families``), over the family's cases: the score, the mean
 tuning objective J (a diverged run counted with its penalty, never dropped), its p95 and worst
 case, the means of its parts (ITAE, effort U, limit excess S, divergence penalty), the mean
 steady-state RMS position error and the mean fraction of samples at the actuator limits (both
@@ -102,7 +102,7 @@ def score(runs, controllers, families, suite_families, resamples, seed) -> Score
     Parameters
     ----------
     runs : pandas.DataFrame
-        :attr:`wmrctl.bench.procedure.BenchResult.runs`.
+        ``runs`` of :class:`~wmrctl.bench.procedure.BenchResult`.
     controllers : sequence of str
         In the order of ``--controllers`` (the order of equal scores).
     families : sequence of str

@@ -395,7 +395,7 @@ def _is_terminal(stream) -> bool:
 
 class Progress:
     """Prints ``wmrctl: [12.3 s] <phase> …`` on stderr: the time since the command started,
-    then what it does now; :meth:`done` ends with the total. See :func:`progress`."""
+    then what it does now; :meth:`Progress.done` ends with the total. See :func:`progress`."""
 
     def __init__(self, stream=None):
         self._stream = stream

@@ -123,7 +123,7 @@ def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     every RK4 stage heading of every substep is known before any cosine is taken:
     ``θ, θ + h/2·(W + d_θ0), θ + h/2·(W + d_θm), θ + h·(W + d_θm)`` from the substep's start
     heading, with ``W = (1 + Δ)·w``: all of them are one constant linear map of W and the
-    disturbance's stage values (:func:`_rk4_tables`). All ``4·substeps`` cosines and sines are
+    disturbance's stage values (``_rk4_tables``). All ``4·substeps`` cosines and sines are
     then two vectorised calls, and the position increments are the RK4-weighted sums
     ``h/6·(c1 + 2c2 + 2c3 + c4)`` (the disturbance enters with the weights ``h/6·(1, 4, 1)`` of
     its stage values). This is the same arithmetic as stage-by-stage RK4 up to rounding (a test

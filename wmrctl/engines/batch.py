@@ -523,7 +523,7 @@ def run_batches(
     n_runs : int, optional
         Number of runs when ``cases`` is empty.
     record : iterable of str or "all", optional
-        Signals to keep in :attr:`BatchResult.signals` (memory: 8 bytes × samples × runs each).
+        Signals to keep in ``BatchResult.signals`` (memory: 8 bytes × samples × runs each).
     execution : wmrctl.engines.execution.Execution, optional
         Where and how the chunks run (workers, chunk size, the progress callback, which counts
         run-samples out of ``len(controllers) × n_runs × n_samples``, the ``prepare`` callback

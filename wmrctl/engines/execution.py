@@ -29,7 +29,7 @@ files must exist at the same paths on the workers.
 
 Every worker process, of the pool or of Dask, tunes glibc's allocator for the engine's
 short-lived arrays at its first task (:func:`wmrctl.engines.memory.prefer_heap_memory`: the
-first step of :func:`_execute`), so a chunk costs the same in either; the caller's process is
+first step of ``_execute``), so a chunk costs the same in either; the caller's process is
 tuned only when it asks (the command line does).
 
 A Dask worker should run one thread (``dask worker --nworkers CORES --nthreads 1``, as the
@@ -78,8 +78,10 @@ from . import interrupts
 from .memory import prefer_heap_memory
 
 __all__ = [
+    "DEFAULT_EXECUTION",
     "ChunkError",
     "DaskExecutor",
+    "Execution",
     "Executor",
     "LocalExecutor",
     "SchedulerError",
@@ -801,7 +803,7 @@ class Execution:
         on every backend (for a progress bar).
     tune_memory : bool
         Also tune glibc's allocator in this process
-        (:func:`wmrctl.engines.batch.prefer_heap_memory`; chunks may run in-process). It is a
+        (:func:`wmrctl.engines.memory.prefer_heap_memory`; chunks may run in-process). It is a
         setting of the whole process, so it is off by default; worker processes always do it.
         The command line turns it on: it is the whole process.
     executor : Executor, optional

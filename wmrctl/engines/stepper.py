@@ -43,7 +43,7 @@ from ..controllers.guarded import call_initial_state
 from ..controllers.step import control_step, loop_signals
 from ..core.exceptions import DivergedError
 
-__all__ = ["SteppedController", "controller"]
+__all__ = ["SteppedController", "controller", "stepped_controller"]
 
 
 class SteppedController:
@@ -194,7 +194,7 @@ def stepped_controller(scenario, name="fuzzy", params=None):
 
 
 def controller(scenario, name="fuzzy", params=None):
-    """Deprecated name of :func:`stepped_controller` (kept for one release; warns once).
+    """Deprecated name of :func:`~wmrctl.engines.stepper.stepped_controller` (kept for one release; warns once).
 
     ``wmrctl.controller`` read like ``wmrctl.Controller`` (the interface) and
     ``wmrctl.controllers`` (the package); the new name says what it returns.

@@ -1,8 +1,9 @@
 """The report's section on the paper's claims judged under equal tuning (a bench result).
 
-The verdicts are computed in :mod:`wmrctl.bench.claims` (:func:`~wmrctl.bench.claims.
-bench_claims` of a ``wmrctl bench`` folder); :func:`bench_section` writes them as Markdown and
-copies the bench's ranking figure and leaderboard beside the report's README
+The verdicts are computed in :mod:`wmrctl.bench.claims`
+(:func:`~wmrctl.bench.claims.bench_claims` of a ``wmrctl bench`` folder); :func:`bench_section`
+writes them as Markdown and copies the bench's ranking figure and leaderboard beside the
+report's README
 (``bench_ranking.png``, ``bench_leaderboard.md``). It names the suite, its version and the
 versions the result was made with.
 """

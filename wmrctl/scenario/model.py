@@ -129,7 +129,7 @@ class Scenario:
     def controller_config(self, controller: Any) -> Any:
         """The section of ``controller`` (a name or a Controller): its gains in this scenario.
 
-        ``controller`` is resolved by the scenario's :attr:`controllers`. A scenario made before
+        ``controller`` is resolved by the scenario's ``controllers``. A scenario made before
         the controller was registered has no such section stored; its defaults apply.
         """
         section_name, config = self.controllers.config_of(controller)
