@@ -200,10 +200,12 @@ def assess_claims(results, provisional="", baseline=None):
         Runs of one scenario, including both roles of :func:`wmrctl.registry.paper_roles`
         (other controllers' runs may be present; the claims are not about them).
     provisional : str
-        Why the verdicts are not final (see :func:`~wmrctl.reporting.report.provisional_reason`); empty for final ones.
+        Why the verdicts are not final (see
+        :func:`~wmrctl.reporting.report.provisional_reason`); empty for final ones.
     baseline : str, optional
         Judge the proposed controller against this controller of ``results`` instead of the
-        baseline role (the same rules, another opponent: :func:`~wmrctl.reporting.report.opponent_table`).
+        baseline role (the same rules, another opponent:
+        :func:`~wmrctl.reporting.report.opponent_table`).
 
     Returns
     -------

@@ -147,7 +147,7 @@ class Study:
 
     @property
     def messages(self) -> dict:
-        """``{controller: {status: why}}`` (``messages`` of :class:`~wmrctl.engines.batch.BatchResult`)."""
+        """``{controller: {status: why}}`` (each :class:`~wmrctl.engines.batch.BatchResult`'s)."""
         return {c: r.messages for c, r in self.results.items()}
 
 

@@ -13,7 +13,7 @@ The computation only: every function returns a typed result and none draws or wr
 """
 
 from .claims import BenchClaims, BenchReportError, bench_claims, result_claims
-from .manifest import IncomparableError, compare_manifests, manifest, read_manifest
+from .manifest import IncomparableError, compare_manifests, manifest, read_manifest  # noqa: F401
 from .procedure import (
     DEFAULT_BOOTSTRAP,
     DEFAULT_BUDGET,

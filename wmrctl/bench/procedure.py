@@ -7,8 +7,9 @@ For every controller (:func:`run_bench`):
    everyone, whatever the number of tuned parameters (recorded beside the result). With
    ``tune=False``, or for a controller that declares no tunables, the scenario's gains as given
    (the controllers' documented defaults unless the suite sets them).
-2. **Scoring** on every held-out family with those gains (:func:`wmrctl.analysis.tuning.tuned_scenario`
-   applied to the family's scenario): the family's Monte Carlo cases
+2. **Scoring** on every held-out family with those gains
+   (:func:`wmrctl.analysis.tuning.tuned_scenario` applied to the family's scenario): the
+   family's Monte Carlo cases
    (:func:`wmrctl.analysis.montecarlo.sample_cases`, the same cases for every controller), each
    run's tuning objective and its parts (:func:`wmrctl.analysis.tuning.run_costs`, the cost
    arithmetic of the tuning itself). A diverged run costs its divergence penalty and stays in

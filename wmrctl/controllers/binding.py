@@ -46,9 +46,11 @@ class Binding:
     overrides : dict
         The overrides given, checked (every key is one of ``params``).
     gains : mapping of str -> float or numpy.ndarray
-        The gains ``g`` the law reads (:meth:`~wmrctl.controllers.spec.Controller.gains` of ``params``), read-only.
+        The gains ``g`` the law reads (:meth:`~wmrctl.controllers.spec.Controller.gains` of
+        ``params``), read-only.
     setup : object
-        The controller's setup (:meth:`~wmrctl.controllers.spec.Controller.make_setup` on ``reference``).
+        The controller's setup (:meth:`~wmrctl.controllers.spec.Controller.make_setup` on
+        ``reference``).
     reference : wmrctl.core.trajectory.Reference
         The scenario's reference over its duration.
     dt : float

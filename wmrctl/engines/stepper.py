@@ -194,7 +194,9 @@ def stepped_controller(scenario, name="fuzzy", params=None):
 
 
 def controller(scenario, name="fuzzy", params=None):
-    """Deprecated name of :func:`~wmrctl.engines.stepper.stepped_controller` (kept for one release; warns once).
+    """Deprecated name of :func:`~wmrctl.engines.stepper.stepped_controller` (warns once).
+
+    Kept for one release.
 
     ``wmrctl.controller`` read like ``wmrctl.Controller`` (the interface) and
     ``wmrctl.controllers`` (the package); the new name says what it returns.

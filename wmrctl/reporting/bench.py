@@ -1,4 +1,5 @@
-"""The files of a bench result: :func:`~wmrctl.reporting.bench.write_bench` writes into an (empty, staged) folder
+"""The files of a bench result: :func:`~wmrctl.reporting.bench.write_bench` writes into an
+(empty, staged) folder
 
 * ``leaderboard.md``: the ranking in words and tables (rank, controller, overall score with its
   interval, wins, failures, tuned parameters with values and units), which pairs are not

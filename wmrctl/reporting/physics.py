@@ -118,14 +118,17 @@ def comparison_figure(results, title=None):
 
 
 def write_comparison(folder, results, dpi=120):
-    """Write ``plants.csv`` (:func:`~wmrctl.analysis.physics_report.comparison_table`) and ``plants.png`` into ``folder``.
+    """Write ``plants.csv`` and ``plants.png`` into ``folder``.
+
+    ``plants.csv`` is :func:`~wmrctl.analysis.physics_report.comparison_table`.
 
     Parameters
     ----------
     folder : path-like
         An existing folder (e.g. the staged output folder of a command).
     results : sequence of wmrctl.engines.simulate.SimulationResult
-        Both plants for each controller (e.g. :func:`~wmrctl.analysis.physics_report.run_comparison`).
+        Both plants for each controller (e.g.
+        :func:`~wmrctl.analysis.physics_report.run_comparison`).
 
     Returns
     -------

@@ -141,8 +141,8 @@ def opponent_table(verdicts):
     The paper compares its controller with a baseline whose gains it never gives and which has
     neither integral action nor a feed-forward of the realised velocity, so a constant Δ alone
     leaves the baseline a steady error. The verdicts against each other controller shown
-    (``opponents`` of :class:`~wmrctl.analysis.claims.Verdicts`) say which verdicts rest on that choice
-    of opponent. Empty when only the paper's pair is shown.
+    (``opponents`` of :class:`~wmrctl.analysis.claims.Verdicts`) say which verdicts rest on that
+    choice of opponent. Empty when only the paper's pair is shown.
     """
     roles = paper_roles()
     if not verdicts.opponents:

@@ -168,7 +168,7 @@ def closed_loop(scenario, controller="fuzzy", *, binding=None):
 
 
 def initial_state(scenario, controller, loop=None, *, binding=None):
-    """Initial state vector of :func:`~wmrctl.systems.diagram.closed_loop`, in the interconnected system's state order.
+    """Initial state vector of :func:`~wmrctl.systems.diagram.closed_loop`, in its state order.
 
     Parameters
     ----------

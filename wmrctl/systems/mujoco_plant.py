@@ -28,9 +28,9 @@ Choices
   are computed with an assumed radius r / (1 + Δ), i.e. ``(1 + Δ)(v ± w·L/2)/r``. Rolling without
   slip, the robot then realises (1 + Δ)·(v, w), exactly the kinematic plant's Δ. Keeping the
   model fixed and scaling the assumed radius (rather than the model's radius, as
-  :meth:`~wmrctl.core.mujoco_robot.MujocoParams.with_uncertainty` does) keeps Δ a run-time block parameter like the
-  kinematic plant's, one compiled model per scenario, and an initial state that does not depend
-  on Δ.
+  :meth:`~wmrctl.core.mujoco_robot.MujocoParams.with_uncertainty` does) keeps Δ a run-time block
+  parameter like the kinematic plant's, one compiled model per scenario, and an initial state
+  that does not depend on Δ.
 * **Disturbance.** The velocity disturbance d(t) of the scenario becomes a world-frame force and
   yaw torque on the chassis, ``(k_f d_x, k_f d_y, k_τ d_θ)`` with ``[mujoco]
   disturbance_force_gain`` and ``disturbance_torque_gain``, evaluated at every MuJoCo step from
@@ -74,7 +74,7 @@ _TWO_PI = 2.0 * math.pi
 
 
 def robot_params(scenario) -> MujocoParams:
-    """The robot's :class:`~wmrctl.core.mujoco_robot.MujocoParams` from the scenario's ``[mujoco]`` section.
+    """The robot's :class:`~wmrctl.core.mujoco_robot.MujocoParams` from the ``[mujoco]`` section.
 
     (A scenario whose plant is MuJoCo has a ``[mujoco] timestep`` that divides ``dt``: the
     scenario checks it.)
