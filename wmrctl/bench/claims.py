@@ -131,7 +131,7 @@ class BenchTables:
     where : str
         What the result is, for the error messages (``--bench DIR``).
     manifest : dict
-        :func:`wmrctl.bench.manifest.manifest` (``bench.toml``).
+        :func:`wmrctl.bench.manifest` (``bench.toml``).
     suite : wmrctl.bench.suite.Suite
     leaderboard : pandas.DataFrame
         At least ``rank`` and ``controller`` (``leaderboard.csv``).

@@ -314,7 +314,8 @@ def run_bench(
         Default ``Objective()`` (the tuning's weights).
     execution : wmrctl.engines.execution.Execution, optional
         Where the tasks run (default the current executor) and ``progress(run_samples)`` when
-        a task finishes (the total is :func:`total_run_samples`); default ``Execution()``.
+        a task finishes (the total is :func:`~wmrctl.bench.procedure.total_run_samples`);
+        default ``Execution()``.
 
     Returns
     -------

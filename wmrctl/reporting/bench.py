@@ -12,9 +12,9 @@
 * ``ranking.png``: the families × controllers heat map of the ratio and the overall scores with
   their intervals (:mod:`wmrctl.reporting.bench_figure`);
 * ``suite.toml``: the suite file as run (``--suite`` takes it back);
-* ``bench.toml``: the manifest (:func:`wmrctl.bench.manifest.manifest`: suite name and version,
+* ``bench.toml``: the manifest (:func:`wmrctl.bench.manifest`: suite name and version,
   wmrctl version, every controller's code version, the options), read by
-  :func:`wmrctl.bench.manifest.compare_manifests`.
+  :func:`wmrctl.bench.compare_manifests`.
 
 Nothing in them depends on the time, the machine's speed or the execution backend: the same
 inputs give the same bytes (timings go to the terminal only). The result is computed by
@@ -60,7 +60,7 @@ def _toml_value(v) -> str:
 
 
 def manifest_toml(data) -> str:
-    """``bench.toml`` text of a :func:`wmrctl.bench.manifest.manifest` dict."""
+    """``bench.toml`` text of a :func:`wmrctl.bench.manifest` dict."""
     lines = [_MANIFEST_HEAD]
     for table in ("bench", "environment"):
         lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in data[table].items()]
