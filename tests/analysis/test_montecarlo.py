@@ -17,14 +17,14 @@ from wmrctl.analysis.montecarlo import (
     summary_table,
 )
 from wmrctl.cli import main as cli
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.controllers.scenarios import parse_scenario
-from wmrctl.controllers.spec import Controller
 from wmrctl.core.metrics import COLUMNS as METRIC_COLUMNS
 from wmrctl.engines.execution import Execution
 from wmrctl.registry import register_controller, unregister_controller
 from wmrctl.reporting.montecarlo import metric_title, metric_unit
 from wmrctl.scenario import MonteCarlo, ScenarioError, scenario_to_toml
-from wmrctl.scenario.schema import Section, _ge, key
+from wmrctl.scenario.schema import Section, ge, key
 
 FILES = ("runs.csv", "summary.csv", "distributions.png", "scenario.toml")
 
@@ -229,15 +229,16 @@ def test_study_api_matches_the_batch_runs(tiny):
 class _ProportionalConfig(Section):
     """Test law: the reference velocities plus proportional feedback on the posture error."""
 
-    kx: float = key(1.0, "1/s", "gain on e_x", _ge(0))
-    ky: float = key(4.0, "rad/(m*s)", "gain on e_y", _ge(0))
-    ktheta: float = key(2.0, "1/s", "gain on e_theta", _ge(0))
+    kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    ky: float = key(4.0, "rad/(m*s)", "gain on e_y", ge(0))
+    ktheta: float = key(2.0, "1/s", "gain on e_theta", ge(0))
 
 
-def _proportional_law(t, e, r, q, z, g, s):
-    v = r[3] + g["kx"] * e[..., 0]
-    w = r[4] + g["ky"] * e[..., 1] + g["ktheta"] * e[..., 2]
-    return v, w, {}
+def _proportional_law(step):
+    g, r = step.gains, step.reference
+    v = r.v + g["kx"] * step.e_x
+    w = r.w + g["ky"] * step.e_y + g["ktheta"] * step.e_theta
+    return Command(v, w)
 
 
 @pytest.fixture
@@ -246,10 +247,9 @@ def proportional():
     spec = register_controller(
         Controller(
             name="tunemc_proportional",
-            label="proportional test law",
             config=_ProportionalConfig,
             law=_proportional_law,
-            style={"color": "tab:green"},
+            presentation=Presentation(label="proportional test law", style={"color": "tab:green"}),
         )
     )
     yield spec

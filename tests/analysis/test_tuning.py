@@ -17,12 +17,12 @@ from wmrctl.analysis.tuning import (
     tune,
 )
 from wmrctl.cli.main import main
+from wmrctl.controllers import Command, Controller, Presentation, Tunable
 from wmrctl.controllers.scenarios import load_scenario, parse_scenario
-from wmrctl.controllers.spec import Controller, Tunable
 from wmrctl.registry import default_controllers, register_controller, unregister_controller
 from wmrctl.reporting.tuning import format_tuning
 from wmrctl.scenario import with_overrides
-from wmrctl.scenario.schema import Pair, Section, _ge, key
+from wmrctl.scenario.schema import Pair, Section, ge, key
 
 PAIR = default_controllers()
 
@@ -207,14 +207,15 @@ def test_a_one_candidate_generation_runs_its_own_gains(training):
 class _LinearConfig(Section):
     """Test law: v = v_r cos e_th + k_x e_x, w = w_r + v_r (k_y e_y + k_th sin e_th)."""
 
-    k: Pair = key((0.2, 1.0), "1/s, 1/m^2", "gains on e_x and e_y", _ge(0), components=("x", "y"))
-    ktheta: float = key(0.3, "1/m", "gain on sin e_theta, times v_r", _ge(0))
+    k: Pair = key((0.2, 1.0), "1/s, 1/m^2", "gains on e_x and e_y", ge(0), components=("x", "y"))
+    ktheta: float = key(0.3, "1/m", "gain on sin e_theta, times v_r", ge(0))
 
 
-def _linear_law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["k_x"] * e[..., 0]
-    w = r[4] + r[3] * (g["k_y"] * e[..., 1] + g["ktheta"] * np.sin(e[..., 2]))
-    return v, w, {}
+def _linear_law(step):
+    g, r = step.gains, step.reference
+    v = r.v * np.cos(step.e_theta) + g["k_x"] * step.e_x
+    w = r.w + r.v * (g["k_y"] * step.e_y + g["ktheta"] * np.sin(step.e_theta))
+    return Command(v, w)
 
 
 @pytest.fixture
@@ -224,7 +225,7 @@ def linear_law():
     spec = register_controller(
         Controller(
             name="tunemc_linear",
-            label="linear test law",
+            presentation=Presentation(label="linear test law"),
             config=_LinearConfig,
             law=_linear_law,
             tunables=(
@@ -264,7 +265,7 @@ def test_tune_improves_the_objective_of_any_registered_controller(training, line
 def test_a_controller_without_tunables_is_a_clear_error(training):
     """Nothing to search is a one-line ValueError naming the controller, not a scipy error."""
     spec = register_controller(
-        Controller(name="tunemc_fixed", label="fixed", config=_LinearConfig, law=_linear_law)
+        Controller(name="tunemc_fixed", config=_LinearConfig, law=_linear_law)
     )
     try:
         assert parameters(spec.name) == ()

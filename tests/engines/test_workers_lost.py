@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.scenario import Section, key
 
 MODE = os.environ.get("WMRCTL_TEST_MODE", "never")
@@ -70,15 +70,17 @@ def _die():
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def law(t, e, r, q, z, g, s):
-    if MODE != "never" and t > 0.5 and multiprocessing.parent_process() is not None:
+def law(step):
+    if MODE != "never" and step.t > 0.5 and multiprocessing.parent_process() is not None:
         _die()
-    v = r[3] * np.cos(e[..., 2]) + g["k"] * e[..., 0]
-    w = r[4] + r[3] * 8.0 * e[..., 1] + g["k"] * e[..., 2]
-    return v, w, {}
+    r, k = step.reference, step.gains["k"]
+    v = r.v * np.cos(step.e_theta) + k * step.e_x
+    w = r.w + r.v * 8.0 * step.e_y + k * step.e_theta
+    return Command(v, w)
 
 
-CONTROLLER = Controller(name="dying", label="kills its worker (test)", config=DConfig, law=law)
+CONTROLLER = Controller(name="dying", config=DConfig, law=law,
+                        presentation=Presentation(label="kills its worker (test)"))
 '''
 
 
@@ -218,6 +220,7 @@ def test_a_worker_killed_in_a_batch_gives_exactly_the_in_process_results(files, 
     pd.testing.assert_frame_equal(got, want, check_exact=True)
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_a_law_that_ends_its_worker_every_time_exits_5_in_one_line(files):
     """A plug-in law calling ``os._exit(0)`` inside a pool worker: montecarlo exits 5
     (EXIT_WORKER_LOST) with one line naming the controller's runs, writes nothing, and does not

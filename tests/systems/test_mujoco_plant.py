@@ -20,13 +20,13 @@ import pytest
 import wmrctl
 from wmrctl.analysis import physics_report
 from wmrctl.cli.main import main
-from wmrctl.controllers.spec import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.core.disturbance import make_disturbance
 from wmrctl.engines import mujoco as mujoco_engine
 from wmrctl.registry import get_controller, register_controller, unregister_controller
 from wmrctl.reporting import physics
 from wmrctl.scenario import ScenarioError, StepConfig, with_overrides
-from wmrctl.scenario.schema import Section, _ge, key
+from wmrctl.scenario.schema import Section, ge, key
 from wmrctl.systems import mujoco_plant
 from wmrctl.systems.diagram import closed_loop, initial_state
 
@@ -333,20 +333,21 @@ def test_report_section_without_mujoco_says_so(paper, tmp_path, monkeypatch):
 class _IntegralConfig(Section):
     """Test law: Kanayama's law plus an integral of e_y on the turn rate."""
 
-    kx: float = key(1.0, "1/s", "gain on e_x", _ge(0))
-    ky: float = key(6.0, "1/m^2", "gain on e_y, times v_r", _ge(0))
-    ktheta: float = key(2.0, "1/m", "gain on sin e_theta, times v_r", _ge(0))
-    ki: float = key(0.5, "1/(m*s)", "gain on the integral of e_y", _ge(0))
+    kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
+    ky: float = key(6.0, "1/m^2", "gain on e_y, times v_r", ge(0))
+    ktheta: float = key(2.0, "1/m", "gain on sin e_theta, times v_r", ge(0))
+    ki: float = key(0.5, "1/(m*s)", "gain on the integral of e_y", ge(0))
 
 
-def _integral_law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["kx"] * e[..., 0]
-    w = r[4] + r[3] * (g["ky"] * e[..., 1] + g["ktheta"] * np.sin(e[..., 2])) + g["ki"] * z[..., 0]
-    return v, w, {"int_e_y": z[..., 0]}
+def _integral_law(step):
+    g, r, integral = step.gains, step.reference, step.state["int_e_y"]
+    v = r.v * np.cos(step.e_theta) + g["kx"] * step.e_x
+    w = r.w + r.v * (g["ky"] * step.e_y + g["ktheta"] * np.sin(step.e_theta)) + g["ki"] * integral
+    return Command(v, w, {"int_e_y": integral})
 
 
-def _integral_update(t, e, r, q, z, u, logged, g, s):
-    return (z[..., 0] + s * e[..., 1])[..., None]
+def _integral_update(step, sent):
+    return {"int_e_y": step.state["int_e_y"] + step.dt * step.e_y}
 
 
 @pytest.fixture
@@ -355,13 +356,12 @@ def integral_law():
     spec = register_controller(
         Controller(
             name="tunemc_integral",
-            label="Kanayama + integral of e_y (test)",
             config=_IntegralConfig,
             law=_integral_law,
             update=_integral_update,
-            setup=lambda config, context: context.dt,
             states=("int_e_y",),
             signals=("int_e_y",),
+            presentation=Presentation(label="Kanayama + integral of e_y (test)"),
         )
     )
     yield spec
