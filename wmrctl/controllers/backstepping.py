@@ -46,6 +46,7 @@ def backstepping(e, v_ref, w_ref, kx, ky, ktheta):
 
 
 def law(step):
+    """Kanayama's command (:func:`backstepping`); stateless."""
     g = step.gains
     v, w = backstepping(
         step.error, step.reference.v, step.reference.w, g["kx"], g["ky"], g["ktheta"]

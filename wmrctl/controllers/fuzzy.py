@@ -143,7 +143,7 @@ def fuzzy_feedback(e, int_ex, flc_v, flc_w, kv, kw, input_scale):
         Posture error ``[e_x, e_y, e_theta]``.
     int_ex : array_like
         ∫e_x dt [m·s] (eq. 10, "dx" read as dt).
-    flc_v, flc_w : wmrctl.fuzzy.FLC
+    flc_v, flc_w : wmrctl.core.fuzzy.FLC
         FLC 1 (Table I) and FLC 2 (Table II), evaluated on normalised inputs.
     kv, kw : float or array_like
         Output gains [m/s], [rad/s].
@@ -227,6 +227,7 @@ def make_flcs(config):
 
 
 def setup(config, context):
+    """The two fuzzy systems (:func:`make_flcs`), the velocity-error mode and ``dt``."""
     flc_v, flc_w = make_flcs(config)
     return FuzzySetup(flc_v, flc_w, config.velocity_error, context.dt)
 

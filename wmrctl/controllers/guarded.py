@@ -104,9 +104,10 @@ def _shown(path):
 def is_signal(exc):
     """Whether ``exc`` is Ctrl-C or SIGTERM arriving, not something the user's code raised.
 
-    wmrctl's command line raises its own :class:`SignalInterrupt` for both; a worker process
-    ignores SIGINT. A plain ``KeyboardInterrupt`` is then the user's code's; in a Python session
-    (Python's own Ctrl-C handler in place) it may be Ctrl-C, so it is let through.
+    wmrctl's command line raises its own :class:`~wmrctl.core.exceptions.SignalInterrupt` for
+    both; a worker process ignores SIGINT. A plain ``KeyboardInterrupt`` is then the user's
+    code's; in a Python session (Python's own Ctrl-C handler in place) it may be Ctrl-C, so it
+    is let through.
     """
     if isinstance(exc, SignalInterrupt):
         return True
@@ -116,7 +117,10 @@ def is_signal(exc):
 
 
 def user_failure(spec, what, exc, fn, t, e=None):
-    """The :class:`UserCodeError` of ``exc`` raised by the controller's ``what`` function."""
+    """The :class:`~wmrctl.controller_errors.UserCodeError` of ``exc`` raised by ``what``.
+
+    ``what`` is the controller's function that raised it (``law``, ``update``, ...).
+    """
     text = str(exc).strip().splitlines()
     problem = f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
     if isinstance(exc, SystemExit):
@@ -156,7 +160,7 @@ def _looks_scalar_only(exc):
 
 
 def guard(spec, what, fn, *args, t=None, fn_shown=None):
-    """``fn(*args)``, a function of the controller ``spec``; its failure a :class:`UserCodeError`.
+    """``fn(*args)``, a function of the controller ``spec``; its failure a ``UserCodeError``.
 
     ``SystemExit`` and a ``KeyboardInterrupt`` of the user's own are failures of the controller,
     not exits; Ctrl-C and SIGTERM go through. A :class:`~wmrctl.core.exceptions.DivergedError`
@@ -176,6 +180,7 @@ def guard(spec, what, fn, *args, t=None, fn_shown=None):
 
 
 def lets_through(exc, fn):
+    """Whether ``exc``, raised inside the user function ``fn``, passes as it is (not wrapped)."""
     # wmrctl's own errors raised inside a user function (a PluginError, a ScenarioError) are
     # already one line; a built-in controller's errors keep their own meaning and handling
     # (e.g. the fuzzy systems' NaN input).
@@ -258,10 +263,12 @@ def make_step(spec, t, dt, e, r, q, z, g, s):
     spec : wmrctl.controllers.Controller
     t, dt : float
         Sample time and sample period [s].
-    e, q : numpy.ndarray, shape (..., 3)
-        Posture error (eq. 4) and measured pose.
+    e : numpy.ndarray, shape (..., 3)
+        Posture error (eq. 4).
     r : numpy.ndarray, shape (5,)
         Reference row ``(x_r, y_r, theta_r, v_r, w_r)``.
+    q : numpy.ndarray, shape (..., 3)
+        Measured pose.
     z : numpy.ndarray, shape (..., n)
         The controller's state.
     g : mapping

@@ -130,11 +130,12 @@ def integral_update(z, e, v_ref, kix, kiy, v_int_max, kappa_int_max, dt):
 
 
 def setup(config, context):
-    # The integrators need the sample time; nothing else is fixed per run.
+    """The sample time ``dt``: the integrators need it; nothing else is fixed per run."""
     return context.dt
 
 
 def update(step, sent):
+    """The integrals after the sample (:func:`integral_update`)."""
     g = step.gains
     return integral_update(step.state.array, step.error, step.reference.v, g["kix"], g["kiy"],
                            g["v_int_max"], g["kappa_int_max"], step.setup)  # fmt: skip

@@ -79,6 +79,7 @@ def linear(e, v_ref, w_ref, zeta, g):
 
 
 def law(step):
+    """The linear law of the error dynamics (:func:`linear`); stateless, logs ``k1``."""
     g = step.gains
     v, w, k1 = linear(step.error, step.reference.v, step.reference.w, g["zeta"], g["g"])
     return Command(v, w, {"k1": k1})

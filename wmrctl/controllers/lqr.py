@@ -155,7 +155,7 @@ def dlqr_gain(v_ref, w_ref, weights, dt, v_min):
 
     Raises
     ------
-    wmrctl.core.exceptions.NoDesignError
+    wmrctl.scenario.schema.NoDesignError
         If the ZOH model at this (v_r, w_r) and dt has no stabilising LQR gain.
     """
     v_d = design_speed(v_ref, v_min)

@@ -146,6 +146,21 @@ class Linearization:
     ``G`` (..., n_z, 3). ``states`` names ζ. For a continuous-time study, ``F_c``/``G_c`` give
     dζ/dt (the same integrators in continuous time); when None, the discrete matrices are
     used as (F − I)/dt, G/dt.
+
+    Parameters
+    ----------
+    D : numpy.ndarray, shape (..., 2, 3)
+        Feedback of the error, δu = D δe for a stateless controller.
+    H : numpy.ndarray, shape (..., 2, n_z)
+        Output of the controller's state.
+    F : numpy.ndarray, shape (..., n_z, n_z)
+        State transition.
+    G : numpy.ndarray, shape (..., n_z, 3)
+        Input of the error to the state.
+    states : tuple of str, optional
+        Names of ζ (the controller's linear state), default none.
+    F_c, G_c : numpy.ndarray, optional
+        Continuous-time dζ/dt matrices, default None.
     """
 
     D: np.ndarray
@@ -293,8 +308,46 @@ _V1_KEYWORDS = {
 class Controller:
     """A tracking controller: everything wmrctl needs to run, tune and analyse it.
 
-    Keyword arguments only; see the module docstring for the meaning of each and the
-    signatures of the functions.
+    Keyword arguments only; the module docstring gives the signatures of the functions and
+    docs/adding-a-controller.md a complete guide.
+
+    Parameters
+    ----------
+    name : str
+        The registered name (``wmrctl simulate --controller NAME``).
+    config : type
+        Its gains: a frozen dataclass deriving from :class:`wmrctl.scenario.Section`.
+    law : callable
+        ``law(step) -> Command``, the command at one sample.
+    states : tuple of str, optional
+        Names of the controller's own state (none: stateless).
+    initial_state : callable, optional
+        ``initial_state(q0, config)``, the state at t = 0 (default zeros).
+    update : callable, optional
+        ``update(step, sent) -> new state`` (required with ``states``).
+    setup : callable, optional
+        ``setup(config, context) -> object``, built once per run or batch chunk.
+    signals : tuple of str, optional
+        Names of the signals the law logs.
+    tunables : tuple of Tunable, optional
+        The parameters ``wmrctl tune`` searches.
+    section : str, optional
+        Its TOML section (default: ``name``).
+    prefix : str, optional
+        Prefix of its block parameters (default: ``name``).
+    version : str, optional
+        Version of its code, recorded in the bench's manifest.
+    blocks : callable, optional
+        ``blocks(params, s, dt)``, its own split into python-control blocks.
+    uses_world_position : bool, optional
+        The law depends on where the world frame's origin is.
+    presentation : Presentation, optional
+        Label, style and citation.
+    analysis : AnalysisHooks, optional
+        The hooks of the linearisation studies.
+    **v1_keywords
+        The v1 keywords (``label=``, ``linearization=``, ...), for one release, with a
+        ``FutureWarning``.
 
     Raises
     ------
@@ -395,7 +448,7 @@ class Controller:
 
     @property
     def style(self) -> Mapping[str, Any]:
-        """matplotlib keyword arguments of its lines (``presentation.style``)."""
+        """Keyword arguments of its matplotlib lines (``presentation.style``)."""
         return self.presentation.style
 
     def __post_init__(self):
@@ -483,7 +536,7 @@ class Controller:
 
     @property
     def gain_names(self) -> tuple[str, ...]:
-        """Names of the per-run gains (see :func:`gain_keys`)."""
+        """Names of the per-run gains (see :func:`~wmrctl.controllers.spec.gain_keys`)."""
         return tuple(self._gains)
 
     @property

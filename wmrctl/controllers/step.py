@@ -80,9 +80,9 @@ def control_step(spec, t, r, q, z, g, s, v_max=np.inf, w_max=np.inf, dt=np.nan):
     z : numpy.ndarray, shape (..., n)
         Controller state(s).
     g : mapping
-        The controller's gains (:meth:`Controller.gains`).
+        The controller's gains (:meth:`~wmrctl.controllers.spec.Controller.gains`).
     s : object
-        The controller's setup (:meth:`Controller.make_setup`).
+        The controller's setup (:meth:`~wmrctl.controllers.spec.Controller.make_setup`).
     v_max, w_max : float or array_like
         Actuator limits [m/s], [rad/s].
     dt : float

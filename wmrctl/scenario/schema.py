@@ -168,7 +168,8 @@ def key(
     unit : str
         Physical unit, e.g. ``"m/s"``; empty when dimensionless.
     doc : str
-        One-line description, written as a TOML comment by :func:`scenario_to_toml`.
+        One-line description, written as a TOML comment by
+        :func:`~wmrctl.scenario.scenario_to_toml`.
     *checks : Check
         Domain constraints (:func:`gt`, :func:`ge`, :func:`le`, :func:`between`), applied to
         the value (or to every element of a tuple).
@@ -189,7 +190,7 @@ def key(
 
 
 def section(cls: type, *, kinds: Mapping[str, type] | None = None, default_kind: str = "") -> Any:
-    """Declare a field of :class:`Scenario` that holds one TOML section.
+    """Declare a field of :class:`~wmrctl.scenario.Scenario` that holds one TOML section.
 
     Parameters
     ----------

@@ -39,7 +39,8 @@ MAX_SAMPLES = 10_000_000
 
 #: Largest |coordinate| of a pose [m for x, y; rad for theta]. float64 resolves 1e-10 there; far
 #: beyond, a step is lost in rounding (a heading of 1e300 rad cannot change at all: its spacing
-#: is 1e284), so the robot would silently stand still. wmrctl.checks applies it to the reference.
+#: is 1e284), so the robot would silently stand still. wmrctl.engines.checks applies it to the
+#: reference.
 MAX_COORDINATE = 1e6
 
 
@@ -184,7 +185,7 @@ class NoDisturbanceConfig(Section):
 
 @dataclass(frozen=True)
 class SinusoidConfig(Section):
-    """d_i(t) = amplitude_i sin(2 pi frequency_i t + phase_i) on each channel."""
+    """A sinusoid on each channel: d_i(t) = amplitude_i sin(2 pi frequency_i t + phase_i)."""
 
     kind: Literal["sinusoid"] = key("sinusoid", "", "disturbance kind")
     amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "amplitude [x, y, theta]")
@@ -194,7 +195,7 @@ class SinusoidConfig(Section):
 
 @dataclass(frozen=True)
 class StepConfig(Section):
-    """d(t) = amplitude for t >= start_time, 0 before."""
+    """A step: d(t) = amplitude for t >= start_time, 0 before."""
 
     kind: Literal["step"] = key("step", "", "disturbance kind")
     amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "step height [x, y, theta]")

@@ -48,7 +48,7 @@ def reference_block(reference, dt, name="reference", times=None):
 
     Parameters
     ----------
-    reference : wmrctl.trajectory.Reference
+    reference : wmrctl.core.trajectory.Reference
     dt : float
         Sample time [s] (0 for a continuous block).
     times : array_like, optional
