@@ -147,7 +147,7 @@ class Command(NamedTuple):
 
 
 class _ReferenceRow(ReferenceSample):
-    """A :class:`ReferenceSample` read from a ``(5,)`` row ``(x_r, y_r, θ_r, v_r, w_r)``.
+    """A ``ReferenceSample`` read from a ``(5,)`` row ``(x_r, y_r, θ_r, v_r, w_r)``.
 
     The fields are read from the row when asked for: building a sample per sample time costs
     one attribute write instead of five (this runs at every sample of every engine), and a law
@@ -162,7 +162,10 @@ class _ReferenceRow(ReferenceSample):
 
 
 def reference_sample(r, _new=object.__new__, _cls=_ReferenceRow):
-    """The :class:`ReferenceSample` of a read-only ``(5,)`` row ``(x_r, y_r, θ_r, v_r, w_r)``."""
+    """The :class:`~wmrctl.core.trajectory.ReferenceSample` of a read-only ``(5,)`` row.
+
+    The row is ``(x_r, y_r, θ_r, v_r, w_r)``.
+    """
     sample = _new(_cls)
     sample.__dict__["_row"] = r
     return sample

@@ -185,7 +185,7 @@ class NoDisturbanceConfig(Section):
 
 @dataclass(frozen=True)
 class SinusoidConfig(Section):
-    """A sinusoid on each channel: d_i(t) = amplitude_i sin(2 pi frequency_i t + phase_i)."""
+    """d_i(t) = amplitude_i sin(2 pi frequency_i t + phase_i) on each channel."""
 
     kind: Literal["sinusoid"] = key("sinusoid", "", "disturbance kind")
     amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "amplitude [x, y, theta]")
@@ -195,7 +195,7 @@ class SinusoidConfig(Section):
 
 @dataclass(frozen=True)
 class StepConfig(Section):
-    """A step: d(t) = amplitude for t >= start_time, 0 before."""
+    """d(t) = amplitude for t >= start_time, 0 before."""
 
     kind: Literal["step"] = key("step", "", "disturbance kind")
     amplitude: Triple = key((0.02, 0.02, 0.05), _CHANNELS, "step height [x, y, theta]")
