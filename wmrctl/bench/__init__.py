@@ -13,7 +13,7 @@ The computation only: every function returns a typed result and none draws or wr
 """
 
 from .claims import BenchClaims, BenchReportError, bench_claims, result_claims
-from .manifest import IncomparableError, compare_manifests, manifest, read_manifest
+from .manifest import IncomparableError, compare_manifests, manifest, read_manifest  # noqa: F401
 from .procedure import (
     DEFAULT_BOOTSTRAP,
     DEFAULT_BUDGET,
@@ -42,7 +42,8 @@ __all__ = [
     "bench_claims",
     "compare_manifests",
     "load_suite",
-    "manifest",
+    # not "manifest": as a name of this package it is the function, which shadows the module
+    # wmrctl.bench.manifest; the manual documents it there (one entry for one dotted name).
     "read_manifest",
     "result_claims",
     "run_bench",

@@ -131,14 +131,14 @@ class BenchTables:
     where : str
         What the result is, for the error messages (``--bench DIR``).
     manifest : dict
-        :func:`wmrctl.bench.manifest.manifest` (``bench.toml``).
+        :func:`wmrctl.bench.manifest` (``bench.toml``).
     suite : wmrctl.bench.suite.Suite
     leaderboard : pandas.DataFrame
         At least ``rank`` and ``controller`` (``leaderboard.csv``).
     pairs : pandas.DataFrame
-        :attr:`wmrctl.bench.scoring.Scores.pairs` (``pairs.csv``).
+        ``pairs`` of :class:`~wmrctl.bench.scoring.Scores` (``pairs.csv``).
     runs : pandas.DataFrame
-        :attr:`wmrctl.bench.procedure.BenchResult.runs` (``runs.csv``).
+        ``runs`` of :class:`~wmrctl.bench.procedure.BenchResult` (``runs.csv``).
     """
 
     where: str

@@ -32,7 +32,7 @@ def _time_axes(t, params):
 
 @dataclass(frozen=True)
 class NoDisturbance:
-    """d(t) = 0."""
+    """No disturbance: d(t) = 0."""
 
     def __call__(self, t) -> np.ndarray:
         return np.zeros(np.shape(t) + (3,))
@@ -40,7 +40,7 @@ class NoDisturbance:
 
 @dataclass(frozen=True)
 class Sinusoid:
-    """d_i(t) = a_i·sin(2π f_i t + φ_i) per channel.
+    """A sinusoid per channel: d_i(t) = a_i·sin(2π f_i t + φ_i).
 
     Parameters
     ----------
@@ -56,7 +56,7 @@ class Sinusoid:
         # a·sin(ωt + φ) = (a·cos φ)·sin ωt + (a·sin φ)·cos ωt: when only a and φ vary per run (a
         # batch), the sines are taken per time and channel, not per run. The constants are kept
         # channels first, so that the batch's (time, channel, run) products run over contiguous
-        # runs; the result is returned channels last (wmrctl.layout).
+        # runs; the result is returned channels last (wmrctl.core.layout).
         a = np.asarray(self.amplitude, dtype=float)
         phase = np.asarray(self.phase, dtype=float)
         omega = 2.0 * np.pi * np.asarray(self.frequency, dtype=float)
@@ -81,7 +81,7 @@ class Sinusoid:
 
 @dataclass(frozen=True)
 class Step:
-    """d_i(t) = a_i for t >= start_time [s], else 0."""
+    """A step per channel: d_i(t) = a_i for t >= start_time [s], else 0."""
 
     amplitude: np.ndarray
     start_time: float

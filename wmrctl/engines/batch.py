@@ -161,7 +161,7 @@ class BatchResult:
         The varied keys, each an array with the run on its first axis (see :func:`case_scenario`).
     metrics : pandas.DataFrame
         One row per run (index ``run``): ``status`` and every column of
-        :data:`wmrctl.metrics.COLUMNS` (NaN for a diverged run).
+        :data:`wmrctl.core.metrics.COLUMNS` (NaN for a diverged run).
     diverged_at : numpy.ndarray, shape (R,)
         Time [s] at which each run diverged, NaN where it did not.
     time : numpy.ndarray, shape (K,)
@@ -523,7 +523,7 @@ def run_batches(
     n_runs : int, optional
         Number of runs when ``cases`` is empty.
     record : iterable of str or "all", optional
-        Signals to keep in :attr:`BatchResult.signals` (memory: 8 bytes × samples × runs each).
+        Signals to keep in ``BatchResult.signals`` (memory: 8 bytes × samples × runs each).
     execution : wmrctl.engines.execution.Execution, optional
         Where and how the chunks run (workers, chunk size, the progress callback, which counts
         run-samples out of ``len(controllers) × n_runs × n_samples``, the ``prepare`` callback

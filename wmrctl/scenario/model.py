@@ -43,6 +43,18 @@ class Scenario:
     section name, each also readable as an attribute (``scenario.fuzzy``, ...).
     :attr:`sections` lists both, in file order. The scenario reads no registry: what its
     controllers are is what it was given.
+
+    Parameters
+    ----------
+    name : str
+        Free text on one line (terminal lines, table cells, headings).
+    simulation, reference, plant, disturbance, sensor, robot, metrics, mujoco, montecarlo : Section
+        The ``[simulation]``, ``[reference]``, ... sections (docs/scenarios.md; the reference,
+        disturbance and sensor sections by their ``kind``); each defaults to its defaults.
+    gains : mapping of str -> Section, optional
+        One section per controller of ``controllers``, keyed by its section name.
+    controllers : ControllerCatalogue, optional
+        The controllers whose sections the scenario may have (default: none).
     """
 
     name: str
@@ -117,7 +129,7 @@ class Scenario:
     def controller_config(self, controller: Any) -> Any:
         """The section of ``controller`` (a name or a Controller): its gains in this scenario.
 
-        ``controller`` is resolved by the scenario's :attr:`controllers`. A scenario made before
+        ``controller`` is resolved by the scenario's ``controllers``. A scenario made before
         the controller was registered has no such section stored; its defaults apply.
         """
         section_name, config = self.controllers.config_of(controller)

@@ -39,7 +39,8 @@ MAX_SAMPLES = 10_000_000
 
 #: Largest |coordinate| of a pose [m for x, y; rad for theta]. float64 resolves 1e-10 there; far
 #: beyond, a step is lost in rounding (a heading of 1e300 rad cannot change at all: its spacing
-#: is 1e284), so the robot would silently stand still. wmrctl.checks applies it to the reference.
+#: is 1e284), so the robot would silently stand still. wmrctl.engines.checks applies it to the
+#: reference.
 MAX_COORDINATE = 1e6
 
 
