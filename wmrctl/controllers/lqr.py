@@ -346,20 +346,122 @@ def law(t, e, r, q, z, g, s):
     return v, w, {"dv": dv, "dw": dw}
 
 
+#: Doubling steps of :func:`_doubling` at most; each squares the convergence factor, so a loop
+#: whose slowest closed-loop mode has |λ| = 0.999 is resolved in about 15.
+_DOUBLING_STEPS = 60
+
+
+def _doubling(Ad, Bd, Q, R):
+    """A stabilising start for Hewer's iteration at every point of a stack: the structure-
+    preserving doubling algorithm (SDA) on the discrete Riccati equation, vectorised.
+
+    ``A₀ = A_d, G₀ = B_d R⁻¹ B_dᵀ, H₀ = Q``; ``W = I + G H``,
+    ``A ← A W⁻¹ A, G ← G + A W⁻¹ G Aᵀ, H ← H + Aᵀ H W⁻¹ A``: H converges quadratically to
+    the stabilising solution P of the DARE from the start Q, with no stabilising gain needed
+    (Chu, Fan, Lin, Linear Algebra Appl. 2005). Stops when H changes by less than 1e-14
+    relative at every point (or after :data:`_DOUBLING_STEPS`); Hewer's iteration (Newton's
+    method) then polishes the gain ``K = (R + B_dᵀ P B_d)⁻¹ B_dᵀ P A_d`` and checks it.
+
+    Returns
+    -------
+    numpy.ndarray, shape (N, 2, 3)
+        Gains; NaN or not stabilising where the point has no stabilising solution (Hewer's
+        check then rejects them).
+    """
+    n = Ad.shape[0]
+    eye = np.eye(3)
+    A = Ad.copy()
+    G = np.broadcast_to(Bd @ np.linalg.solve(R, np.swapaxes(Bd, -1, -2)), (n, 3, 3)).copy()
+    H = np.broadcast_to(Q, (n, 3, 3)).copy()
+    with np.errstate(all="ignore"):
+        for _ in range(_DOUBLING_STEPS):
+            W = eye + G @ H
+            # W⁻¹ A and W⁻¹ G in one solve; ragged failures become NaN, rejected below.
+            try:
+                X = np.linalg.solve(W, np.concatenate([A, G], axis=-1))
+            except np.linalg.LinAlgError:
+                X = np.stack([_solve_or_nan(w, np.concatenate([a, g], axis=-1))
+                              for w, a, g in zip(W, A, G, strict=True)])  # fmt: skip
+            WA, WG = X[..., :3], X[..., 3:]
+            At = np.swapaxes(A, -1, -2)
+            H_new = H + At @ H @ WA
+            G = G + A @ WG @ At
+            A = A @ WA
+            change = np.max(np.abs(H_new - H), axis=(-2, -1))
+            H = 0.5 * (H_new + np.swapaxes(H_new, -1, -2))
+            if np.all(change <= 1e-14 * np.max(np.abs(H), axis=(-2, -1))):
+                break
+        bt_p = np.swapaxes(Bd, -1, -2) @ H
+        try:
+            return np.linalg.solve(R + bt_p @ Bd, bt_p @ Ad)
+        except np.linalg.LinAlgError:
+            return np.full((n, 2, 3), np.nan)
+
+
+def _solve_or_nan(a, b):
+    try:
+        return np.linalg.solve(a, b)
+    except np.linalg.LinAlgError:
+        return np.full(b.shape, np.nan)
+
+
+def batch_gains(v_ref, w_ref, weights, dt, v_min):
+    """K of many (v_r, w_r) at once, each the one ``control.dlqr`` gives, shape (N, 2, 3).
+
+    The distinct design points are solved together: :func:`_doubling` gives a stabilising
+    start, :func:`hewer` converges from it to the tolerance of the schedule (K changes by
+    less than 1e-13 of its largest entry) and checks that the start stabilises; a point where
+    either fails is designed by ``control.dlqr`` (:func:`dlqr_gain`), which raises
+    :class:`~wmrctl.scenario.schema.NoDesignError` where there is no stabilising gain. The
+    tests pin the batch to ``control.dlqr`` (and to the Riccati equation) at random points.
+
+    Parameters
+    ----------
+    v_ref, w_ref : array_like, shape (N,)
+    weights : array_like, shape (5,)
+        ``(q_x, q_y, q_theta, r_v, r_w)``.
+    dt, v_min : float
+    """
+    weights = _check_weights(weights)
+    v_ref = np.asarray(v_ref, dtype=float).reshape(-1)
+    w_ref = np.asarray(w_ref, dtype=float).reshape(-1)
+    if v_ref.size == 0:
+        return np.zeros((0, 2, 3))
+    v_d = design_speed(v_ref, v_min)
+    # A line or a circle is one design point however many times the study asks for it.
+    points, inverse = np.unique(np.stack([v_d, w_ref], axis=-1), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    Q, R = np.diag(weights[:3]), np.diag(weights[3:])
+    Ad, Bd = zoh(points[:, 0], points[:, 1], dt)
+    K = _doubling(Ad, Bd, Q, R)
+    # Hewer's iteration only from a start that is finite and stabilising (from any other its
+    # Lyapunov equations may be singular); the rest go to control.dlqr.
+    start = np.isfinite(K).all(axis=(-2, -1))
+    start[start] = np.max(np.abs(np.linalg.eigvals(Ad[start] - Bd[start] @ K[start])), -1) < 1
+    ok = np.zeros(points.shape[0], dtype=bool)
+    if start.any():
+        try:
+            with np.errstate(all="ignore"):
+                K[start], ok[start] = hewer(Ad[start], Bd[start], Q, R, K[start])
+        except np.linalg.LinAlgError:
+            ok[:] = False
+    for i in np.flatnonzero(~ok):
+        K[i] = _dlqr(Ad[i], Bd[i], Q, R, points[i, 0], points[i, 1], dt)
+    return K[inverse]
+
+
 def linearization(g, s, v_ref, w_ref):
     """``δu = −K(v_r, w_r) δe`` about zero error (the feed-forward adds nothing at first order).
 
-    Each (v_r, w_r) is designed with ``control.dlqr``; one weight set (scalar gains).
+    Every (v_r, w_r) of the call is designed in one batch (:func:`batch_gains`: the gain
+    ``control.dlqr`` gives, to 1e-13 relative); one weight set (scalar gains).
     """
     weights = weights_of(g)
     if weights.ndim != 1:
         raise ValueError("lqr linearization: one weight set (scalar gains) at a time")
     v_ref, w_ref = np.broadcast_arrays(np.asarray(v_ref, float), np.asarray(w_ref, float))
-    flat = [
-        dlqr_gain(v, w, weights, s.dt, s.v_min)
-        for v, w in zip(v_ref.ravel().tolist(), w_ref.ravel().tolist(), strict=True)
-    ]
-    D = -np.stack(flat).reshape(v_ref.shape + (2, 3)) if flat else np.zeros(v_ref.shape + (2, 3))
+    K = batch_gains(v_ref.ravel(), w_ref.ravel(), weights, s.dt, s.v_min)
+    D = -K.reshape(v_ref.shape + (2, 3))
     shape = v_ref.shape
     return Linearization(D, np.zeros(shape + (2, 0)), np.zeros(shape + (0, 0)),
                          np.zeros(shape + (0, 3)))  # fmt: skip
