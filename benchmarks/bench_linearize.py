@@ -65,7 +65,7 @@ def compare_folders(old: Path, new: Path) -> list[tuple[str, str]]:
         if list(da.columns) != list(db.columns) or len(da) != len(db):
             rows.append((f, "different shape"))
             continue
-        worst, where = 0.0, ""
+        worst, where, worst_abs = 0.0, "", 0.0
         for c in da.columns:
             if not pd.api.types.is_numeric_dtype(da[c]):
                 if not da[c].equals(db[c]):
@@ -80,7 +80,11 @@ def compare_folders(old: Path, new: Path) -> list[tuple[str, str]]:
             rel = np.where((x == y) | np.isnan(x) | np.isnan(y), 0.0, rel)
             if rel.max() > worst:
                 worst, where = float(rel.max()), c
-        rows.append((f, f"largest relative difference {worst:.2g} (column {where})"))
+                worst_abs = float(np.nanmax(np.abs(x - y)))
+        changed = int(sum((~((da[c] == db[c]) | (da[c].isna() & db[c].isna()))).sum()
+                          for c in da.columns))  # fmt: skip
+        rows.append((f, f"largest relative difference {worst:.2g} (column {where}; absolute "
+                        f"{worst_abs:.2g}); {changed} of {da.size} values differ"))  # fmt: skip
     return rows
 
 
