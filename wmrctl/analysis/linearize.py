@@ -295,7 +295,8 @@ def _gains(spec, scenario, params):
     return merged, spec.gains(merged)
 
 
-def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=None):
+def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=None,
+                          _block=None):  # fmt: skip
     """The controller linearised about zero error at time ``t`` by ``control.linearize``.
 
     ``control.linearize`` of the controller's generated python-control block
@@ -326,11 +327,7 @@ def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=N
     """
     spec = get_controller(controller)
     dt = float(scenario.simulation.dt if dt is None else dt)
-    merged, _ = _gains(spec, scenario, params)
-    setup = _setup(spec, scenario, dt) if setup is None else setup
-    own = {k: merged[k] for k in spec.param_names}
-    sys = blocks.controller_block(spec, own, setup, dt)
-    reference = reference_of(scenario, scenario.simulation.duration + 2 * dt)
+    sys, reference = _block or _numeric_block(spec, scenario, dt, params, setup)
     slots = S.pose_state_slots(spec)
     offsets = sorted({-1, 0} | {o + s for _, o in slots for s in (0, 1)})
     ref = dict(zip(offsets, reference(float(t) + dt * np.array(offsets)).stacked(), strict=True))
@@ -357,6 +354,17 @@ def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=N
     G = T1 @ (B_e + B_u @ D)
     H = C @ T0i
     return Linearization(D, H, F, G, tuple(spec.states))
+
+
+def _numeric_block(spec, scenario, dt, params, setup):
+    """The controller's block at ``dt`` and the reference it is linearised on, for
+    :func:`numeric_linearization` (built once for all the points of a model: a block's output
+    cache is keyed by t, x and u, so sharing it does not change a number)."""
+    merged, _ = _gains(spec, scenario, params)
+    setup = _setup(spec, scenario, dt) if setup is None else setup
+    own = {k: merged[k] for k in spec.param_names}
+    sys = blocks.controller_block(spec, own, setup, dt)
+    return sys, reference_of(scenario, scenario.simulation.duration + 2 * dt)
 
 
 def equilibrium_residual(scenario, controller, times, dt=None, params=None):
@@ -472,7 +480,9 @@ def _controller_model(spec, scenario, times, dt, params, numeric, reference):
             None if lin.G_c is None else np.broadcast_to(lin.G_c, shape + (n, 3)),
         )  # fmt: skip
         return full
-    return _stack([numeric_linearization(scenario, spec, t, dt, params, setup) for t in times])
+    block = _numeric_block(spec, scenario, dt, params, setup)
+    return _stack([numeric_linearization(scenario, spec, t, dt, params, setup, block)
+                   for t in times])  # fmt: skip
 
 
 def state_labels(controller, scenario=None):
