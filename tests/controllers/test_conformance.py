@@ -2,35 +2,57 @@
 
 The built-ins, the test plug-in of ``tests/plugins/integrating.py`` and the example plug-in of
 ``examples/my_controller.py`` (both loaded through the public path, ``load_plugin``, which is
-what ``--plugin`` calls) must all pass. A controller that passes here works in every engine.
+what ``--plugin`` calls, for this module only: nothing registers at collection time) must all
+pass. A controller that passes here works in every engine.
 """
 
+import contextlib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import wmrctl
-from wmrctl.controllers import Controller, PluginError, Tunable, get_controller
+from wmrctl.controllers import Command, Controller, PluginError, Tunable, get_controller
 from wmrctl.controllers.params import UnknownParameterError
 from wmrctl.engines.batch import run_batch
 from wmrctl.registry import (
     UnknownControllerError,
     controller_names,
-    load_plugin,
     register_controller,
     unregister_controller,
 )
-from wmrctl.scenario import Section, key, with_overrides
+from wmrctl.scenario import Section, key, load_scenario, with_overrides
 
 from ..conftest import nominal, on_reference
+from ..helpers import plugin_registered
 
 ROOT = Path(__file__).resolve().parents[2]
-load_plugin(Path(__file__).parents[1] / "plugins" / "integrating.py")
-load_plugin(ROOT / "examples" / "my_controller.py")
-NAMES = controller_names()
+PLUGINS = (
+    Path(__file__).parents[1] / "plugins" / "integrating.py",
+    ROOT / "examples" / "my_controller.py",
+)
+# The plug-ins' names are written out, not read from the registry at collection time (loading
+# them there would register them for every module after this one); the first test checks them.
+PLUGIN_NAMES = ("integrating_test", "samson")
+BUILTIN_NAMES = controller_names()
+NAMES = BUILTIN_NAMES + PLUGIN_NAMES
 
 SIGNALS = ("x", "y", "theta", "e_x", "e_y", "e_theta", "v_cmd", "w_cmd", "v", "w")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def plugins():
+    """Both plug-ins, registered for this module's tests only."""
+    with contextlib.ExitStack() as stack:
+        yield [stack.enter_context(plugin_registered(path)) for path in PLUGINS]
+
+
+@pytest.fixture(scope="module")
+def paper(plugins):
+    """The built-in scenario loaded with the plug-ins registered, so that it has their sections
+    (the session's ``paper`` may have been loaded before, by another module on this worker)."""
+    return load_scenario()
 
 
 @pytest.fixture(scope="module")
@@ -40,9 +62,10 @@ def short2(paper):
 
 
 def test_the_registry_holds_the_builtins_and_the_plugins():
-    """Every built-in and both plug-ins are registered, each once, the paper's pair first."""
+    """Every built-in and both plug-ins are registered, each once, the paper's pair first, and
+    the plug-ins register exactly the names this module is parametrised over."""
     assert NAMES[:2] == ("fuzzy", "backstepping")
-    assert {"integrating_test", "samson"} <= set(NAMES)
+    assert controller_names() == NAMES
     assert len(set(NAMES)) == len(NAMES)
 
 
@@ -148,8 +171,8 @@ def test_an_unknown_controller_is_one_line_naming_the_known_ones(short2):
         assert "\n" not in str(err.value) and "fuzzy" in str(err.value)
 
 
-def _law(t, e, r, q, z, g, s):
-    return r[3] + 0 * e[..., 0], r[4] + 0 * e[..., 0], {}
+def _law(step):
+    return Command(step.reference.v + 0 * step.e_x, step.reference.w + 0 * step.e_x)
 
 
 def test_a_controller_that_breaks_the_contract_is_refused_in_one_line(short2):
@@ -175,19 +198,19 @@ def test_a_controller_that_breaks_the_contract_is_refused_in_one_line(short2):
         (dict(signals=("v",)), "common signals"),
     ]
     for change, match in cases:
-        kwargs = {**dict(name="broken", label="broken", config=Gains, law=_law), **change}
+        kwargs = {**dict(name="broken", config=Gains, law=_law), **change}
         with pytest.raises(PluginError, match=match) as err:
             Controller(**kwargs)
         assert "\n" not in str(err.value)
 
-    def wrong_signals(t, e, r, q, z, g, s):
-        return r[3], r[4], {"surprise": 0.0}
+    def wrong_signals(step):
+        return Command(step.reference.v, step.reference.w, {"surprise": 0.0})
 
-    def wrong_shape(t, e, r, q, z, g, s):
-        return np.zeros(5), r[4], {}
+    def wrong_shape(step):
+        return Command(np.zeros(5), step.reference.w)
 
     for law, match in ((wrong_signals, "declares signals"), (wrong_shape, "shape")):
-        spec = Controller(name="broken_at_use", label="broken", config=Gains, law=law)
+        spec = Controller(name="broken_at_use", config=Gains, law=law)
         register_controller(spec)
         try:
             with pytest.raises(PluginError, match=match):
@@ -199,11 +222,11 @@ def test_a_controller_that_breaks_the_contract_is_refused_in_one_line(short2):
 def test_a_second_registration_of_a_name_or_section_is_refused():
     """Two plug-ins cannot silently shadow each other (or a built-in)."""
     spec = get_controller("backstepping")
-    clone = Controller(name="backstepping", label="x", config=spec.config, law=spec.law,
+    clone = Controller(name="backstepping", config=spec.config, law=spec.law,
                        prefix="bs2")  # fmt: skip
     with pytest.raises(PluginError, match="already registered"):
         register_controller(clone)
-    other = Controller(name="other", label="x", config=spec.config, law=spec.law,
+    other = Controller(name="other", config=spec.config, law=spec.law,
                        section="backstepping", prefix="oth")  # fmt: skip
     with pytest.raises(PluginError, match="already used"):
         register_controller(other)

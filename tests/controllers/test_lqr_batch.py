@@ -76,6 +76,6 @@ def test_the_linearization_is_the_batch(paper):
     s = spec.make_setup(paper)
     g = {"q_x": 1.0, "q_y": 10.0, "q_theta": 1.0, "r_v": 1.0, "r_w": 1.0}
     v, w = np.linspace(0.1, 0.5, 5), np.linspace(-1.0, 1.0, 5)
-    lin = spec.linearization(g, s, v, w)
+    lin = spec.analysis.linearization(g, s, v, w)
     assert lin.D.shape == (5, 2, 3) and lin.F.shape == (5, 0, 0)
     np.testing.assert_array_equal(lin.D, -batch_gains(v, w, list(g.values()), s.dt, s.v_min))

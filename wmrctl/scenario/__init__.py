@@ -38,7 +38,20 @@ from .io import (
     with_overrides,
 )
 from .model import STATIC_SECTIONS, ControllerCatalogue, ControllerSections, Scenario, Sections
-from .schema import Pair, Quad, ScenarioError, Section, Triple, key, section
+from .schema import (
+    Check,
+    Pair,
+    Quad,
+    ScenarioError,
+    Section,
+    Triple,
+    between,
+    ge,
+    gt,
+    key,
+    le,
+    section,
+)
 from .sections import (
     DISTURBANCE_KINDS,
     MAX_COORDINATE,
@@ -79,6 +92,7 @@ __all__ = [
     "REFERENCE_KINDS",
     "SENSOR_KINDS",
     "STATIC_SECTIONS",
+    "Check",
     "CircleConfig",
     "ControllerCatalogue",
     "ControllerSections",
@@ -115,4 +129,8 @@ __all__ = [
     "scenario_to_toml",
     "section",
     "with_overrides",
+    "between",
+    "ge",
+    "gt",
+    "le",
 ]
