@@ -36,3 +36,64 @@ def test_system_names_made_from_free_text_are_valid():
         name = compat.system_name(text)
         assert name and "." not in name and len(name) <= 80
         ct.nlsys(None, lambda t, x, u, p: u, inputs=1, outputs=1, name=name)
+
+
+def _plain_gauss_seidel(loop, t, x, u):
+    """The Gauss-Seidel passes as written before the skips: every block, every pass."""
+    ninputs, noutputs = loop.connect_map.shape
+    external = np.dot(loop.input_map, u)
+    ulist = external.copy()
+    ylist = np.zeros((noutputs + ninputs,))
+    calls = 0
+    for _ in range(len(loop.syslist) + 1):
+        start = ulist.copy()
+        state_index, input_index, output_index = 0, 0, 0
+        for sys in loop.syslist:
+            ysys = sys._out(
+                t,
+                x[state_index : state_index + sys.nstates],
+                ulist[input_index : input_index + sys.ninputs],
+            )
+            calls += 1
+            ylist[output_index : output_index + sys.noutputs] = ysys.reshape((-1,))
+            if sys.noutputs:
+                ulist = loop.connect_map @ ylist[:noutputs] + external
+            state_index += sys.nstates
+            input_index += sys.ninputs
+            output_index += sys.noutputs
+        if (ulist == start).all():
+            ylist[noutputs:] = ulist
+            return (ulist, ylist), calls
+    raise RuntimeError("algebraic loop detected")
+
+
+def test_the_solve_that_skips_unchanged_blocks_is_bit_for_bit_the_plain_passes(short):
+    """Not calling a block whose inputs are bit for bit those of its last call (nor recomputing
+    the inputs after a block whose outputs did not change) gives the signals of the plain
+    Gauss-Seidel passes bit for bit, on perturbed states of both built-in loops, with fewer
+    block calls."""
+    rng = np.random.default_rng(7)
+    for controller in ("fuzzy", "backstepping"):
+        loop = closed_loop(short, controller)
+        x0 = initial_state(short, controller, loop)
+        calls = []
+        for sys in loop.syslist:
+            sys._out = _counted(sys._out, calls)
+        for k in range(20):
+            x = x0 + 0.05 * rng.standard_normal(x0.shape)
+            t = 0.01 * k
+            calls.clear()
+            ours = loop._gauss_seidel(t, x, np.zeros(0))
+            mine = len(calls)
+            plain, n_plain = _plain_gauss_seidel(loop, t, x, np.zeros(0))
+            for a, b in zip(ours, plain, strict=True):
+                assert a.tobytes() == b.tobytes()
+            assert mine < n_plain
+
+
+def _counted(out, calls):
+    def wrapped(t, x, u):
+        calls.append(1)
+        return out(t, x, u)
+
+    return wrapped

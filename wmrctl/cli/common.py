@@ -23,6 +23,7 @@ controllers after the parser is built, so names are checked at run time against 
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 import time
 
@@ -512,29 +513,50 @@ def run_controllers(
     -------
     list of wmrctl.engines.simulate.SimulationResult
     """
+    # Imported here, before any worker is forked: forked workers inherit python-control and
+    # the engines instead of importing them again (2.6 s of CPU each); the parent needs them
+    # anyway for the metrics.
+    from ..engines import simulate as _engines  # noqa: F401
     from ..engines.execution import LocalExecutor, Task, current_executor
 
     simulate = _simulate_one if simulate is None else simulate
     tasks = [Task(simulate, (scenario, c, engine), runs=1, label=f"{c} run 0") for c in controllers]
     executor = current_executor(workers, start_method) if parallel else LocalExecutor(1)
+    # min_cost 0: a forked worker starts in milliseconds and one run costs seconds. Spawned or
+    # forkserver workers import python-control again, which costs more than the run they
+    # would take over: in-process then, unless --workers asks for processes.
+    min_cost = 0.0 if _forks(executor) else math.inf
     step = None
     if progress is not None:
         names = ", ".join(controllers)
         progress(f"simulating {names} ({engine} engine, {scenario.simulation.duration:g} s)")
         step = progress.counter("runs" if len(tasks) > 1 else "run", len(tasks))
-    # min_cost 0: one simulation through python-control costs far more than starting a worker.
-    return executor.run(tasks, progress=step, min_cost=0.0)
+    return executor.run(tasks, progress=step, min_cost=min_cost)
+
+
+def _forks(executor) -> bool:
+    """Whether ``executor``'s workers would be forked from this process (else: not local, or
+    spawned / forkserver workers that start from nothing)."""
+    import multiprocessing
+
+    from ..engines.execution import LocalExecutor
+
+    if not isinstance(executor, LocalExecutor):
+        return True  # a Dask cluster's workers are already running; min_cost is ignored there
+    return multiprocessing.get_context(executor.start_method).get_start_method() == "fork"
 
 
 def write_run_files(stage, scenario, results, suffix_by_controller):
     """Time series, ``metrics.csv``, the as-run ``scenario.toml`` and the figures of a run."""
+    from ..core.csvfile import write_csv
     from ..engines.simulate import metrics_table
     from ..reporting import plots
     from ..scenario import scenario_to_toml
 
     for r in results:
         suffix = f"_{r.controller}" if suffix_by_controller else ""
-        r.timeseries.to_csv(stage / f"timeseries{suffix}.csv", index=False, float_format="%.10g")
+        # The bytes of to_csv(index=False, float_format="%.10g"), one format call per row.
+        write_csv(r.timeseries, stage / f"timeseries{suffix}.csv", float_format="%.10g")
     table = metrics_table(results)
     table.to_csv(stage / "metrics.csv", index=False, float_format="%.10g")
     (stage / "scenario.toml").write_text(scenario_to_toml(scenario), encoding="utf-8")

@@ -134,6 +134,7 @@ def _failed(failed, kept, debug):
 def _compare_plants(args, scenario, names, say=None):
     """compare on the MuJoCo plant, and on the kinematic plant beside it (physics_report)."""
     from ..analysis import physics_report
+    from ..core.csvfile import write_csv
     from ..output import staged_folder
     from ..reporting import physics
     from ..systems.mujoco_plant import MujocoPlant
@@ -152,7 +153,7 @@ def _compare_plants(args, scenario, names, say=None):
         common.write_run_files(stage, scenario, results, suffix_by_controller=True)
         for r in reference:
             path = stage / f"timeseries_{r.controller}_kinematic.csv"
-            r.timeseries.to_csv(path, index=False, float_format="%.10g")
+            write_csv(r.timeseries, path, float_format="%.10g")
         table = physics.write_comparison(stage, results + reference)
     if say:
         say.done()

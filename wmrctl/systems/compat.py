@@ -75,27 +75,73 @@ class ClosedLoop(ct.InterconnectedSystem):
         (Gauss-Seidel) settles a loop whose blocks are listed in causal order in one pass, plus
         one pass to confirm nothing changes. Without an algebraic loop both reach the same
         unique solution; with one, both raise the same error.
+
+        The blocks are pure, so a block whose inputs are bit for bit those of its last call in
+        this solve would return the same outputs: it is not called again, and the inputs are
+        not recomputed after a block whose outputs did not change. The signals are those of
+        the plain Gauss-Seidel passes, bit for bit; the confirmation pass then calls only the
+        blocks fed back from later ones (the plant), not all of them.
         """
-        ninputs, noutputs = self.connect_map.shape
+        layout = self._layout
+        if layout is None or layout.syslist is not self.syslist:
+            layout = self._layout = _block_layout(self)
+        noutputs = layout.noutputs
+        connect_map = self.connect_map
         external = np.dot(self.input_map, u)
         ulist = external.copy()
-        ylist = np.zeros((noutputs + ninputs,))
-        for _ in range(len(self.syslist) + 1):
+        ylist = np.zeros((noutputs + layout.ninputs,))
+        seen = [None] * len(layout.blocks)  # the input bytes of each block's last call
+        # True once ulist is connect_map @ ylist + external of the current ylist (the plain
+        # passes recompute it after every block with outputs; then it would not change).
+        fresh = False
+        for _ in range(len(layout.blocks) + 1):
             start = ulist.copy()
-            state_index, input_index, output_index = 0, 0, 0
-            for sys in self.syslist:
-                ysys = sys._out(
-                    t,
-                    x[state_index : state_index + sys.nstates],
-                    ulist[input_index : input_index + sys.ninputs],
-                )
-                ylist[output_index : output_index + sys.noutputs] = ysys.reshape((-1,))
-                if sys.noutputs:
-                    ulist = self.connect_map @ ylist[:noutputs] + external
-                state_index += sys.nstates
-                input_index += sys.ninputs
-                output_index += sys.noutputs
+            for k, (sys, xs, us, ys) in enumerate(layout.blocks):
+                ui = ulist[us]
+                key = ui.tobytes()
+                if key == seen[k]:
+                    if ys is not None and not fresh:
+                        ulist = connect_map @ ylist[:noutputs] + external
+                        fresh = True
+                    continue
+                seen[k] = key
+                ysys = sys._out(t, x[xs], ui).reshape((-1,))
+                if ys is None:
+                    continue
+                if fresh and ylist[ys].tobytes() == ysys.tobytes():
+                    continue
+                ylist[ys] = ysys
+                ulist = connect_map @ ylist[:noutputs] + external
+                fresh = True
             if (ulist == start).all():
                 ylist[noutputs:] = ulist
                 return ulist, ylist
         raise RuntimeError("algebraic loop detected")
+
+    _layout = None
+
+
+class _Layout:
+    """Where each subsystem's states, inputs and outputs sit in the interconnection's vectors."""
+
+    def __init__(self, syslist, blocks, ninputs, noutputs):
+        self.syslist = syslist
+        self.blocks = blocks
+        self.ninputs = ninputs
+        self.noutputs = noutputs
+
+
+def _block_layout(loop):
+    """The slices of :meth:`ClosedLoop._gauss_seidel`, once per system (they never change)."""
+    ninputs, noutputs = loop.connect_map.shape
+    blocks = []
+    state_index, input_index, output_index = 0, 0, 0
+    for sys in loop.syslist:
+        xs = slice(state_index, state_index + sys.nstates)
+        us = slice(input_index, input_index + sys.ninputs)
+        ys = slice(output_index, output_index + sys.noutputs) if sys.noutputs else None
+        blocks.append((sys, xs, us, ys))
+        state_index += sys.nstates
+        input_index += sys.ninputs
+        output_index += sys.noutputs
+    return _Layout(loop.syslist, tuple(blocks), ninputs, noutputs)
