@@ -204,6 +204,8 @@ def main(argv=None):
     parser.add_argument("--json", help="also write the raw figures to this file")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
+        for label in ("baseline", "now"):
+            (Path(tmp) / label).mkdir()
         trees = {
             "baseline": extract(args.baseline, Path(tmp) / "baseline"),
             "now": extract(args.now, Path(tmp) / "now"),
