@@ -12,7 +12,7 @@ import wmrctl
 from wmrctl.analysis import linearize as L
 from wmrctl.analysis import studies
 from wmrctl.analysis.stability import stability_boundary
-from wmrctl.controllers import Controller
+from wmrctl.controllers import Command, Controller, Presentation
 from wmrctl.controllers.fuzzy import make_flcs
 from wmrctl.controllers.scenarios import load_scenario
 from wmrctl.core.trajectory import make_reference
@@ -27,7 +27,7 @@ from wmrctl.scenario import with_overrides
 from wmrctl.scenario.schema import Section, key
 from wmrctl.systems import stability as S
 
-ANALYTIC = [n for n in controller_names() if get_controller(n).linearization is not None]
+ANALYTIC = [n for n in controller_names() if get_controller(n).analysis.linearization is not None]
 
 
 @pytest.fixture(scope="module")
@@ -180,21 +180,25 @@ class _PConfig(Section):
     a: float = key(0.5, "", "pole of the e_x filter")
 
 
-def _p_law(t, e, r, q, z, g, s):
-    v = r[3] * np.cos(e[..., 2]) + g["kx"] * z[..., 0]
-    w = r[4] + r[3] * (g["ky"] * e[..., 1] + g["kt"] * np.sin(e[..., 2]))
-    return v, w, {}
+def _p_law(step):
+    g, r = step.gains, step.reference
+    v = r.v * np.cos(step.e_theta) + g["kx"] * step.state["ex_filtered"]
+    w = r.w + r.v * (g["ky"] * step.e_y + g["kt"] * np.sin(step.e_theta))
+    return Command(v, w)
 
 
-def _p_update(t, e, r, q, z, u, logged, g, s):
-    return (g["a"] * z[..., 0] + (1 - g["a"]) * e[..., 0])[..., None]
+def _p_update(step, sent):
+    a = step.gains["a"]
+    return {"ex_filtered": a * step.state["ex_filtered"] + (1 - a) * step.e_x}
 
 
 @pytest.fixture
 def numeric_only():
     spec = register_controller(
-        Controller(name="lin_test_p", label="filtered P (test)", config=_PConfig, law=_p_law,
-                   update=_p_update, states=("ex_filtered",), style={"color": "tab:green"})
+        Controller(name="lin_test_p", config=_PConfig, law=_p_law, update=_p_update,
+                   states=("ex_filtered",),
+                   presentation=Presentation(label="filtered P (test)",
+                                             style={"color": "tab:green"}))
     )  # fmt: skip
     yield spec
     unregister_controller(spec.name)
@@ -287,6 +291,7 @@ def test_perfect_tracking_of_a_circle_is_an_equilibrium_of_the_papers_pair(paper
         assert L.equilibrium_residual(circle, c, np.linspace(1.0, 50.0, 7)) < 1e-9
 
 
+@pytest.mark.slow  # the quick suite's heaviest (issue 22: README command <= 5 min); CI runs -m slow
 def test_study_figures_are_made_outside_pyplot_with_legends_off_the_data(paper):
     """Every figure of the four studies is made without pyplot (backend unchanged, no figure
     left in pyplot, its own Agg canvas) and no legend lies over an axes that draws data, with
