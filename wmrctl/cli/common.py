@@ -494,8 +494,9 @@ def run_controllers(
         Any number of registered controllers.
     engine : {"interconnect", "direct"}
     parallel : bool
-        Run in worker processes when there is more than one run and more than one core (False:
-        in this process, whatever the scheduler). The workers load the registered plug-ins
+        Run in worker processes when there is more than one run and more than one core, and
+        the workers are forked (spawned or forkserver ones only with ``workers``) (False: in
+        this process, whatever the scheduler). The workers load the registered plug-ins
         again (:func:`plugin_sources`), so that they run there whatever the start method.
     workers : int, optional
         Local worker processes when the command has no executor (:func:`backend`; default: one
