@@ -210,6 +210,12 @@ def load_suite(name_or_path=DEFAULT_SUITE) -> Suite:
     name_or_path : str or pathlib.Path
         A shipped suite's name (:func:`shipped_suites`) or a suite TOML file.
 
+    Returns
+    -------
+    Suite or wmrctl.bench.suite_v2.SuiteV2
+        A :class:`Suite` for a format-1 file (no ``[suite] format``), a
+        :class:`~wmrctl.bench.suite_v2.SuiteV2` for ``format = 2``.
+
     Raises
     ------
     SuiteError
@@ -229,6 +235,16 @@ def load_suite(name_or_path=DEFAULT_SUITE) -> Suite:
         raise SuiteError(f"{source}: invalid TOML: {exc}") from None
     except RecursionError:
         raise SuiteError(f"{source}: invalid TOML: values nested too deeply") from None
+    head = data.get("suite")
+    if isinstance(head, Mapping) and "format" in head:
+        fmt = head["format"]
+        if isinstance(fmt, bool) or fmt not in (1, 2):
+            raise SuiteError(f"{source} [suite] format: expected 1 or 2, got {fmt!r}")
+        if fmt == 2:
+            from .suite_v2 import load_suite_v2
+
+            return load_suite_v2(data, text, source)
+        raise SuiteError(f"{source} [suite] format: 1 is written by leaving the key out")
     known = ("suite", "base", "training", "family")
     for k in data:
         if k not in known:

@@ -1,0 +1,617 @@
+"""The bench v2 procedure: every track × controller × optimiser seed tuned, then scored.
+
+For a format-2 suite (:class:`wmrctl.bench.suite_v2.SuiteV2`), :func:`run_bench_v2`:
+
+1. **Tuning**, one task per (track, controller, optimiser seed of ``[tuning] seeds``):
+   :func:`wmrctl.analysis.tuning.tune` on the track's training family with the suite's
+   objective, population, convergence settings and budget cap (the controller's own cap where
+   its table sets one), its ``tunables`` and ``bounds``. Recorded per tuning: the gains, whether
+   it converged before the cap (``TuningResult.converged``, tuning v2; without it a tuning that
+   ran to the cap is *not converged*), why it stopped, the per-generation history (best, median
+   and spread of the population's objective) and the tunables that ended within 2 % of the
+   search range from a bound (:func:`at_bound`).
+2. **Scoring**, one task per (track, held-out family, controller): the family's Monte Carlo cases
+   (:func:`wmrctl.bench.procedure.family_cases`, the same for every controller and seed) run
+   once per seed's gains, all in one batch (the gains are per-run batch keys); on the MuJoCo
+   plant one task per (seed, case).
+
+The result is a :class:`BenchResultV2`: its ``runs`` table has ``track`` and ``seed`` columns
+and its scores (:class:`wmrctl.bench.scoring_v2.ScoresV2`) hierarchical intervals
+(:mod:`wmrctl.bench.bootstrap`). Nothing is drawn or written here
+(:func:`wmrctl.reporting.bench_v2.write_bench_v2` writes it). Every piece of work is a task of
+the execution layer (:mod:`wmrctl.engines.execution`), run in its own process: the same inputs
+give the same numbers on every backend.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..analysis.tuning import (
+    Objective,
+    parameter_cases,
+    parameter_values,
+    parameters,
+    tune,
+    tuned_scenario,
+)
+from ..engines.execution import DEFAULT_EXECUTION, LocalExecutor, Task, use_executor
+from ..registry import check_controller
+from .procedure import (
+    _PARALLEL_MIN_RUN_SAMPLES,
+    _RECORD,
+    _case_columns,
+    _score_batch,
+    _score_mujoco_case,
+    family_cases,
+    mujoco_available,
+)
+from .scoring_v2 import ScoresV2, score_v2
+
+__all__ = [
+    "AT_BOUND_FRACTION",
+    "BenchNeedsError",
+    "BenchResultV2",
+    "TunedV2",
+    "at_bound",
+    "estimate_v2",
+    "generation_table",
+    "make_objective",
+    "run_bench_v2",
+    "total_run_samples_v2",
+]
+
+#: A tunable within this fraction of its search range (search scale) from a bound is flagged.
+AT_BOUND_FRACTION = 0.02
+
+
+class BenchNeedsError(ValueError):
+    """The suite needs a feature this wmrctl does not have (one line naming it)."""
+
+
+@dataclass(frozen=True)
+class TunedV2:
+    """One tuning of one controller on one track with one optimiser seed.
+
+    Attributes
+    ----------
+    track, controller : str
+    seed : int
+        The optimiser seed.
+    parameters : tuple of wmrctl.analysis.tuning.Parameter
+        Every declared tunable of the controller (the suite's ``tunables`` may search fewer).
+    values : numpy.ndarray
+        Their values as scored (in their units).
+    tuned : bool
+        False for a controller without tunables (or ``tune_gains=False``).
+    scenario : wmrctl.scenario.Scenario
+        The track's training scenario with these gains.
+    start_objective, best_objective : float
+    evaluations : int
+        Candidates evaluated.
+    budget : int
+        The cap.
+    converged : bool
+        Converged before the cap (False for a tuning that ran to the cap).
+    stop_reason : str
+    generations : pandas.DataFrame
+        Per generation: ``generation``, ``best``, ``median``, ``spread``, ``best_so_far``.
+    at_bound : dict
+        ``{tunable: "lower" | "upper"}`` (:func:`at_bound`).
+    header : str
+        TOML comment lines (provenance, convergence and the bound flags).
+    """
+
+    track: str
+    controller: str
+    seed: int
+    parameters: tuple
+    values: np.ndarray
+    tuned: bool
+    scenario: object
+    start_objective: float = math.nan
+    best_objective: float = math.nan
+    evaluations: int = 0
+    budget: int = 0
+    converged: bool = False
+    stop_reason: str = ""
+    generations: pd.DataFrame = field(default_factory=pd.DataFrame)
+    at_bound: dict = field(default_factory=dict)
+    header: str = ""
+
+
+def at_bound(params, values, fraction=AT_BOUND_FRACTION) -> dict:
+    """Tunables that end within ``fraction`` of their search range from a bound.
+
+    Parameters
+    ----------
+    params : sequence of wmrctl.analysis.tuning.Parameter
+        The searched tunables, with the bounds searched.
+    values : array_like
+        Their values, in their units.
+    fraction : float
+        Of the search range (log10 for a log-searched tunable).
+
+    Returns
+    -------
+    dict
+        ``{name: "lower" | "upper"}``.
+    """
+    out = {}
+    for p, v in zip(params, values, strict=True):
+        lo, hi = p.search_bounds
+        z = float(p.to_search(v))
+        width = fraction * (hi - lo)
+        if z - lo <= width:
+            out[p.name] = "lower"
+        elif hi - z <= width:
+            out[p.name] = "upper"
+    return out
+
+
+def generation_table(history) -> pd.DataFrame:
+    """Per generation of a tuning's ``history``: best, median, spread and best so far.
+
+    ``spread`` is the population's interquartile range of the objective (robust to a
+    diverged candidate's penalty).
+    """
+    if history is None or len(history) == 0:
+        return pd.DataFrame(columns=["generation", "best", "median", "spread", "best_so_far"])
+    g = history.groupby("generation")["objective"]
+    out = pd.DataFrame(
+        {
+            "best": g.min(),
+            "median": g.median(),
+            "spread": g.quantile(0.75) - g.quantile(0.25),
+        }
+    ).reset_index()
+    out["best_so_far"] = out["best"].cummin()
+    return out
+
+
+def make_objective(table):
+    """The objective of a suite's ``[objective]`` table.
+
+    ``kind = "v1"``: :class:`wmrctl.analysis.tuning.Objective` with its weights;
+    ``kind = "v2"``: ``wmrctl.analysis.objective.ObjectiveV2`` (objective v2).
+
+    Raises
+    ------
+    BenchNeedsError
+        For ``v2`` in a wmrctl without ObjectiveV2.
+    ValueError
+        For a weight the objective does not have (one line).
+    """
+    weights = {k: v for k, v in table.items() if k != "kind"}
+    if table["kind"] == "v1":
+        cls = Objective
+    else:
+        try:
+            from ..analysis.objective import ObjectiveV2 as cls
+        except ImportError:
+            raise BenchNeedsError(
+                '[objective] kind = "v2": needs wmrctl.analysis.objective.ObjectiveV2 '
+                "(objective v2, issue 20), not in this wmrctl"
+            ) from None
+    try:
+        return cls(**{k: float(v) for k, v in weights.items()})
+    except TypeError as exc:
+        raise ValueError(f"[objective]: {exc}") from None
+
+
+def _tune_options(suite, plan) -> dict:
+    """The keyword arguments of ``tune`` beyond today's (tuning v2), checked to exist."""
+    t = suite.tuning
+    wanted = {}
+    if t.population == "auto":
+        wanted["population"] = "auto"
+    if t.convergence:
+        wanted["convergence"] = t.convergence
+    if plan.tunables is not None:
+        wanted["tunables"] = plan.tunables
+    if plan.bounds:
+        wanted["bounds"] = dict(plan.bounds)
+    accepted = inspect.signature(tune).parameters
+    needs_v2 = [k for k in ("convergence", "tunables", "bounds") if k in wanted]
+    missing = [k for k in needs_v2 if k not in accepted]
+    if missing or (t.population == "auto" and not _population_auto()):
+        what = missing[0] if missing else 'population = "auto"'
+        raise BenchNeedsError(
+            f"[controllers.{plan.name}] / [tuning]: {what} needs tuning v2 "
+            '(wmrctl.analysis.tuning.tune(..., population="auto", convergence=, tunables=, '
+            "bounds=), issue 20), not in this wmrctl"
+        )
+    if "convergence" in wanted:
+        from ..analysis.tuning import Convergence
+
+        try:
+            wanted["convergence"] = Convergence(**wanted["convergence"])
+        except TypeError as exc:
+            raise ValueError(f"[tuning.convergence]: {exc}") from None
+    return wanted
+
+
+def _population_auto() -> bool:
+    import wmrctl.analysis.tuning as T
+
+    return hasattr(T, "Convergence")
+
+
+def _provenance(result, converged, reason, flags) -> str:
+    from ..analysis.tuning import header
+
+    lines = header(result)
+    lines += f"# converged before the cap: {'yes' if converged else 'no'} ({reason})\n"
+    if flags:
+        lines += (
+            "# at a bound (within 2 % of the search range): "
+            + ", ".join(f"{k} = {v}" for k, v in flags.items())
+            + "\n"
+        )
+    else:
+        lines += "# at a bound: none\n"
+    return lines
+
+
+def _tune_task(track, scenario, controller, budget, seed, population, objective, options):
+    """One tuning, in this process (a task of the execution layer)."""
+    mc = scenario.montecarlo
+    with use_executor(LocalExecutor(1)):
+        result = tune(
+            scenario, controller, budget, seed, population=population, training_runs=mc.runs,
+            training_seed=mc.seed, objective=objective, **options,
+        )  # fmt: skip
+    searched = tuple(result.parameters)
+    flags = getattr(result, "at_bound", None)
+    if flags is None:
+        flags = at_bound(searched, result.best)
+    converged = bool(getattr(result, "converged", False))
+    reason = str(getattr(result, "stop_reason", "") or "ran to the budget cap")
+    gens = getattr(result, "generations", None)
+    if not isinstance(gens, pd.DataFrame):
+        gens = generation_table(result.history)
+    values = parameter_values(result.scenario, controller)
+    return TunedV2(
+        track, controller, int(seed), parameters(controller), values, True, result.scenario,
+        result.start_objective, result.best_objective, int(len(result.history)), int(budget),
+        converged, reason, gens, dict(flags), _provenance(result, converged, reason, flags),
+    )  # fmt: skip
+
+
+def _untuned(track, scenario, controller, seed, why) -> TunedV2:
+    params = parameters(controller)
+    values = parameter_values(scenario, controller) if params else np.zeros(0)
+    return TunedV2(track, controller, int(seed), params, values, False, scenario,
+                   converged=True, stop_reason=why, header=f"# {why}\n")  # fmt: skip
+
+
+@dataclass
+class BenchResultV2:
+    """A finished bench v2.
+
+    Attributes
+    ----------
+    suite : wmrctl.bench.suite_v2.SuiteV2
+    controllers : tuple of str
+    seeds : tuple of int
+        The optimiser seeds.
+    tuned : dict
+        ``{(track, controller, seed): TunedV2}``.
+    runs : pandas.DataFrame
+        One row per scored run: track, family, controller, seed, run, the case values,
+        status, diverged_at and the cost columns.
+    families : dict
+        ``{track: tuple of the held-out families scored}``.
+    skipped : dict
+        ``{(track, family): why}`` for the families not run.
+    settings : dict
+        The options (the manifest's ``[bench]`` keys).
+    scores : wmrctl.bench.scoring_v2.ScoresV2
+    objective : object
+        The objective every controller was tuned and scored with.
+    wall_time : float
+        Seconds (printed, never written).
+    timings : dict
+        Seconds of the tuning and the scoring phases (printed, never written).
+    messages : dict
+        ``{controller: {status: why}}``.
+    """
+
+    suite: object
+    controllers: tuple
+    seeds: tuple
+    tuned: dict
+    runs: pd.DataFrame
+    families: dict
+    skipped: dict
+    settings: dict
+    scores: ScoresV2
+    objective: object = None
+    wall_time: float = 0.0
+    timings: dict = field(default_factory=dict)
+    messages: dict = field(default_factory=dict)
+
+    def converged(self, track, controller) -> tuple[int, int]:
+        """``(converged tunings, tunings)`` of a controller on a track."""
+        mine = [self.tuned[(track, controller, s)] for s in self.seeds]
+        return sum(t.converged for t in mine), len(mine)
+
+    def bound_flags(self, track, controller) -> dict:
+        """``{tunable: {"lower": seeds, "upper": seeds}}`` over the seeds (flagged ones only)."""
+        out = {}
+        for s in self.seeds:
+            for k, side in self.tuned[(track, controller, s)].at_bound.items():
+                out.setdefault(k, {}).setdefault(side, 0)
+                out[k][side] += 1
+        return out
+
+    def status_counts(self) -> dict:
+        """``{controller: {status: runs}}`` for the statuses other than ``ok``."""
+        out = {}
+        for c in self.controllers:
+            mine = self.runs.loc[self.runs["controller"] == c, "status"].astype(str)
+            values, n = np.unique(mine, return_counts=True)
+            out[c] = {str(v): int(k) for v, k in zip(values, n, strict=True) if v != "ok"}
+        return out
+
+
+def _budget(suite, controller, override):
+    if override is not None:
+        return int(override)
+    own = suite.plan(controller).budget
+    return int(own if own is not None else suite.tuning.budget)
+
+
+def _population(suite, population):
+    if population is not None:
+        return population
+    return suite.tuning.population
+
+
+def _families(suite):
+    scored, skipped = {}, {}
+    for t in suite.tracks:
+        keep = []
+        for f in t.families:
+            if f.needs_mujoco and not mujoco_available():
+                skipped[(t.name, f.name)] = (
+                    "needs the optional mujoco extra (pip install 'wmrctl[mujoco]')"
+                )
+            else:
+                keep.append(f)
+        scored[t.name] = tuple(keep)
+    return scored, skipped
+
+
+def run_bench_v2(
+    suite,
+    controllers=None,
+    *,
+    seeds=None,
+    budget=None,
+    population=None,
+    tune_gains=True,
+    bootstrap=1000,
+    bootstrap_seed=0,
+    execution=None,
+):
+    """Tune and score ``controllers`` on every track of a format-2 suite (module docstring).
+
+    Parameters
+    ----------
+    suite : wmrctl.bench.suite_v2.SuiteV2
+    controllers : sequence of str, optional
+        Registered controllers; default the suite's (``[controllers] run`` and the registered
+        ``optional`` ones).
+    seeds : sequence of int, optional
+        Optimiser seeds; default ``[tuning] seeds``.
+    budget : int, optional
+        One cap for every controller (default: each controller's, else ``[tuning] budget``).
+    population : int or "auto", optional
+        Default ``[tuning] population``.
+    tune_gains : bool
+        False: score the families' gains as given (one "seed").
+    bootstrap : int
+        Resamples of the hierarchical bootstrap.
+    bootstrap_seed : int
+        Its seed.
+    execution : wmrctl.engines.execution.Execution, optional
+
+    Returns
+    -------
+    BenchResultV2
+
+    Raises
+    ------
+    BenchNeedsError
+        If the suite needs a feature this wmrctl lacks (before anything runs).
+    """
+    start = time.perf_counter()
+    names = tuple(check_controller(c) for c in (controllers or suite.controllers))
+    seeds = tuple(int(s) for s in (seeds if seeds is not None else suite.tuning.seeds))
+    if not tune_gains:
+        seeds = seeds[:1]
+    objective = make_objective(suite.objective)
+    pop = _population(suite, population)
+    options = {c: _tune_options(suite, suite.plan(c)) if tune_gains else {} for c in names}
+    if pop == "auto":
+        for c in names:
+            options[c].pop("population", None)
+    execution = DEFAULT_EXECUTION if execution is None else execution
+    executor, progress = execution.resolve(), execution.progress
+    scored, skipped = _families(suite)
+
+    # 1. Tuning: one task per track x controller x seed.
+    tuned, tasks = {}, []
+    for t in suite.tracks:
+        train = t.training.scenario
+        for c in names:
+            for s in seeds:
+                if not tune_gains:
+                    why = "not tuned (--no-tune): the scenario's gains as given"
+                    tuned[(t.name, c, s)] = _untuned(t.name, train, c, s, why)
+                elif not parameters(c):
+                    why = "not tuned: the controller declares no tunables"
+                    tuned[(t.name, c, s)] = _untuned(t.name, train, c, s, why)
+                else:
+                    b = _budget(suite, c, budget)
+                    cost = b * train.montecarlo.runs * train.n_samples
+                    tasks.append(Task(
+                        _tune_task, (t.name, train, c, b, s, pop, objective, options[c]),
+                        runs=cost, label=f"tuning {t.name} {c} seed {s}", cost=cost,
+                    ))  # fmt: skip
+    results = executor.run(tasks, progress=progress, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
+    for task, result in zip(tasks, results, strict=True):
+        tuned[(task.args[0], task.args[2], task.args[4])] = result
+    tuning_time = time.perf_counter() - start
+
+    # 2. Scoring: per track x family x controller, every seed's gains on the same cases.
+    plan, tasks = [], []
+    for t in suite.tracks:
+        for f in scored[t.name]:
+            cases = family_cases(f)
+            n = f.runs
+            for c in names:
+                mine = [tuned[(t.name, c, s)] for s in seeds]
+                if f.needs_mujoco:
+                    idx = []
+                    for k, tk in enumerate(mine):
+                        sc = (
+                            tuned_scenario(f.scenario, c, tk.values)
+                            if tk.parameters
+                            else f.scenario
+                        )
+                        for i in range(n):
+                            idx.append(len(tasks))
+                            tasks.append(Task(
+                                _score_mujoco_case, (sc, c, cases, i, objective),
+                                runs=sc.n_samples, cost=50.0 * sc.n_samples,
+                                label=f"{t.name} {f.name} {c} seed {seeds[k]} run {i}",
+                            ))  # fmt: skip
+                else:
+                    all_cases = {k: np.concatenate([v] * len(seeds)) for k, v in cases.items()}
+                    if mine[0].parameters:
+                        values = np.stack([tk.values for tk in mine])
+                        gains = parameter_cases(c, values, f.scenario)
+                        all_cases.update({k: np.repeat(v, n, axis=0) for k, v in gains.items()})
+                    cost = len(seeds) * n * f.scenario.n_samples
+                    idx = [len(tasks)]
+                    tasks.append(Task(
+                        _score_batch, (f.scenario, c, all_cases, objective), runs=cost,
+                        cost=cost, label=f"{t.name} {f.name} {c} seeds {list(seeds)}",
+                    ))  # fmt: skip
+                plan.append((t.name, f, c, cases, idx))
+    results = executor.run(tasks, progress=progress, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
+    frames = []
+    messages = {c: {} for c in names}
+    for track, f, c, cases, idx in plan:
+        parts = [results[j] for j in idx]
+        for part in parts:
+            if isinstance(part, tuple):
+                for status, why in part[1].items():
+                    messages[c].setdefault(status, f"track {track} family {f.name}: {why}")
+        costs = pd.concat([p[0] if isinstance(p, tuple) else p for p in parts], ignore_index=True)
+        cols = _case_columns(cases, f.runs)
+        head = pd.DataFrame(
+            {
+                "track": track,
+                "family": f.name,
+                "controller": c,
+                "seed": np.repeat(np.array(seeds), f.runs),
+                "run": np.tile(np.arange(f.runs), len(seeds)),
+                **{k: np.tile(v, (len(seeds),) + (1,) * (v.ndim - 1)) for k, v in cols.items()},
+            }
+        )
+        frames.append(pd.concat([head, costs.reset_index(drop=True)], axis=1))
+    runs = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    settings = {
+        "seeds": list(seeds),
+        "budget": int(budget) if budget is not None else int(suite.tuning.budget),
+        "budgets": {c: _budget(suite, c, budget) for c in names},
+        "population": pop,
+        "tune": bool(tune_gains),
+        "bootstrap": int(bootstrap),
+        "bootstrap_seed": int(bootstrap_seed),
+        "objective": dict(suite.objective),
+    }
+    scores = score_v2(
+        runs, suite, names, seeds, {k: tuple(f.name for f in v) for k, v in scored.items()},
+        bootstrap, bootstrap_seed,
+    )  # fmt: skip
+    wall = time.perf_counter() - start
+    return BenchResultV2(
+        suite, names, seeds, tuned, runs,
+        {k: tuple(f.name for f in v) for k, v in scored.items()}, skipped, settings, scores,
+        objective, wall, {"tuning": tuning_time, "scoring": wall - tuning_time}, messages,
+    )  # fmt: skip
+
+
+def total_run_samples_v2(suite, controllers=None, seeds=None, budget=None, tune_gains=True):
+    """Run-samples of :func:`run_bench_v2` (tuning, scoring) for a progress bar and estimate.
+
+    Returns
+    -------
+    tuple of int
+        ``(tuning, scoring, mujoco)``: run-samples of the tunings (at their caps), of the
+        batch-engine scoring, and of the MuJoCo scoring.
+    """
+    names = tuple(controllers or suite.controllers)
+    seeds = tuple(seeds if seeds is not None else suite.tuning.seeds)
+    if not tune_gains:
+        seeds = seeds[:1]
+    tuning = scoring = mujoco = 0
+    for t in suite.tracks:
+        train = t.training.scenario
+        for c in names:
+            if tune_gains and parameters(c):
+                b = _budget(suite, c, budget)
+                tuning += len(seeds) * b * train.montecarlo.runs * train.n_samples
+        for f in t.families:
+            if f.needs_mujoco:
+                if mujoco_available():
+                    mujoco += len(names) * len(seeds) * f.runs * f.scenario.n_samples
+                continue
+            scoring += len(names) * len(seeds) * f.runs * f.scenario.n_samples
+    return tuning, scoring, mujoco
+
+
+def estimate_v2(suite, controllers=None, seeds=None, budget=None, bootstrap=1000,
+                tune_gains=True, workers=1):  # fmt: skip
+    """The :class:`wmrctl.engines.budget.Estimate` of :func:`run_bench_v2`.
+
+    Run-steps: every tuning at its cap plus every scored run (a MuJoCo run-step counted as
+    50, what it costs against a batch-engine run-step). Memory: the largest of a tuning
+    generation's batch, a family's scored batch (every seed's runs in one batch, six signals
+    kept) per worker, and the bootstrap.
+    """
+    from ..engines import budget as B
+
+    names = tuple(controllers or suite.controllers)
+    seeds = tuple(seeds if seeds is not None else suite.tuning.seeds)
+    tuning, scoring, mujoco = total_run_samples_v2(suite, names, seeds, budget, tune_gains)
+    pop = suite.tuning.population
+    peak = 0.0
+    largest = 0
+    for t in suite.tracks:
+        train = t.training.scenario
+        size = 10 * max((len(parameters(c)) for c in names), default=1) if pop == "auto" else pop
+        runs = int(size) * train.montecarlo.runs
+        peak = max(peak, B.batch_estimate("", runs, train.n_samples, 1, 1, len(_RECORD)).bytes
+                   * workers)  # fmt: skip
+        for f in t.families:
+            largest = max(largest, f.runs)
+            one = B.batch_estimate(
+                "", len(seeds) * f.runs, f.scenario.n_samples, 1, 1, len(_RECORD)
+            ).bytes  # fmt: skip
+            peak = max(peak, one * workers)
+    n_fam = sum(len(t.families) for t in suite.tracks)
+    boot = B.bootstrap_bytes(bootstrap, largest * len(seeds), len(names), n_fam)
+    what = (f"bench {suite.name}: {len(suite.tracks)} tracks, {len(names)} controllers, "
+            f"{len(seeds)} seeds, {n_fam} families, {bootstrap} bootstrap resamples")  # fmt: skip
+    return B.Estimate(what, tuning + scoring + 50 * mujoco, max(peak, boot))
