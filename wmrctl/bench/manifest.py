@@ -19,6 +19,7 @@ __all__ = [
     "IncomparableError",
     "compare_manifests",
     "manifest",
+    "manifest_v2",
     "read_manifest",
 ]
 
@@ -117,6 +118,11 @@ def compare_manifests(a, b) -> tuple[str, ...]:
     """
     a = a if isinstance(a, dict) else read_manifest(a)
     b = b if isinstance(b, dict) else read_manifest(b)
+    fa, fb = (m.get("bench", {}).get("format", 1) for m in (a, b))
+    if fa != fb:
+        raise IncomparableError(f"different bench formats: {fa} and {fb}")
+    if fa == 2:
+        return _compare_v2(a, b)
     try:
         ba, bb = a["bench"], b["bench"]
         if ba["suite"] != bb["suite"]:
@@ -138,6 +144,92 @@ def compare_manifests(a, b) -> tuple[str, ...]:
                 raise IncomparableError(
                     f"controller {c}: code version {va} and version {vb} are different controllers"
                 )
+    except KeyError as exc:
+        raise IncomparableError(f"not a bench manifest: no {exc}") from None
+    return shared
+
+
+def manifest_v2(result) -> dict:
+    """The manifest of a bench v2 result (``bench.toml``, ``[bench] format = 2``).
+
+    Parameters
+    ----------
+    result : wmrctl.bench.procedure_v2.BenchResultV2
+
+    Returns
+    -------
+    dict
+        Tables ``bench`` (suite, versions, controllers, tracks, seeds, the settings),
+        ``objective`` (the suite's ``[objective]``), ``tracks`` (per track: the families
+        scored and skipped, headline), ``environment`` and ``controllers`` (per controller:
+        code version, tuned, number of parameters, its budget cap).
+    """
+    import numpy
+    import scipy
+
+    s = result.settings
+    return {
+        "bench": {
+            "format": 2,
+            "suite": result.suite.name,
+            "suite_version": result.suite.version,
+            "wmrctl_version": __version__,
+            "controllers": list(result.controllers),
+            "tracks": [t.name for t in result.suite.tracks],
+            "seeds": list(s["seeds"]),
+            "population": s["population"],
+            "tune": s["tune"],
+            "bootstrap": s["bootstrap"],
+            "bootstrap_seed": s["bootstrap_seed"],
+        },
+        "objective": dict(s["objective"]),
+        "tracks": {
+            t.name: {
+                "headline": t is result.suite.headline,
+                "families": list(result.families[t.name]),
+                "skipped": [f for (tr, f) in result.skipped if tr == t.name],
+            }
+            for t in result.suite.tracks
+        },
+        "environment": {"numpy": numpy.__version__, "scipy": scipy.__version__},
+        "controllers": {
+            c: {
+                "version": str(get_controller(c).version),
+                "tuned": bool(
+                    result.tuned[(result.suite.tracks[0].name, c, result.seeds[0])].tuned
+                ),
+                "parameters": len(
+                    result.tuned[(result.suite.tracks[0].name, c, result.seeds[0])].parameters
+                ),
+                "budget": int(s["budgets"][c]),
+            }
+            for c in result.controllers
+        },
+    }
+
+
+def _compare_v2(a, b) -> tuple[str, ...]:
+    """:func:`compare_manifests` of two format-2 manifests."""
+    try:
+        ba, bb = a["bench"], b["bench"]
+        for key in ("suite", "suite_version"):
+            if ba[key] != bb[key]:
+                raise IncomparableError(f"different suites: {key} {ba[key]!r} and {bb[key]!r}")
+        for key in ("population", "tune", "seeds"):
+            if ba[key] != bb[key]:
+                raise IncomparableError(
+                    f"different procedures: {key} = {ba[key]!r} and {bb[key]!r}"
+                )
+        if a["objective"] != b["objective"]:
+            raise IncomparableError("different procedures: [objective] differs")
+        shared = tuple(c for c in ba["controllers"] if c in bb["controllers"])
+        for c in shared:
+            ca, cb = a["controllers"][c], b["controllers"][c]
+            for key in ("version", "budget"):
+                if ca[key] != cb[key]:
+                    raise IncomparableError(
+                        f"controller {c}: {key} {ca[key]!r} and {cb[key]!r} differ"
+                    )
     except KeyError as exc:
         raise IncomparableError(f"not a bench manifest: no {exc}") from None
     return shared
