@@ -319,13 +319,31 @@ def bench_claims(folder) -> BenchClaims:
     Returns
     -------
     BenchClaims
+        For a bench v2 result (``[bench] format = 2``), a
+        :class:`~wmrctl.bench.claims_v2.BenchClaimsV2`.
 
     Raises
     ------
     BenchReportError
         If the folder is not a bench result, or does not include both roles.
     """
+    if _format(folder) == 2:
+        from .claims_v2 import bench_claims_v2
+
+        return bench_claims_v2(folder)
     return judge(read_result(folder))
+
+
+def _format(folder) -> int:
+    """``[bench] format`` of a result folder's manifest (1 where it cannot be read: the v1
+    reader then says what is wrong)."""
+    path = Path(folder) / "bench.toml"
+    if not path.is_file():
+        return 1
+    try:
+        return int(read_manifest(path).get("bench", {}).get("format", 1))
+    except (IncomparableError, TypeError, ValueError):
+        return 1
 
 
 def result_claims(result) -> BenchClaims:
@@ -339,6 +357,12 @@ def result_claims(result) -> BenchClaims:
     -------
     BenchClaims
         The same verdicts as :func:`bench_claims` of the folder the result is written to
-        (the numbers to the 12 significant digits of its CSV files).
+        (the numbers to the 12 significant digits of its CSV files); for a
+        :class:`~wmrctl.bench.procedure_v2.BenchResultV2`, a
+        :class:`~wmrctl.bench.claims_v2.BenchClaimsV2`.
     """
+    if getattr(result, "seeds", None) is not None:
+        from .claims_v2 import result_claims_v2
+
+        return result_claims_v2(result)
     return judge(result_tables(result))

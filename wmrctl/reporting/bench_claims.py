@@ -56,6 +56,10 @@ def bench_section(folder, source, claims=None) -> tuple[str, BenchClaims]:
     source = Path(source)
     c = claims if claims is not None else bench_claims(source)
     folder = Path(folder)
+    if getattr(c, "format", 1) == 2:
+        from .bench_claims_v2 import bench_section_v2
+
+        return bench_section_v2(folder, source, c), c
     for name, dest in (("ranking.png", RANKING), ("leaderboard.md", LEADERBOARD)):
         if (source / name).is_file():
             shutil.copyfile(source / name, folder / dest)
