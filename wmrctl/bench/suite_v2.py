@@ -385,11 +385,14 @@ def _track(suite_name, name, table, base, structural, source) -> Track:
     families = []
     for fname, ftable in fams.items():
         if fname == "training":
-            raise SuiteError(f"{where}.family.training: the name 'training' is reserved")
+            raise SuiteError(
+                f"{source} [track.{name}.family.training]: the name 'training' is reserved"
+            )
         family = _family(prefix, fname, ftable, merged, f"{source} track.{name}")
         if family.seed == training.seed:
             raise SuiteError(
-                f"{where}.family.{fname}.montecarlo seed: {family.seed} is the training "
+                f"{source} [track.{name}.family.{fname}.montecarlo] seed: {family.seed} is the "
+                "training "
                 "family's seed; held-out cases must differ from the training cases"
             )
         families.append(family)

@@ -156,10 +156,11 @@ def cmd_bench(sub):
     return run
 
 
-#: Run-steps per second and core of the v2 bench's work, measured on this project's 2-core
-#: development machine with the tiny suite (tests/bench/data/tiny-v2.toml; see
-#: docs/bench.md): the basis of ``--estimate``'s wall time.
-RUN_STEPS_PER_SECOND = 2.0e5
+#: Batch-engine run-steps per CPU second of one worker, measured on this project's 2-core
+#: machine (process time of 240-run batches of the training family, 20 s at dt = 0.01 s:
+#: fuzzy and LQR 0.24-0.25 M, pure pursuit and integral backstepping 0.31-0.33 M, backstepping
+#: and linear 0.39-0.40 M; weighted by the v2 caps about 0.28 M): ``--estimate``'s basis.
+RUN_STEPS_PER_SECOND = 2.8e5
 
 
 def _seeds(text):
@@ -209,12 +210,15 @@ def _run_v2(args, suite):
 
         tuning, scoring, mujoco = total_run_samples_v2(suite, names, seeds, budget,
                                                        not args.no_tune)  # fmt: skip
-        seconds = est.run_steps / (RUN_STEPS_PER_SECOND * min(workers, 2 if workers > 1 else 1))
+        import os
+
+        cores = max(1, min(workers, os.cpu_count() or 1))
+        seconds = est.run_steps / (RUN_STEPS_PER_SECOND * cores)
         print(f"{est.what}")
         print(f"run-steps: tuning {tuning:.3g} (at the caps), scoring {scoring:.3g}, MuJoCo "
               f"{mujoco:.3g} (x 50); total {est.run_steps:.3g}")  # fmt: skip
         print(f"memory: {format_bytes(est.bytes)}")
-        print(f"estimated wall time: {seconds / 60:.1f} min on {workers} worker(s) at "
+        print(f"estimated wall time: {seconds / 60:.1f} min on {cores} worker(s) at "
               f"{RUN_STEPS_PER_SECOND:.3g} run-steps/s per worker (an upper bound: a tuning "
               "that converges stops before its cap)")  # fmt: skip
         return 0
