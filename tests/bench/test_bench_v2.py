@@ -348,7 +348,7 @@ def test_claims_on_both_tracks_with_the_suites_thresholds(tmp_path):
         "steady_state_zoh = true", 'steady_state_zoh = true\nfair_exclude = ["circle"]'
     )
     suite = load_suite(_write(tmp_path, text))
-    result = run_bench_v2(suite, **FAST)
+    result = run_bench_v2(suite, tune_gains=False, **FAST)  # the verdicts' rules, not tuning
     c = result_claims(result)
     assert set(c.tracks) == {"ideal", "realistic"} and c.headline == "realistic"
     assert c.verdict == c.tracks["realistic"].verdict

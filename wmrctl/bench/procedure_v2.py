@@ -179,7 +179,7 @@ def make_objective(table):
     """The objective of a suite's ``[objective]`` table.
 
     ``kind = "v1"``: :class:`wmrctl.analysis.tuning.Objective` with its weights;
-    ``kind = "v2"``: ``wmrctl.analysis.objective.ObjectiveV2`` (objective v2).
+    ``kind = "v2"``: ``ObjectiveV2`` of ``analysis.objective`` (objective v2, issue 20).
 
     Raises
     ------
@@ -196,7 +196,7 @@ def make_objective(table):
             from ..analysis.objective import ObjectiveV2 as cls
         except ImportError:
             raise BenchNeedsError(
-                '[objective] kind = "v2": needs wmrctl.analysis.objective.ObjectiveV2 '
+                '[objective] kind = "v2": needs ObjectiveV2 (analysis.objective) '
                 "(objective v2, issue 20), not in this wmrctl"
             ) from None
     try:
@@ -224,7 +224,7 @@ def _tune_options(suite, plan) -> dict:
         what = missing[0] if missing else 'population = "auto"'
         raise BenchNeedsError(
             f"[controllers.{plan.name}] / [tuning]: {what} needs tuning v2 "
-            '(wmrctl.analysis.tuning.tune(..., population="auto", convergence=, tunables=, '
+            '(tune(..., population="auto", convergence=, tunables=, '
             "bounds=), issue 20), not in this wmrctl"
         )
     if "convergence" in wanted:

@@ -5,7 +5,7 @@ A format-2 suite is one TOML file, ``[suite] format = 2``::
     [suite]                          # name, version, format = 2, description
     [base.<section>] ...             # the scenario every family of every track starts from
     [tuning]                         # seeds (>= 1), population (int or "auto"), budget (cap)
-    [tuning.convergence]             # keyword arguments of wmrctl.analysis.tuning.Convergence
+    [tuning.convergence]             # keyword arguments of tuning v2's Convergence
     [objective]                      # kind = "v1" | "v2" and its weights
     [verdicts]                       # thresholds of the report's verdicts
     [controllers]                    # run = [...] (every one must be registered),
@@ -17,7 +17,7 @@ A format-2 suite is one TOML file, ``[suite] format = 2``::
     [track.<track>.family.<name>]    # a held-out family of the track
 
 A family's scenario is ``[base]``, then the track's ``base`` tables, then the family's own
-tables, merged as in a format-1 suite (:func:`wmrctl.bench.suite._merge`: key by key, a table
+tables, merged as in a format-1 suite (:func:`wmrctl.bench.families.merge`: key by key, a table
 with ``kind`` replaces). A controller's *structural* keys (every key of ``[controllers.<name>]``
 but ``budget``, ``tunables`` and ``bounds``, e.g. pure pursuit's ``lookahead_mode``) are set in
 its scenario section of every family, so that every controller runs as its table says on every
@@ -26,7 +26,7 @@ family of both tracks and its tuned file carries them. ``bounds`` gives
 ``bounds``), ``tunables`` the names tuned (the others keep the suite's values).
 
 :func:`load_suite_v2` validates every family like a scenario file before anything runs; a bad
-suite is one :class:`~wmrctl.bench.suite.SuiteError` line naming the table and the key. What a
+suite is one :class:`~wmrctl.bench.families.SuiteError` line naming the table and the key. What a
 suite needs that this wmrctl does not have (an unregistered controller of ``run``, a scenario
 section or key unknown here) is one line naming it.
 """
@@ -37,7 +37,10 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-from .suite import Family, SuiteError, _family, _merge, _string
+from .families import Family, SuiteError
+from .families import family as _family
+from .families import merge as _merge
+from .families import string as _string
 
 __all__ = [
     "ControllerPlan",
@@ -70,7 +73,7 @@ class TuningPlan:
     budget : int
         Cap on the candidate evaluations per tuning (per controller, per seed).
     convergence : dict
-        Keyword arguments of ``wmrctl.analysis.tuning.Convergence`` (empty: no criterion, the
+        Keyword arguments of tuning v2's ``Convergence`` (empty: no criterion, the
         budget alone stops the search).
     """
 
@@ -132,8 +135,8 @@ class Track:
     name, description : str
     headline : bool
         The track the report's headline verdict is judged on.
-    training : wmrctl.bench.suite.Family
-    families : tuple of wmrctl.bench.suite.Family
+    training : wmrctl.bench.families.Family
+    families : tuple of wmrctl.bench.families.Family
     """
 
     name: str
@@ -415,7 +418,7 @@ def load_suite_v2(data, text, source) -> SuiteV2:
 
     Raises
     ------
-    wmrctl.bench.suite.SuiteError
+    wmrctl.bench.families.SuiteError
         One line naming the file, the table and the key.
     """
     for k in data:
