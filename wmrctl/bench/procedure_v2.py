@@ -39,10 +39,10 @@ from ..analysis.tuning import (
     parameter_values,
     parameters,
     tune,
-    tuned_scenario,
 )
 from ..engines.execution import DEFAULT_EXECUTION, LocalExecutor, Task, use_executor
 from ..registry import check_controller
+from ..scenario import with_overrides
 from .procedure import (
     _PARALLEL_MIN_RUN_SAMPLES,
     _RECORD,
@@ -61,6 +61,7 @@ __all__ = [
     "TunedV2",
     "at_bound",
     "estimate_v2",
+    "gain_cases",
     "generation_table",
     "make_objective",
     "run_bench_v2",
@@ -85,7 +86,8 @@ class TunedV2:
     seed : int
         The optimiser seed.
     parameters : tuple of wmrctl.analysis.tuning.Parameter
-        Every declared tunable of the controller (the suite's ``tunables`` may search fewer).
+        The tunables searched (the suite's ``tunables``, with its ``bounds``; the others keep
+        the suite's values).
     values : numpy.ndarray
         Their values as scored (in their units).
     tuned : bool
@@ -276,12 +278,24 @@ def _tune_task(track, scenario, controller, budget, seed, population, objective,
     gens = getattr(result, "generations", None)
     if not isinstance(gens, pd.DataFrame):
         gens = generation_table(result.history)
-    values = parameter_values(result.scenario, controller)
     return TunedV2(
-        track, controller, int(seed), parameters(controller), values, True, result.scenario,
+        track, controller, int(seed), searched, np.asarray(result.best, float), True,
+        result.scenario,
         result.start_objective, result.best_objective, int(len(result.history)), int(budget),
         converged, reason, gens, dict(flags), _provenance(result, converged, reason, flags),
     )  # fmt: skip
+
+
+def gain_cases(controller, params, values, scenario) -> dict:
+    """Batch cases setting ``params`` (the tunables a tuning searched) to ``values`` (S, P).
+
+    :func:`wmrctl.analysis.tuning.parameter_cases` for these parameters (tuning v2's
+    ``params=``; a wmrctl without it knows only every declared tunable, which is then what
+    was searched).
+    """
+    if "params" in inspect.signature(parameter_cases).parameters:
+        return parameter_cases(controller, values, scenario, params=tuple(params))
+    return parameter_cases(controller, values, scenario)
 
 
 def _untuned(track, scenario, controller, seed, why) -> TunedV2:
@@ -482,11 +496,13 @@ def run_bench_v2(
                 if f.needs_mujoco:
                     idx = []
                     for k, tk in enumerate(mine):
-                        sc = (
-                            tuned_scenario(f.scenario, c, tk.values)
-                            if tk.parameters
-                            else f.scenario
-                        )
+                        sc = f.scenario
+                        if tk.parameters:
+                            gains = gain_cases(c, tk.parameters, tk.values[None, :], sc)
+                            sc = with_overrides(sc, {
+                                k: float(v[0]) if v.ndim == 1 else [float(x) for x in v[0]]
+                                for k, v in gains.items()
+                            }, source="<tuned values>")  # fmt: skip
                         for i in range(n):
                             idx.append(len(tasks))
                             tasks.append(Task(
@@ -498,7 +514,7 @@ def run_bench_v2(
                     all_cases = {k: np.concatenate([v] * len(seeds)) for k, v in cases.items()}
                     if mine[0].parameters:
                         values = np.stack([tk.values for tk in mine])
-                        gains = parameter_cases(c, values, f.scenario)
+                        gains = gain_cases(c, mine[0].parameters, values, f.scenario)
                         all_cases.update({k: np.repeat(v, n, axis=0) for k, v in gains.items()})
                     cost = len(seeds) * n * f.scenario.n_samples
                     idx = [len(tasks)]
@@ -600,7 +616,9 @@ def estimate_v2(suite, controllers=None, seeds=None, budget=None, bootstrap=1000
     largest = 0
     for t in suite.tracks:
         train = t.training.scenario
-        size = 10 * max((len(parameters(c)) for c in names), default=1) if pop == "auto" else pop
+        dims = [len(suite.plan(c).tunables or parameters(c)) for c in names]
+        # tuning v2's rule (max(10 D, 20)), stated here for a wmrctl without it
+        size = max(10 * max(dims, default=1), 20) if pop == "auto" else pop
         runs = int(size) * train.montecarlo.runs
         peak = max(peak, B.batch_estimate("", runs, train.n_samples, 1, 1, len(_RECORD)).bytes
                    * workers)  # fmt: skip
