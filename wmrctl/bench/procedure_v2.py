@@ -57,6 +57,7 @@ from .scoring_v2 import ScoresV2, score_v2
 __all__ = [
     "AT_BOUND_FRACTION",
     "BenchNeedsError",
+    "MUJOCO_STEP_COST",
     "BenchResultV2",
     "TunedV2",
     "at_bound",
@@ -70,6 +71,10 @@ __all__ = [
 
 #: A tunable within this fraction of its search range (search scale) from a bound is flagged.
 AT_BOUND_FRACTION = 0.02
+#: CPU cost of a MuJoCo run-step in batch-engine run-steps: 0.8-1.0 CPU ms per MuJoCo step
+#: (10 s runs of backstepping and fuzzy at dt = 0.01 s) against 2.5-4 us per batch run-step,
+#: measured on this project's 2-core machine.
+MUJOCO_STEP_COST = 250
 
 
 class BenchNeedsError(ValueError):
@@ -602,9 +607,9 @@ def estimate_v2(suite, controllers=None, seeds=None, budget=None, bootstrap=1000
     """The :class:`wmrctl.engines.budget.Estimate` of :func:`run_bench_v2`.
 
     Run-steps: every tuning at its cap plus every scored run (a MuJoCo run-step counted as
-    50, what it costs against a batch-engine run-step). Memory: the largest of a tuning
-    generation's batch, a family's scored batch (every seed's runs in one batch, six signals
-    kept) per worker, and the bootstrap.
+    :data:`MUJOCO_STEP_COST` batch-engine run-steps, what it costs in CPU time). Memory: the
+    largest of a tuning generation's batch, a family's scored batch (every seed's runs in one
+    batch, six signals kept) per worker, and the bootstrap.
     """
     from ..engines import budget as B
 
@@ -632,4 +637,4 @@ def estimate_v2(suite, controllers=None, seeds=None, budget=None, bootstrap=1000
     boot = B.bootstrap_bytes(bootstrap, largest * len(seeds), len(names), n_fam)
     what = (f"bench {suite.name}: {len(suite.tracks)} tracks, {len(names)} controllers, "
             f"{len(seeds)} seeds, {n_fam} families, {bootstrap} bootstrap resamples")  # fmt: skip
-    return B.Estimate(what, tuning + scoring + 50 * mujoco, max(peak, boot))
+    return B.Estimate(what, tuning + scoring + MUJOCO_STEP_COST * mujoco, max(peak, boot))

@@ -182,6 +182,7 @@ def _run_v2(args, suite):
     from tqdm import tqdm
 
     from ..bench.procedure_v2 import (
+        MUJOCO_STEP_COST,
         BenchNeedsError,
         estimate_v2,
         run_bench_v2,
@@ -216,7 +217,7 @@ def _run_v2(args, suite):
         seconds = est.run_steps / (RUN_STEPS_PER_SECOND * cores)
         print(f"{est.what}")
         print(f"run-steps: tuning {tuning:.3g} (at the caps), scoring {scoring:.3g}, MuJoCo "
-              f"{mujoco:.3g} (x 50); total {est.run_steps:.3g}")  # fmt: skip
+              f"{mujoco:.3g} (x {MUJOCO_STEP_COST}); total {est.run_steps:.3g}")  # fmt: skip
         print(f"memory: {format_bytes(est.bytes)}")
         print(f"estimated wall time: {seconds / 60:.1f} min on {cores} worker(s) at "
               f"{RUN_STEPS_PER_SECOND:.3g} run-steps/s per worker (an upper bound: a tuning "
