@@ -25,6 +25,7 @@ give the same numbers on every backend.
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 import time
@@ -274,6 +275,12 @@ def _tune_task(track, scenario, controller, budget, seed, population, objective,
             scenario, controller, budget, seed, population=population, training_runs=mc.runs,
             training_seed=mc.seed, objective=objective, **options,
         )  # fmt: skip
+    try:  # the header states the objective the tuning used (tune records v1's weights only)
+        from ..analysis.objective import objective_settings
+
+        result.settings.update(objective_settings(objective))
+    except ImportError:
+        pass
     searched = tuple(result.parameters)
     flags = getattr(result, "at_bound", None)
     if flags is None:
@@ -559,7 +566,7 @@ def run_bench_v2(
         "tune": bool(tune_gains),
         "bootstrap": int(bootstrap),
         "bootstrap_seed": int(bootstrap_seed),
-        "objective": dict(suite.objective),
+        "objective": {"kind": suite.objective["kind"], **dataclasses.asdict(objective)},
     }
     scores = score_v2(
         runs, suite, names, seeds, {k: tuple(f.name for f in v) for k, v in scored.items()},
