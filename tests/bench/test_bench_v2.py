@@ -423,3 +423,20 @@ def test_a_missing_feature_of_issue_20_is_one_line_naming_it(tmp_path, capsys):
         assert main(["bench", "--suite", str(path), "--out", str(out)]) == 2
         one_line_error(capsys, needle)
         assert not out.exists()
+
+
+def test_verdict_flips_are_pairs_distinguishable_in_opposite_orders():
+    """Two results' pairwise verdicts: a pair distinguishable one way in the first and the
+    other way in the second is a flip; one that becomes not distinguishable is not."""
+    from wmrctl.bench.claims_v2 import verdict_flips
+
+    cols = ["track", "a", "b", "ratio", "ratio_lo", "ratio_hi", "distinguishable"]
+    first = pd.DataFrame(
+        [["t", "x", "y", 0.8, 0.7, 0.9, True], ["t", "x", "z", 0.8, 0.7, 0.9, True]], columns=cols
+    )
+    second = pd.DataFrame(
+        [["t", "x", "y", 1.2, 1.1, 1.3, True], ["t", "x", "z", 1.0, 0.9, 1.1, False]], columns=cols
+    )
+    flips = verdict_flips(first, second)
+    assert list(zip(flips["a"], flips["b"], strict=True)) == [("x", "y")]
+    assert verdict_flips(first, first).empty

@@ -48,6 +48,7 @@ __all__ = [
     "judge_v2",
     "result_claims_v2",
     "steady_state_threshold",
+    "verdict_flips",
 ]
 
 #: Files of a bench v2 result the claims read.
@@ -374,3 +375,39 @@ def result_claims_v2(result) -> BenchClaimsV2:
             "tuning": tuning,
         }
     )
+
+
+def verdict_flips(pairs_a, pairs_b) -> pd.DataFrame:
+    """Pairwise verdicts of two bench v2 results (e.g. other optimiser seeds) that flip.
+
+    A *flip* is a pair (track, a, b) that one result finds distinguishable with a better
+    (ratio interval below 1) and the other distinguishable with b better: the issue's check
+    that re-running with other seeds never moves a verdict to the opposite order (a pair that
+    becomes "not distinguishable" is not a flip).
+
+    Parameters
+    ----------
+    pairs_a, pairs_b : pandas.DataFrame or path-like
+        ``pairs.csv`` of each result (or its folder).
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per flipped pair: track, a, b and both intervals (empty: no flip).
+    """
+
+    def table(p):
+        if isinstance(p, pd.DataFrame):
+            return p
+        path = Path(p)
+        return pd.read_csv(path / "pairs.csv" if path.is_dir() else path)
+
+    a, b = table(pairs_a), table(pairs_b)
+    keys = ["track", "a", "b"]
+    both = a.merge(b, on=keys, suffixes=("_1", "_2"))
+    side = lambda lo, hi: np.where(hi < 1.0, -1, np.where(lo > 1.0, 1, 0))  # noqa: E731
+    s1 = side(both["ratio_lo_1"].to_numpy(), both["ratio_hi_1"].to_numpy())
+    s2 = side(both["ratio_lo_2"].to_numpy(), both["ratio_hi_2"].to_numpy())
+    flipped = both[(s1 * s2) < 0]
+    cols = keys + ["ratio_lo_1", "ratio_hi_1", "ratio_lo_2", "ratio_hi_2"]
+    return flipped[cols].reset_index(drop=True)
