@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from wmrctl.analysis.objective import Objective
 from wmrctl.analysis.tuning import (
-    Objective,
     evaluate_cases,
     parameter_cases,
     parameter_values,

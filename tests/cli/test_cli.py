@@ -358,6 +358,7 @@ def test_help_texts_mirror_the_library_defaults():
     fast) equal the library's own: the engines, the plant models, the scenario template's
     kinds and tune's defaults."""
     from wmrctl.analysis import tuning
+    from wmrctl.analysis.objective import Objective
     from wmrctl.cli import common, compare, scenario, tune
     from wmrctl.engines.simulate import ENGINES
     from wmrctl.scenario import PLANT_MODELS
@@ -365,7 +366,7 @@ def test_help_texts_mirror_the_library_defaults():
     assert common.ENGINES == tuple(ENGINES)
     assert compare.PLANT_MODELS == tuple(PLANT_MODELS)
     assert scenario.HELP_KINDS == scenario.library_kinds()
-    objective = tuning.Objective()
+    objective = Objective()
     assert tune.HELP_DEFAULTS == {
         "DEFAULT_POPULATION": tuning.DEFAULT_POPULATION,
         "MIN_POPULATION": tuning.MIN_POPULATION,

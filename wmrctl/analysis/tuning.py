@@ -9,35 +9,21 @@ number of parameters:
   :func:`wmrctl.analysis.montecarlo.sample_cases` from the scenario's ``[montecarlo]`` ranges
   (Δ, disturbance amplitude and phase, initial-pose offset) with their own seed
   ``training_seed`` (default ``[montecarlo] seed``). Every controller sees the same cases.
-* **Objective** (smaller is better), the mean over the training cases of the per-run cost ::
+* **Objective** (smaller is better): the mean over the training cases of the per-run cost of
+  :mod:`wmrctl.analysis.objective` (:func:`~wmrctl.analysis.objective.run_costs`), v1 ::
 
       J = ITAE + w_effort · U + w_limit · S
 
-  with, on the sample grid t_0 .. t_N (trapezoidal rule, as :mod:`wmrctl.core.metrics`):
-
-  - ``ITAE = ∫ t · ‖p_r(t) − p(t)‖ dt`` [m·s²], the ITAE of the *world-frame position error*
-    (the Euclidean distance between the reference point and the robot; rotation invariant,
-    unlike ``itae_err_x + itae_err_y``);
-  - ``U = ∫ ((v − v_r) / V)² + ((w − w_r) / W)² dt`` [s], the control effort beyond what the
-    reference itself requires (the applied, saturated commands v, w against the reference
-    velocities v_r, w_r of eqs. 6-7), so that the effort every controller must spend to move
-    along the path at all is not penalised;
-  - ``S = ∫ (max(0, |v_cmd| − v_max) / V)² + (max(0, |w_cmd| − w_max) / W)² dt`` [s], the
-    squared excess of the *pre-saturation* commands over the robot's ``[robot]`` limits (the
-    simulation saturates the commands anyway; this term discourages gains that ask for what
-    the actuators cannot give). A channel without a limit adds nothing;
-  - V, W: the limits ``v_max`` [m/s], ``w_max`` [rad/s], or where a limit is not set the peak
-    reference speed max|v_r|, max|w_r|, so that U and S are dimensionless times seconds;
-  - a run that diverges (the batch engine's criteria) costs ``b · T² / 2 · (2 − t_d / T)``
-    instead, with b its divergence bound [m] (:func:`wmrctl.engines.direct.divergence_bound`), T the
-    duration and t_d the divergence time: at least the ITAE of a run that sits on the bound
-    all the time, and more the earlier it diverged (large, finite, never NaN, and graded so
-    that the optimiser can tell a late divergence from an early one).
-
-  The weights are :class:`Objective` (defaults ``w_effort = 1 m·s``, ``w_limit = 10 m·s``).
-  The history reports the four parts separately (means over the training set, a diverged run
-  contributing only its penalty), so ``objective = itae + w_effort·effort + w_limit·excess +
-  penalty`` holds in every row.
+  (ITAE of the world-frame position error, effort beyond the reference velocities, squared
+  excess of the pre-saturation commands over the ``[robot]`` limits; a diverged run costs a
+  large, finite, graded penalty instead), with the weights of
+  :class:`~wmrctl.analysis.objective.Objective` (defaults ``w_effort = 1 m·s``,
+  ``w_limit = 10 m·s``), or the v2 objective
+  :class:`~wmrctl.analysis.objective.ObjectiveV2`, which also charges the heading error, the
+  time at and amount beyond every limit (the robot's and the law's own) and the command rate.
+  The history reports the four v1 parts separately (means over the training set, a diverged run
+  contributing only its penalty), so under v1 ``objective = itae + w_effort·effort +
+  w_limit·excess + penalty`` holds in every row.
 * **Optimiser**: :func:`scipy.optimize.differential_evolution` (``best1bin``, dithered mutation
   (0.5, 1), recombination 0.7: scipy's defaults), seeded, ``polish=False``,
   ``vectorized=True`` with ``updating="deferred"``: a whole generation × the training set is
@@ -72,19 +58,24 @@ import numpy as np
 import pandas as pd
 
 from ..controllers.spec import gain_keys
-from ..core.metrics import trapezoid
 from ..core.trajectory import make_reference
 from ..engines.batch import case_scenario, normalise_cases, run_batch
 from ..engines.direct import divergence_bound
 from ..engines.execution import DEFAULT_EXECUTION
 from ..registry import check_controller, get_controller
 from ..scenario import with_overrides
+from .objective import (
+    Objective,
+    check_objective,
+    objective_from_settings,
+    record_signals,
+    run_costs,
+)
 
 __all__ = [
     "DEFAULT_POPULATION",
     "DEFAULT_TRAINING_RUNS",
     "MIN_POPULATION",
-    "Objective",
     "Parameter",
     "TuningResult",
     "evaluate_cases",
@@ -92,7 +83,6 @@ __all__ = [
     "parameter_cases",
     "parameter_values",
     "parameters",
-    "run_costs",
     "tune",
     "tuned_scenario",
 ]
@@ -196,56 +186,6 @@ def parameters(controller) -> tuple[Parameter, ...]:
     )
 
 
-@dataclass(frozen=True)
-class Objective:
-    """Weights of the tuning objective ``J = ITAE + w_effort·U + w_limit·S`` (module docstring).
-
-    Attributes
-    ----------
-    effort_weight : float
-        w_effort [m·s]: ITAE [m·s²] per second of normalised effort U.
-    limit_weight : float
-        w_limit [m·s]: ITAE per second of normalised squared excess S over the limits.
-    """
-
-    effort_weight: float = 1.0
-    limit_weight: float = 10.0
-
-    def __post_init__(self):
-        for name in ("effort_weight", "limit_weight"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"Objective.{name}: must be a finite number >= 0, got {value!r}")
-
-    def text(self) -> str:
-        """The objective in one line, with its weights."""
-        return (
-            f"J = mean over the training set of ITAE(|p_r - p|) + {self.effort_weight:g}·U "
-            f"+ {self.limit_weight:g}·S"
-        )
-
-
-#: Per-run columns of :func:`evaluate_cases` (besides ``status``) and of :func:`run_costs`.
-COST_COLUMNS = (
-    "cost", "itae", "effort", "excess", "penalty",
-    "iae_pos", "maxabs_pos", "rmse_ss_pos", "saturated",
-)  # fmt: skip
-
-_RECORD = ("x", "y", "v_cmd", "w_cmd", "v", "w")
-
-
-def _scales(scenario):
-    """V [m/s], W [rad/s] of the effort terms, and the limits (inf where none)."""
-    ref = make_reference(scenario.reference, scenario.simulation.duration)(scenario.times)
-    rb = scenario.robot
-    v_lim = math.inf if rb.v_max is None else rb.v_max
-    w_lim = math.inf if rb.w_max is None else rb.w_max
-    v_scale = rb.v_max if rb.v_max is not None else float(np.max(np.abs(ref.v)))
-    w_scale = rb.w_max if rb.w_max is not None else float(np.max(np.abs(ref.w)))
-    # A reference that stands still or never turns has a zero peak: fall back to 1 m/s, 1 rad/s.
-    return ref, v_scale if v_scale > 0 else 1.0, w_scale if w_scale > 0 else 1.0, v_lim, w_lim
-
-
 def evaluate_cases(
     scenario,
     controller,
@@ -265,7 +205,7 @@ def evaluate_cases(
         A registered controller.
     cases : mapping of str -> array_like, optional
         Batch cases (:mod:`wmrctl.engines.batch`), gains included.
-    objective : Objective
+    objective : wmrctl.analysis.objective.Objective or ObjectiveV2
     n_runs : int, optional
     execution : wmrctl.engines.execution.Execution, optional
     checks : bool, optional
@@ -278,17 +218,26 @@ def evaluate_cases(
     batch : wmrctl.engines.batch.BatchResult
         The batch (its ``metrics`` hold every column of ``metrics.csv``).
     costs : pandas.DataFrame
-        One row per run: ``status`` and :data:`COST_COLUMNS`: ``cost`` (J of the run), its parts
-        ``itae`` [m·s²], ``effort`` (U) [s], ``excess`` (S) [s], ``penalty`` (divergence cost,
-        0 for a run that did not diverge; a diverged run's other parts are 0), and for reports
-        ``iae_pos`` [m·s], ``maxabs_pos`` [m], ``rmse_ss_pos`` [m] (RMS of ‖p_r − p‖ over the final
-        ``[metrics] steady_fraction``) and ``saturated``, the fraction of samples at which a
-        pre-saturation command exceeded a limit (these four are NaN for a diverged run).
+        One row per run: ``status`` and :data:`~wmrctl.analysis.objective.COST_COLUMNS`:
+        ``cost`` (J of the run), its parts ``itae`` [m·s²], ``effort`` (U) [s], ``excess``
+        (S) [s], ``penalty`` (divergence cost, 0 for a run that did not diverge; a diverged
+        run's other parts are 0), and for reports ``iae_pos`` [m·s], ``maxabs_pos`` [m],
+        ``rmse_ss_pos`` [m] (RMS of ‖p_r − p‖ over the final ``[metrics] steady_fraction``)
+        and ``saturated``, the fraction of samples at which a pre-saturation command exceeded
+        a limit (these four are NaN for a diverged run). For an
+        :class:`~wmrctl.analysis.objective.ObjectiveV2`, also ``heading``, ``own_excess``,
+        ``limit_time`` and ``rate`` (:data:`~wmrctl.analysis.objective.COST_COLUMNS_V2`).
+
+    Raises
+    ------
+    TypeError
+        For an objective that is neither.
     """
     check_controller(controller)
+    record = record_signals(check_objective(objective), controller)
     cases, n = normalise_cases(cases, n_runs)
     batch = run_batch(
-        scenario, controller, cases, record=_RECORD, execution=execution, checks=checks,
+        scenario, controller, cases, record=record, execution=execution, checks=checks,
     )  # fmt: skip
     bounds = None
     diverged = np.isfinite(batch.diverged_at)
@@ -307,90 +256,6 @@ def evaluate_cases(
     )
     table.insert(0, "status", batch.status)
     return batch, table
-
-
-def run_costs(scenario, time, signals, diverged_at, objective=Objective(), *, bounds=None):
-    """Every run's tuning cost and its parts, from its recorded signals: THE cost arithmetic.
-
-    :func:`evaluate_cases` applies it to a batch; ``wmrctl bench`` applies it to the MuJoCo
-    plant's runs (one at a time), so that both are scored by the same formulas.
-
-    Parameters
-    ----------
-    scenario : wmrctl.scenario.Scenario
-        Gives the reference, the ``[robot]`` limits and ``[metrics] steady_fraction``.
-    time : numpy.ndarray, shape (K,)
-        Sample times [s].
-    signals : mapping of str -> numpy.ndarray, shape (K, R)
-        At least ``x, y`` [m], ``v_cmd, v`` [m/s], ``w_cmd, w`` [rad/s] (NaN after a
-        divergence).
-    diverged_at : numpy.ndarray, shape (R,)
-        Divergence time [s] of each run, NaN where it did not diverge.
-    objective : Objective
-    bounds : numpy.ndarray, shape (R,), optional
-        Divergence bound [m] of each diverged run (:func:`wmrctl.engines.direct.divergence_bound`
-        of the run's scenario); default: the bound of ``scenario`` for every run.
-
-    Returns
-    -------
-    pandas.DataFrame
-        One row per run (index ``run``), :data:`COST_COLUMNS` (see :func:`evaluate_cases`).
-    """
-    ref, v_scale, w_scale, v_lim, w_lim = _scales(scenario)
-    t = np.asarray(time, dtype=float)
-    sig = signals
-    tt = t[:, None]
-    T = float(t[-1] - t[0])
-    diverged_at = np.atleast_1d(np.asarray(diverged_at, dtype=float))
-    n = diverged_at.size
-    with np.errstate(invalid="ignore"):
-        err = np.hypot(ref.x[:, None] - sig["x"], ref.y[:, None] - sig["y"])
-        itae = trapezoid(tt * err, t)
-        iae = trapezoid(err, t)
-        effort = trapezoid(
-            ((sig["v"] - ref.v[:, None]) / v_scale) ** 2
-            + ((sig["w"] - ref.w[:, None]) / w_scale) ** 2,
-            t,
-        )
-        over_v = np.maximum(0.0, np.abs(sig["v_cmd"]) - v_lim)
-        over_w = np.maximum(0.0, np.abs(sig["w_cmd"]) - w_lim)
-        excess = trapezoid((over_v / v_scale) ** 2 + (over_w / w_scale) ** 2, t)
-        saturated = np.mean((over_v > 0) | (over_w > 0), axis=0)
-        steady = t >= t[-1] - scenario.metrics.steady_fraction * T
-        rmse_ss = np.sqrt(np.mean(err[steady] ** 2, axis=0))
-        maxabs = np.max(err, axis=0)
-    diverged = np.isfinite(diverged_at)
-    ref_xy = {"x_ref": ref.x, "y_ref": ref.y}
-    if bounds is None:
-        bounds = np.full(n, divergence_bound(scenario, ref_xy) if diverged.any() else 0.0)
-    bounds = np.asarray(bounds, dtype=float)
-    lost = np.where(diverged, 2.0 - (diverged_at - t[0]) / max(T, 1e-12), 0.0)
-    penalty = np.where(diverged, bounds * T**2 / 2.0 * lost, 0.0)
-    parts = {"itae": itae, "effort": effort, "excess": excess}
-    # A diverged run (or, defensively, any non-finite part) costs the penalty alone.
-    bad = diverged | ~np.isfinite(itae + effort + excess)
-    if (bad & ~diverged).any():
-        bound_all = divergence_bound(scenario, ref_xy)
-        penalty = np.where(bad & ~diverged, bound_all * T**2, penalty)
-    parts = {k: np.where(bad, 0.0, v) for k, v in parts.items()}
-    cost = (
-        parts["itae"]
-        + objective.effort_weight * parts["effort"]
-        + objective.limit_weight * parts["excess"]
-        + penalty
-    )
-    return pd.DataFrame(
-        {
-            "cost": cost,
-            **parts,
-            "penalty": penalty,
-            "iae_pos": np.where(bad, np.nan, iae),
-            "maxabs_pos": np.where(bad, np.nan, maxabs),
-            "rmse_ss_pos": np.where(bad, np.nan, rmse_ss),
-            "saturated": np.where(bad, np.nan, saturated),
-        },
-        index=pd.RangeIndex(n, name="run"),
-    )
 
 
 def parameter_values(scenario, controller) -> np.ndarray:
@@ -726,7 +591,7 @@ def header(result) -> str:
         Three ``#`` lines and a line end.
     """
     s = result.settings
-    obj = Objective(s["effort_weight"], s["limit_weight"])
+    obj = objective_from_settings(s)
     names = ", ".join(
         f"{p.name} = {v:.6g}" for p, v in zip(result.parameters, result.best, strict=True)
     )

@@ -11,7 +11,7 @@ For every controller (:func:`run_bench`):
    (:func:`wmrctl.analysis.tuning.tuned_scenario` applied to the family's scenario): the
    family's Monte Carlo cases
    (:func:`wmrctl.analysis.montecarlo.sample_cases`, the same cases for every controller), each
-   run's tuning objective and its parts (:func:`wmrctl.analysis.tuning.run_costs`, the cost
+   run's tuning objective and its parts (:func:`wmrctl.analysis.objective.run_costs`, the cost
    arithmetic of the tuning itself). A diverged run costs its divergence penalty and stays in
    every mean.
 
@@ -36,13 +36,18 @@ import numpy as np
 import pandas as pd
 
 from ..analysis.montecarlo import sample_cases
+from ..analysis.objective import (
+    Objective,
+    check_objective,
+    objective_settings,
+    record_signals,
+    run_costs,
+)
 from ..analysis.tuning import (
     DEFAULT_POPULATION,
-    Objective,
     evaluate_cases,
     parameter_values,
     parameters,
-    run_costs,
     tune,
     tuned_scenario,
 )
@@ -73,6 +78,7 @@ DEFAULT_BUDGET = 400
 DEFAULT_BOOTSTRAP = 1000
 #: Below this many run-samples the local backend runs the bench in-process (as the batch engine).
 _PARALLEL_MIN_RUN_SAMPLES = 2_000_000
+#: Signals a run keeps for its cost under v1 (the memory estimate; v2 keeps a few more).
 _RECORD = ("x", "y", "v_cmd", "w_cmd", "v", "w")
 
 
@@ -163,7 +169,8 @@ def _score_mujoco_case(scenario, controller, cases, i, objective):
     t = loop.time
     ref = binding.reference(t)
     bound = divergence_bound(sc, {"x_ref": ref.x, "y_ref": ref.y})
-    sig = {n: np.asarray(loop.signals[n], dtype=float).copy() for n in _RECORD}
+    names = record_signals(objective, controller)
+    sig = {n: np.asarray(loop.signals[n], dtype=float).copy() for n in names}
     with np.errstate(invalid="ignore"):
         err = np.hypot(ref.x - sig["x"], ref.y - sig["y"])
     beyond = np.flatnonzero(err > bound)
@@ -199,7 +206,10 @@ class BenchSettings:
     bootstrap : int
         Bootstrap resamples.
     effort_weight, limit_weight : float
-        The objective's weights (:class:`wmrctl.analysis.tuning.Objective`).
+        The objective's weights (:class:`wmrctl.analysis.objective.Objective`).
+    objective : dict
+        Empty for v1; for :class:`wmrctl.analysis.objective.ObjectiveV2`, ``objective = "v2"``
+        and its other fields (:func:`wmrctl.analysis.objective.objective_settings`).
     """
 
     budget: int
@@ -209,10 +219,17 @@ class BenchSettings:
     bootstrap: int
     effort_weight: float
     limit_weight: float
+    objective: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        """The settings by name, in the order of the fields (the manifest's ``[bench]`` keys)."""
-        return asdict(self)
+        """The settings by name, in the order of the fields (the manifest's ``[bench]`` keys).
+
+        A v1 objective writes only its two weights (as before v2); v2 adds its other keys.
+        """
+        out = asdict(self)
+        extra = out.pop("objective")
+        out.update({k: v for k, v in extra.items() if k not in out})
+        return out
 
 
 @dataclass
@@ -310,8 +327,8 @@ def run_bench(
         Candidates per generation.
     bootstrap : int
         Bootstrap resamples (:mod:`wmrctl.bench.bootstrap`).
-    objective : Objective, optional
-        Default ``Objective()`` (the tuning's weights).
+    objective : wmrctl.analysis.objective.Objective or ObjectiveV2, optional
+        Default ``Objective()`` (the tuning's weights), both for the tuning and the scoring.
     execution : wmrctl.engines.execution.Execution, optional
         Where the tasks run (default the current executor) and ``progress(run_samples)`` when
         a task finishes (the total is :func:`~wmrctl.bench.procedure.total_run_samples`);
@@ -331,7 +348,7 @@ def run_bench(
         B.bootstrap_bytes(bootstrap, largest, len(controllers), len(suite.families)),
     ))  # fmt: skip
     start = time.perf_counter()
-    objective = Objective() if objective is None else objective
+    objective = Objective() if objective is None else check_objective(objective)
     controllers = tuple(check_controller(c) for c in controllers)
     execution = DEFAULT_EXECUTION if execution is None else execution
     executor, progress = execution.resolve(), execution.progress
@@ -431,6 +448,7 @@ def run_bench(
         bootstrap=int(bootstrap),
         effort_weight=float(objective.effort_weight),
         limit_weight=float(objective.limit_weight),
+        objective={} if type(objective) is Objective else objective_settings(objective),
     )
     scored = tuple(f.name for f in families)
     scores = score(

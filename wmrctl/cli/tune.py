@@ -75,11 +75,12 @@ def cmd_tune(sub):
         controller = common.controller(args, required=True)
         from tqdm import tqdm
 
+        from ..analysis import objective as objectives
         from ..analysis import tuning
         from ..output import staged_folder
         from ..reporting import tuning as tuning_report
 
-        defaults = tuning.Objective()
+        defaults = objectives.Objective()
         population = common.integer(
             "--population",
             args.population if args.population is not None else tuning.DEFAULT_POPULATION,
@@ -100,7 +101,7 @@ def cmd_tune(sub):
             else common.integer("--training-seed", args.training_seed, 0)
         )
         execution = common.execution(args)
-        objective = tuning.Objective(
+        objective = objectives.Objective(
             defaults.effort_weight
             if args.effort_weight is None
             else common.weight("--effort-weight", args.effort_weight),

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from .._version import __version__
-from ..analysis.tuning import Objective
+from ..analysis.objective import objective_from_settings
 from ..bench.bootstrap import LEVEL
 from ..registry import get_controller
 from .text import markdown
@@ -77,7 +77,7 @@ def leaderboard_markdown(result) -> str:
     suite = result.suite
     sc = result.scores
     train = suite.training
-    obj = Objective(s.effort_weight, s.limit_weight)
+    obj = objective_from_settings(s.as_dict())
     n_fam = len(result.families)
     cases = sorted({suite.family(f).runs for f in result.families})
     case_text = "/".join(str(c) for c in cases)

@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.tuning import Objective, TuningResult, header
+from ..analysis.objective import objective_from_settings
+from ..analysis.tuning import TuningResult, header
 from ..scenario import scenario_to_toml
 
 __all__ = ["VIEW_FACTOR", "convergence_figure", "format_tuning", "write_tuning"]
@@ -46,7 +47,7 @@ def format_tuning(result) -> str:
         f"after the initial population), seed {s['seed']}; training set "
         f"{_plural(s['training_runs'], 'case')} "
         f"(seed {s['training_seed']}), {result.base.simulation.duration:g} s each",
-        f"objective: {Objective(s['effort_weight'], s['limit_weight']).text()}",
+        f"objective: {objective_from_settings(s).text()}",
         f"start {result.start_objective:.6g} -> best {result.best_objective:.6g} "
         f"({100 * (1 - result.best_objective / result.start_objective):.1f} % lower)",
         f"{'parameter':<14}{'unit':<7}{'start':>10}{'tuned':>10}   bounds",
