@@ -128,42 +128,49 @@ class ObjectiveV2:
     """Weights of the v2 objective, which charges every controller alike (module docstring).
 
     ``J = ITAE + w_θ·ITAE_θ + w_effort·U + w_limit·(S + S_own) + w_time·L + w_rate·R``. The
-    reference scale of every weight is the ITAE of a good run of the bench's training family (a
-    30 s lap of the lemniscate): about 2 m·s², the ITAE of a constant position error of 4-5 mm.
+    scale the weights are set against: the ITAE of the tuned laws of the bench (its committed
+    ``tuned/*.toml``) on the 30 s training lap, 1-17 m·s² (8 Monte Carlo cases; a constant
+    position error e costs e·T²/2 = 450 s²·e, so 1 cm costs 4.5 m·s²).
 
     Attributes
     ----------
     heading_weight : float
         w_θ [m/rad]: position error per heading error. 0.1 m/rad: a heading error of 0.1 rad
-        (5.7°) costs like 1 cm of position error, about what a heading error of that size
-        makes of position error in 0.2 s at the lemniscate's 0.5 m/s; the heading term ranks
-        laws that track the point with the robot crabbing behind it, without outweighing the
-        position, which is what the task asks for.
+        (5.7°) costs like 1 cm of position error, the position error that heading error makes
+        in 0.2 s at the lemniscate's 0.5 m/s. It ranks laws that reach the point with the
+        robot crabbing behind it without outweighing the position: the heading error a law
+        needs to reject the training family's lateral disturbance (a few hundredths of a rad)
+        costs every tuned law 1.5-3 m·s² (ITAE_θ 15-32 rad·s² measured).
     effort_weight : float
         w_effort [m·s]: per second of normalised effort U. 1 m·s, as v1.
     limit_weight : float
         w_limit [m·s]: per second of normalised squared excess over a limit, the robot's (S)
-        and the law's own (S_own) alike. 10 m·s, as v1's S: asking for the full range again
-        beyond a limit for 0.1 s costs 1 m·s², half a good run's ITAE.
+        and the law's own (S_own) alike. 10 m·s, as v1's S, now paid by every law.
     limit_time_weight : float
-        w_time [m·s²]: per unit fraction L of the samples at a limit. 1 m·s²: a law at a limit
-        half the time pays 0.5 m·s², a quarter of a good run's ITAE; a law that touches its
-        limits only in the initial transient (a few % of the run) pays a few hundredths. It
-        charges a law that sits at its bound even where the bound is low and its excess small.
+        w_time [m·s²]: per unit fraction L of the samples at a limit. 10 m·s²: at a limit a
+        law has lost its authority over that channel; a whole run at a limit costs what a
+        constant error of 2.2 cm costs over the 30 s lap (10 m·s², the order of the tuned laws'
+        ITAE), and the 2-4 % of the run a tuned law spends at a limit in its initial transient
+        (measured) costs 0.2-0.4 m·s², so the tuner weighs a faster transient against it.
     rate_weight : float
-        w_rate [m·s]: per second of normalised squared command rate R. 10 m·s: a command that
-        chatters by 10 % of its range at every sample for 30 s costs 10 · 0.01 · 30 = 3 m·s²
-        (more than a good run's ITAE), one that chatters by 1 % costs 0.03 m·s², and a smooth
-        tracking command (well below 1 % per sample) nearly nothing.
+        w_rate [m·s]: per second of normalised squared command rate R. 1 m·s, as w_effort: R
+        and U are both seconds of a squared normalised command, so a jump across the whole
+        range in one sample costs what a deviation of the whole range held for one sample
+        costs. A command that chatters by 10 % of its range at every sample of the lap pays
+        0.3 m·s², one that jumps between its limits at every sample 120 m·s² (more than any
+        tuned law's ITAE); the tuned laws' commands without noise pay below 0.003 m·s², and
+        under 1 cm of pose noise backstepping pays 0.05, the tuned fuzzy law 71 (measured).
     limit_tolerance : float
-        ε [-] of L: a sent command within ε of the robot's limit is at it. 1e-3.
+        ε [-] of L: a sent command within ε of the robot's limit is at it. 1e-3: the limiter
+        clips exactly to the limit, so ε only absorbs rounding (a command that reaches 99.9 %
+        of the limit has lost its margin anyway).
     """
 
     heading_weight: float = 0.1
     effort_weight: float = 1.0
     limit_weight: float = 10.0
-    limit_time_weight: float = 1.0
-    rate_weight: float = 10.0
+    limit_time_weight: float = 10.0
+    rate_weight: float = 1.0
     limit_tolerance: float = 1e-3
 
     #: The weight fields, in order.
