@@ -11,6 +11,7 @@ import tomllib
 from pathlib import Path
 
 from .._version import __version__
+from ..analysis.objective import ObjectiveV2
 from ..registry import get_controller
 
 __all__ = [
@@ -131,6 +132,12 @@ def compare_manifests(a, b) -> tuple[str, ...]:
                 raise IncomparableError(
                     f"different procedures: {key} = {ba[key]!r} and {bb[key]!r}"
                 )
+        # The v2 objective's keys; a v1 result has none of them (its objective reads "v1").
+        for key in ("objective", *ObjectiveV2.WEIGHTS, "limit_tolerance"):
+            default = "v1" if key == "objective" else None
+            va, vb = ba.get(key, default), bb.get(key, default)
+            if va != vb:
+                raise IncomparableError(f"different procedures: {key} = {va!r} and {vb!r}")
         shared = tuple(c for c in ba["controllers"] if c in bb["controllers"])
         for c in shared:
             va, vb = a["controllers"][c]["version"], b["controllers"][c]["version"]

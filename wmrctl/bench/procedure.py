@@ -132,6 +132,8 @@ def _tune_task(scenario, controller, budget, seed, population, objective):
             scenario, controller, budget, seed, population=population, training_runs=mc.runs,
             training_seed=mc.seed, objective=objective,
         )  # fmt: skip
+    # The header states the objective the tuning used (tune records v1's two weights only).
+    result.settings.update(objective_settings(objective))
     return Tuned(
         controller, result.parameters, result.best, True, result.scenario,
         result.start_objective, result.best_objective, header(result),

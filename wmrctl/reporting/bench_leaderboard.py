@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from .._version import __version__
-from ..analysis.objective import objective_from_settings
+from ..analysis.objective import Objective, objective_from_settings
 from ..bench.bootstrap import LEVEL
 from ..registry import get_controller
 from .text import markdown
@@ -78,6 +78,8 @@ def leaderboard_markdown(result) -> str:
     sc = result.scores
     train = suite.training
     obj = objective_from_settings(s.as_dict())
+    # v1's text is unchanged; v2 states its objective where the score is defined (also untuned).
+    scored_by = "" if type(obj) is Objective else f", {obj.text()}"
     n_fam = len(result.families)
     cases = sorted({suite.family(f).runs for f in result.families})
     case_text = "/".join(str(c) for c in cases)
@@ -104,7 +106,8 @@ def leaderboard_markdown(result) -> str:
         "",
         f"Then it was scored on {n_fam} held-out families of {case_text} cases each (the same "
         "cases for every controller). The score of a family is the mean over its cases of the "
-        "tuning objective J (a diverged run counts with its divergence penalty); *overall* is "
+        f"tuning objective J{scored_by} (a diverged run counts with its divergence penalty); "
+        "*overall* is "
         "the geometric mean over the families of each controller's score divided by the best "
         f"score of that family (1 = best everywhere). Intervals: {100 * LEVEL:g} % percentile "
         f"intervals of a paired bootstrap over the cases of each family ({s.bootstrap} "
