@@ -305,3 +305,18 @@ def test_an_unknown_objective_type_is_an_error(scenario):
         evaluate_cases(scenario, "backstepping", n_runs=1, objective=Mine())
     with pytest.raises(ValueError, match="unknown objective 'v3'"):
         objective_from_settings({"objective": "v3"})
+
+
+def test_tune_minimises_the_v2_objective(scenario):
+    """tune() accepts ObjectiveV2: the objective of its first candidate (the scenario's own gains)
+    is the mean v2 cost of those gains on the training cases, which differs from v1's."""
+    from wmrctl.analysis.montecarlo import sample_cases
+    from wmrctl.analysis.tuning import tune
+
+    r = tune(scenario, "backstepping", budget=5, seed=1, population=5, training_runs=2,
+             training_seed=4, objective=ObjectiveV2())  # fmt: skip
+    train = sample_cases(scenario, runs=2, seed=4)
+    _, v2 = evaluate_cases(scenario, "backstepping", train, ObjectiveV2(), checks=False)
+    _, v1 = evaluate_cases(scenario, "backstepping", train, checks=False)
+    assert r.start_objective == pytest.approx(v2["cost"].mean(), rel=1e-12)
+    assert r.start_objective > v1["cost"].mean()
