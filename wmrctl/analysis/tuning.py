@@ -79,8 +79,10 @@ from ..engines.direct import divergence_bound
 from ..engines.execution import DEFAULT_EXECUTION
 from ..registry import check_controller, get_controller
 from ..scenario import with_overrides
+from .tuning_convergence import Convergence, GenerationLog, auto_population, bound_flags
 
 __all__ = [
+    "Convergence",
     "DEFAULT_POPULATION",
     "DEFAULT_TRAINING_RUNS",
     "MIN_POPULATION",
@@ -88,11 +90,13 @@ __all__ = [
     "Parameter",
     "TuningResult",
     "evaluate_cases",
+    "bound_text",
     "header",
     "parameter_cases",
     "parameter_values",
     "parameters",
     "run_costs",
+    "stop_text",
     "tune",
     "tuned_scenario",
 ]
@@ -163,13 +167,23 @@ def _unit(spec, tunable) -> str:
     return parts[tunable.index] if len(parts) == n else unit
 
 
-def parameters(controller) -> tuple[Parameter, ...]:
+def parameters(controller, *, tunables=None, bounds=None, scenario=None) -> tuple[Parameter, ...]:
     """The tuned parameters of ``controller``: its ``tunables``, resolved from the registry now.
 
     Parameters
     ----------
     controller : str or wmrctl.controllers.Controller
         A registered controller.
+    tunables : sequence of str, optional
+        Search only these of its tunables (by name); the others keep the scenario's values.
+        Default: all of them.
+    bounds : mapping of str -> (float, float), optional
+        ``{name: (lower, upper)}``: other search bounds for these tunables, in their units.
+        Each must satisfy ``lower < upper`` (finite), ``lower > 0`` for a log parameter, and
+        both values must be valid for the key (the schema of its section).
+    scenario : wmrctl.scenario.Scenario, optional
+        The scenario the bounds are checked against (the other keys at its values; an
+        element of an array key among the scenario's other elements); default: the defaults.
 
     Returns
     -------
@@ -179,9 +193,12 @@ def parameters(controller) -> tuple[Parameter, ...]:
     Raises
     ------
     wmrctl.registry.UnknownControllerError
+    ValueError
+        For an unknown or repeated name in ``tunables`` or ``bounds``, a bound for a tunable
+        that is not tuned, or bad bounds (one line naming the tunable).
     """
     spec = get_controller(controller)
-    return tuple(
+    params = tuple(
         Parameter(
             t.name,
             f"{spec.section}.{t.key}",
@@ -194,6 +211,68 @@ def parameters(controller) -> tuple[Parameter, ...]:
         )
         for t in spec.tunables
     )
+    if tunables is None and bounds is None:
+        return params
+    names = [p.name for p in params]
+    known = ", ".join(names)
+    if tunables is not None:
+        if isinstance(tunables, str) or not all(isinstance(n, str) for n in tunables):
+            raise ValueError(f"tunables: must be a sequence of names ({known}), got {tunables!r}")
+        chosen = list(tunables)
+        for n in chosen:
+            if n not in names:
+                raise ValueError(f"tunables: {spec.name} has no tunable {n!r} (it has {known})")
+        if len(set(chosen)) != len(chosen) or not chosen:
+            raise ValueError(f"tunables: must name each tunable at most once, at least one, "
+                             f"got {tunables!r}")  # fmt: skip
+        params = tuple(p for p in params if p.name in chosen)
+    if bounds:
+        params = _with_bounds(spec, params, names, dict(bounds), scenario)
+    return params
+
+
+def _with_bounds(spec, params, names, bounds, scenario):
+    """``params`` with the search bounds of ``bounds`` (validated, see :func:`parameters`)."""
+    import dataclasses
+
+    from ..scenario.schema import ScenarioError
+
+    tuned = {p.name: p for p in params}
+    for name, pair in bounds.items():
+        where = f"bounds[{name!r}]"
+        if name not in tuned:
+            why = "is not tuned (see tunables)" if name in names else "is no tunable"
+            raise ValueError(f"{where}: {spec.name}: {name!r} {why} (tuned: {', '.join(tuned)})")
+        try:
+            lower, upper = (float(x) for x in pair)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"{where}: must be a pair (lower, upper) of numbers, got {pair!r}"
+            ) from None
+        p = tuned[name]
+        if not (math.isfinite(lower) and math.isfinite(upper) and lower < upper):
+            raise ValueError(
+                f"{where}: must be finite with lower < upper, got ({lower!r}, {upper!r})"
+            )
+        if p.log and lower <= 0:
+            raise ValueError(
+                f"{where}: {name} is searched in log10: lower must be > 0, got {lower!r}"
+            )
+        if scenario is None:
+            from ..controllers.scenarios import parse_scenario
+
+            scenario = parse_scenario("")
+        for value in (lower, upper):
+            # The key's own schema decides what is valid (e.g. >= 0), with the other keys as in
+            # the scenario: one simulation-free check per bound.
+            one = dataclasses.replace(p, lower=-math.inf, upper=math.inf)
+            try:
+                tuned_scenario(scenario, spec.name, [value], params=(one,))
+            except ScenarioError as exc:
+                msg = str(exc).split(": ", 1)[-1]
+                raise ValueError(f"{where}: {value!r} is not a valid {p.key}: {msg}") from None
+        tuned[name] = dataclasses.replace(p, lower=lower, upper=upper)
+    return tuple(tuned[p.name] for p in params)
 
 
 @dataclass(frozen=True)
@@ -393,15 +472,16 @@ def run_costs(scenario, time, signals, diverged_at, objective=Objective(), *, bo
     )
 
 
-def parameter_values(scenario, controller) -> np.ndarray:
+def parameter_values(scenario, controller, *, params=None) -> np.ndarray:
     """The scenario's current values of the controller's tuned parameters, in their units.
 
     A key without a value (None: no limit) reads as inf (the start is clipped into the bounds).
+    ``params``: these parameters only (as for :func:`parameter_cases`); default all.
     """
     spec = get_controller(controller)
     config = scenario.controller_config(spec)
     out = []
-    for p in parameters(spec):
+    for p in parameters(spec) if params is None else params:
         value = getattr(config, p.key.split(".", 1)[1])
         if p.index is not None:
             value = value[p.index]
@@ -409,7 +489,7 @@ def parameter_values(scenario, controller) -> np.ndarray:
     return np.array(out)
 
 
-def parameter_cases(controller, values, scenario=None) -> dict:
+def parameter_cases(controller, values, scenario=None, *, params=None) -> dict:
     """Batch cases of parameter sets ``values`` (S, P), one set per run (:func:`parameters` order).
 
     Parameters
@@ -419,6 +499,10 @@ def parameter_cases(controller, values, scenario=None) -> dict:
     scenario : wmrctl.scenario.Scenario, optional
         Gives the elements of an array-valued key that are not tuned (a controller may tune
         some elements of a key only); required then.
+    params : sequence of Parameter, optional
+        The parameters ``values`` are for (e.g. :attr:`TuningResult.parameters` of a tuning
+        with ``tunables``); default: all of the controller's (:func:`parameters`). Keys of
+        the others are not in the cases (they keep the scenario's values).
 
     Raises
     ------
@@ -426,7 +510,7 @@ def parameter_cases(controller, values, scenario=None) -> dict:
         For values of the wrong width, or a partly tuned key without ``scenario``.
     """
     spec = get_controller(controller)
-    params = parameters(spec)
+    params = parameters(spec) if params is None else tuple(params)
     values = np.atleast_2d(np.asarray(values, dtype=float))
     if values.shape[1:] != (len(params),):
         raise ValueError(
@@ -457,9 +541,13 @@ def parameter_cases(controller, values, scenario=None) -> dict:
     return cases
 
 
-def tuned_scenario(scenario, controller, values, name=None):
-    """``scenario`` with the controller's tuned parameters set to ``values`` (validated)."""
-    cases = parameter_cases(check_controller(controller), values, scenario)
+def tuned_scenario(scenario, controller, values, name=None, *, params=None):
+    """``scenario`` with the controller's tuned parameters set to ``values`` (validated).
+
+    ``params``: the parameters ``values`` are for, as for :func:`parameter_cases` (default all
+    of the controller's; pass :attr:`TuningResult.parameters` for a tuning with ``tunables``).
+    """
+    cases = parameter_cases(check_controller(controller), values, scenario, params=params)
     overrides = {
         k: (float(v[0]) if v.ndim == 1 else [float(x) for x in v[0]]) for k, v in cases.items()
     }
@@ -488,7 +576,10 @@ class TuningResult:
     history : pandas.DataFrame
         One row per evaluated candidate (``history.csv``).
     settings : dict
-        budget, population, seed, training_runs, training_seed, objective weights, generations.
+        budget, population, seed, training_runs, training_seed, objective weights, generations
+        (planned after the initial population: the budget's); and, always, ``convergence``
+        (the :class:`Convergence` or None), ``population_rule`` (``"auto"`` or None),
+        ``tunables`` (the names given, or None) and ``bounds`` (the overrides, or None).
     training_cases : dict
         The training set (batch cases).
     status_counts : dict
@@ -496,6 +587,21 @@ class TuningResult:
         than ``ok`` (:mod:`wmrctl.engines.batch_checks`).
     messages : dict
         ``{status: why}`` for them.
+    generations : pandas.DataFrame
+        One row per generation, generation 0 the initial population
+        (:data:`wmrctl.analysis.tuning_convergence.GENERATION_COLUMNS`: ``evaluations`` so far,
+        the population's ``best`` and ``median`` objective, ``spread`` =
+        (median − best)/|best|, the best's relative ``improvement`` over the convergence
+        window, ``param_spread``, ``converged``).
+    converged : bool
+        Whether the :class:`Convergence` rule held before the budget was spent (always False
+        without a rule).
+    stop_reason : str
+        ``"converged"`` or ``"budget"``.
+    at_bound : dict of str -> str
+        ``{name: "lower" | "upper"}`` for each tuned parameter whose best value lies within
+        2 % of its search range (search scale) of a bound
+        (:func:`wmrctl.analysis.tuning_convergence.bound_flags`).
     """
 
     scenario: object
@@ -509,6 +615,19 @@ class TuningResult:
     training_cases: dict = field(default_factory=dict)
     status_counts: dict = field(default_factory=dict)
     messages: dict = field(default_factory=dict)
+    generations: pd.DataFrame = field(default_factory=pd.DataFrame)
+    converged: bool = False
+    stop_reason: str = "budget"
+    at_bound: dict = field(default_factory=dict)
+
+    @property
+    def extended(self) -> bool:
+        """Whether an option of issue 20 was used (convergence, ``"auto"`` population,
+        ``tunables`` or ``bounds``): only then do the header, the printed summary and the
+        written files say more than before (the defaults reproduce the earlier bytes)."""
+        s = self.settings
+        return any(s.get(k) is not None for k in ("convergence", "population_rule", "tunables",
+                                                  "bounds"))  # fmt: skip
 
     @property
     def start_objective(self) -> float:
@@ -535,6 +654,19 @@ def _check_options(controller, budget, population, training_runs):
         raise ValueError(f"training_runs: must be an integer >= 1, got {training_runs!r}")
 
 
+def _population(population, controller, tunables):
+    """The population size: ``population`` itself, or for ``"auto"`` the rule of
+    :func:`wmrctl.analysis.tuning_convergence.auto_population` on the tuned dimension."""
+    if isinstance(population, str):
+        if population != "auto":
+            raise ValueError(f"population: must be 'auto' or an integer >= {MIN_POPULATION}, "
+                             f"got {population!r}")  # fmt: skip
+        if not get_controller(controller).tunables:
+            return MIN_POPULATION  # refused by _check_options with its own message
+        return auto_population(len(parameters(controller, tunables=tunables)))
+    return population
+
+
 def tune(
     scenario,
     controller,
@@ -547,6 +679,9 @@ def tune(
     objective=Objective(),
     execution=None,
     progress=None,
+    convergence=None,
+    tunables=None,
+    bounds=None,
 ):
     """Tune one controller's parameters by differential evolution (see the module docstring).
 
@@ -558,11 +693,13 @@ def tune(
     controller : str
         A registered controller; its ``tunables`` are the search space.
     budget : int
-        Candidate parameter sets to evaluate, at least ``population``.
+        Candidate parameter sets to evaluate, at least ``population``. With ``convergence``,
+        a cap: the search may stop earlier.
     seed : int
         Seed of the initial Latin hypercube and of the optimiser.
-    population : int
-        Candidates per generation (>= 5).
+    population : int or "auto"
+        Candidates per generation (>= 5), or ``"auto"``: ``max(10·D, 20)`` for D tuned
+        parameters (:func:`wmrctl.analysis.tuning_convergence.auto_population`).
     training_runs : int
         Training cases.
     training_seed : int, optional
@@ -574,6 +711,13 @@ def tune(
     progress : callable, optional
         ``progress(run_samples, best)`` after each batch piece: run-samples just simulated (out
         of ``budget × training_runs × n_samples``) and the best objective so far (or None).
+    convergence : Convergence, optional
+        Stop when it holds (:class:`wmrctl.analysis.tuning_convergence.Convergence`: a stalled
+        best and a gathered population); default None: the budget alone ends the search.
+    tunables : sequence of str, optional
+        Search only these of the controller's tunables; the others keep the scenario's values.
+    bounds : mapping of str -> (float, float), optional
+        Other search bounds ``{name: (lower, upper)}`` (validated, see :func:`parameters`).
 
     Returns
     -------
@@ -582,7 +726,8 @@ def tune(
     Raises
     ------
     ValueError
-        For a bad option (budget below the population, a controller without tunables, ...).
+        For a bad option (budget below the population, a controller without tunables, an
+        unknown tunable, bad bounds, ...).
     wmrctl.registry.UnknownControllerError
         For an unknown controller (a ValueError too).
     """
@@ -591,10 +736,14 @@ def tune(
 
     from .montecarlo import sample_cases
 
+    rule = "auto" if isinstance(population, str) and population == "auto" else None
+    population = _population(population, controller, tunables)
     _check_options(controller, budget, population, training_runs)
+    if convergence is not None and not isinstance(convergence, Convergence):
+        raise ValueError(f"convergence: must be a Convergence or None, got {convergence!r}")
     controller = check_controller(controller)
     budget, population, training_runs = int(budget), int(population), int(training_runs)
-    params = parameters(controller)
+    params = parameters(controller, tunables=tunables, bounds=bounds, scenario=scenario)
     dim = len(params)
     if training_seed is None:
         training_seed = scenario.montecarlo.seed
@@ -607,14 +756,15 @@ def tune(
     lhs_seq, de_seq = np.random.SeedSequence(seed).spawn(2)
     unit = qmc.LatinHypercube(d=dim, rng=np.random.default_rng(lhs_seq)).random(population)
     init = lo + unit * (hi - lo)
-    start = np.clip(parameter_values(scenario, controller), [p.lower for p in params],
-                    [p.upper for p in params])  # fmt: skip
+    start = np.clip(parameter_values(scenario, controller, params=params),
+                    [p.lower for p in params], [p.upper for p in params])  # fmt: skip
     init[0] = np.clip([p.to_search(v) for p, v in zip(params, start, strict=True)], lo, hi)
 
     rows: list[dict] = []
     state = {"evaluated": 0, "calls": 0, "best": None}
     execution = DEFAULT_EXECUTION if execution is None else execution
     outer = execution.progress
+    log = GenerationLog(lo, hi, convergence)
 
     def objective_fn(z):
         # z: (dim, S) in search coordinates; one batch of S candidates × m training cases.
@@ -629,7 +779,7 @@ def tune(
         values = np.stack([p.from_search(z[j, :s]) for j, p in enumerate(params)], axis=1)
         if generation == 0:
             values[0] = start  # exactly the scenario's values, not a log10 round trip
-        gains = parameter_cases(controller, values, scenario)
+        gains = parameter_cases(controller, values, scenario, params=params)
         cases = {k: np.repeat(v, m, axis=0) for k, v in gains.items()}
         cases.update({k: np.tile(v, (s,) + (1,) * (v.ndim - 1)) for k, v in train.items()})
 
@@ -665,7 +815,19 @@ def tune(
         state["evaluated"] += s
         report(0)
         energies[:s] = j
+        if generation == 0:
+            # The initial population is all evaluated (budget >= population): generation 0.
+            log.add(state["evaluated"], j, z.T)
         return energies
+
+    def after_generation(intermediate_result):
+        # scipy calls this after each generation's selection (it reads the state only, so
+        # the search is the same with or without it); True stops the search.
+        return log.add(
+            state["evaluated"],
+            intermediate_result.population_energies,
+            intermediate_result.population,
+        )
 
     generations = -(-(budget - population) // population)  # after the initial population
     result = differential_evolution(
@@ -677,11 +839,15 @@ def tune(
         polish=False,
         vectorized=True,
         updating="deferred",
-        # No convergence stop: the budget alone ends the search (equal for every controller).
+        # No convergence test of scipy's: the budget ends the search, or our own rule
+        # (`Convergence`, through the callback) before it.
         tol=0.0,
         atol=-np.inf,
+        callback=after_generation,
     )
-    if state["evaluated"] != budget:  # a guard on the counting above, not a user error
+    converged = bool(log.rows and log.rows[-1]["converged"])
+    expected = log.rows[-1]["evaluations"] if converged else budget
+    if state["evaluated"] != expected:  # a guard on the counting above, not a user error
         raise RuntimeError(f"tuning evaluated {state['evaluated']} candidates, budget {budget}")
     history = pd.DataFrame(rows)
     best_row = int(history["objective"].to_numpy().argmin())
@@ -689,7 +855,8 @@ def tune(
     if result.fun != history["objective"].iloc[best_row]:
         # DE's best is the minimum over the same evaluations: a guard on the bookkeeping.
         raise RuntimeError(f"DE's best {result.fun!r} is not the history's best")
-    tuned = tuned_scenario(scenario, controller, best, name=f"{scenario.name}-{controller}-tuned")
+    tuned = tuned_scenario(scenario, controller, best, name=f"{scenario.name}-{controller}-tuned",
+                           params=params)  # fmt: skip
     # The tuned gains on the training set, with the checks of `wmrctl simulate`: a search may
     # prefer gains whose sampled loop is unstable but stays bounded over the training runs.
     checked = run_batch(tuned, controller, train, execution=execution.with_progress(None))
@@ -702,10 +869,15 @@ def tune(
         "training_seed": int(training_seed),
         "effort_weight": objective.effort_weight,
         "limit_weight": objective.limit_weight,
+        "convergence": convergence,
+        "population_rule": rule,
+        "tunables": None if tunables is None else tuple(tunables),
+        "bounds": None if not bounds else {k: tuple(map(float, v)) for k, v in bounds.items()},
     }
     return TuningResult(
         tuned, scenario, controller, params, start, best, history, settings, train,
-        checked.counts(), checked.messages,
+        checked.counts(), checked.messages, log.table, converged,
+        "converged" if converged else "budget", bound_flags(params, best),
     )  # fmt: skip
 
 
@@ -723,21 +895,88 @@ def header(result) -> str:
     Returns
     -------
     str
-        Three ``#`` lines and a line end.
+        Three ``#`` lines and a line end; for a tuning with an option of issue 20
+        (:attr:`TuningResult.extended`) two more: whether the search converged before the
+        budget cap, and the parameters at a bound (:attr:`TuningResult.at_bound`, a comment:
+        a key would not be a valid scenario key).
     """
     s = result.settings
     obj = Objective(s["effort_weight"], s["limit_weight"])
     names = ", ".join(
         f"{p.name} = {v:.6g}" for p, v in zip(result.parameters, result.best, strict=True)
     )
-    return "\n".join(
-        [
-            f"# Tuned by wmrctl tune --controller {result.controller} --budget {s['budget']} "
-            f"--seed {s['seed']} --population {s['population']} "
-            f"--training-runs {s['training_runs']} --training-seed {s['training_seed']}",
-            f"# from scenario {result.base.name!r}; objective {obj.text()} "
-            "(wmrctl/analysis/tuning.py)",
-            f"# start {result.start_objective:.6g} -> best {result.best_objective:.6g}: {names}",
-            "",
-        ]
+    extended = result.extended
+    population = "auto" if s.get("population_rule") == "auto" else s["population"]
+    options = ""
+    if extended:
+        c = s.get("convergence")
+        if c is not None:
+            options += f" --convergence {c.window},{c.rel_improvement:g},{c.spread:g}"
+        if s.get("tunables") is not None:
+            options += f" --tunables {','.join(s['tunables'])}"
+        for name, (lower, upper) in (s.get("bounds") or {}).items():
+            options += f" --bound {name}={lower:g}:{upper:g}"
+    lines = [
+        f"# Tuned by wmrctl tune --controller {result.controller} --budget {s['budget']} "
+        f"--seed {s['seed']} --population {population} "
+        f"--training-runs {s['training_runs']} --training-seed {s['training_seed']}{options}",
+        f"# from scenario {result.base.name!r}; objective {obj.text()} (wmrctl/analysis/tuning.py)",
+        f"# start {result.start_objective:.6g} -> best {result.best_objective:.6g}: {names}",
+    ]
+    if extended:
+        lines += [f"# {stop_text(result)}", f"# {bound_text(result)}"]
+    return "\n".join([*lines, ""])
+
+
+def stop_text(result) -> str:
+    """One line: whether the search converged before the budget cap, and when.
+
+    Parameters
+    ----------
+    result : TuningResult
+
+    Returns
+    -------
+    str
+    """
+    s = result.settings
+    g = result.generations
+    last = g.iloc[-1] if len(g) else None
+    done = (
+        f"generation {int(last['generation'])}, {int(last['evaluations'])} candidates"
+        if last is not None
+        else "no generation"
     )
+    c = s.get("convergence")
+    if result.converged:
+        return f"converged at {done} (cap {s['budget']}): {c.text()}"
+    if c is None:
+        return f"no convergence rule: stopped at the budget cap {s['budget']} ({done})"
+    spread = f"spread {last['spread']:.3g}" if last is not None else ""
+    return (
+        f"NOT converged: stopped at the budget cap {s['budget']} ({done}, {spread}); "
+        f"rule: {c.text()}"
+    )
+
+
+def bound_text(result) -> str:
+    """One line: the tuned parameters within 2 % of the search range of a bound.
+
+    Parameters
+    ----------
+    result : TuningResult
+
+    Returns
+    -------
+    str
+    """
+    flags = result.at_bound
+    if not flags:
+        return "at a bound (within 2 % of the search range): none"
+    bounds = {p.name: p for p in result.parameters}
+    items = ", ".join(
+        f"{name} at its {side} bound "
+        f"{bounds[name].lower if side == 'lower' else bounds[name].upper:g}"
+        for name, side in flags.items()
+    )
+    return f"at a bound (within 2 % of the search range): {items}"

@@ -7,17 +7,30 @@ The computation is :func:`wmrctl.analysis.tuning.tune`, which returns a
   values with their bounds);
 * :func:`convergence_figure`: the objective of every candidate and the best so far;
 * :func:`write_tuning`: ``tuned.toml`` (the tuned scenario after the comment header of
-  :func:`wmrctl.analysis.tuning.header`), ``history.csv`` and ``convergence.png``.
+  :func:`wmrctl.analysis.tuning.header`), ``history.csv`` and ``convergence.png``; for a
+  tuning with an option of issue 20 (convergence, ``"auto"`` population, ``tunables``,
+  ``bounds``: :attr:`wmrctl.analysis.tuning.TuningResult.extended`) also ``generations.csv``,
+  one row per generation (best, median, spread, ...: ``history.csv`` stays one row per
+  candidate, so that the files of a default tuning are the same bytes as before);
+* :func:`write_seeds`: the tunings of several optimiser seeds, one folder each, and
+  ``seeds.csv`` (the best objective per seed and whether it converged).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..analysis.tuning import Objective, TuningResult, header
+from ..analysis.tuning import Objective, TuningResult, bound_text, header, stop_text
 from ..scenario import scenario_to_toml
 
-__all__ = ["VIEW_FACTOR", "convergence_figure", "format_tuning", "write_tuning"]
+__all__ = [
+    "VIEW_FACTOR",
+    "convergence_figure",
+    "format_tuning",
+    "write_seeds",
+    "write_tuning",
+    "written_files",
+]
 
 _FLOAT_FORMAT = "%.12g"
 
@@ -40,9 +53,20 @@ def format_tuning(result) -> str:
         What ``wmrctl tune`` prints.
     """
     s = result.settings
+    if result.extended:
+        # A convergence rule may stop before the budget: the candidates run and the cap.
+        ran = len(result.generations) - 1 if len(result.generations) else s["generations"]
+        counted = (
+            f"{len(result.history)} candidates of a cap of {s['budget']} "
+            f"({s['population']} per generation, {_plural(ran, 'generation')} "
+        )
+    else:
+        counted = (
+            f"{s['budget']} candidates "
+            f"({s['population']} per generation, {_plural(s['generations'], 'generation')} "
+        )
     lines = [
-        f"tuned {result.controller} on {result.base.name}: {s['budget']} candidates "
-        f"({s['population']} per generation, {_plural(s['generations'], 'generation')} "
+        f"tuned {result.controller} on {result.base.name}: {counted}"
         f"after the initial population), seed {s['seed']}; training set "
         f"{_plural(s['training_runs'], 'case')} "
         f"(seed {s['training_seed']}), {result.base.simulation.duration:g} s each",
@@ -51,11 +75,16 @@ def format_tuning(result) -> str:
         f"({100 * (1 - result.best_objective / result.start_objective):.1f} % lower)",
         f"{'parameter':<14}{'unit':<7}{'start':>10}{'tuned':>10}   bounds",
     ]
+    extended = result.extended
     for p, a, b in zip(result.parameters, result.start, result.best, strict=True):
         scale = "log" if p.log else "lin"
+        flag = result.at_bound.get(p.name) if extended else None
         lines.append(
             f"{p.name:<14}{p.unit:<7}{a:>10.4g}{b:>10.4g}   [{p.lower:g}, {p.upper:g}] {scale}"
+            + (f"  AT {flag.upper()} BOUND" if flag else "")
         )
+    if extended:
+        lines += [stop_text(result), bound_text(result)]
     return "\n".join(lines)
 
 
@@ -173,4 +202,60 @@ def write_tuning(result, folder) -> None:
     text = header(result) + scenario_to_toml(result.scenario)
     (folder / "tuned.toml").write_text(text, encoding="utf-8")
     result.history.to_csv(folder / "history.csv", index=False, float_format=_FLOAT_FORMAT)
+    if result.extended:
+        result.generations.to_csv(
+            folder / "generations.csv", index=False, float_format=_FLOAT_FORMAT
+        )
     plots.save(convergence_figure(result), folder / "convergence.png")
+
+
+def written_files(result) -> tuple[str, ...]:
+    """The names of the files :func:`write_tuning` writes for ``result``."""
+    extra = ("generations.csv",) if result.extended else ()
+    return ("tuned.toml", "history.csv", *extra, "convergence.png")
+
+
+def write_seeds(results, folder) -> None:
+    """Write each tuning of :func:`wmrctl.analysis.tuning_seeds.tune_seeds` into
+    ``folder/seed_<seed>/`` (:func:`write_tuning`) and ``folder/seeds.csv``.
+
+    Parameters
+    ----------
+    results : sequence of wmrctl.analysis.tuning.TuningResult
+        One controller's tunings under several optimiser seeds.
+    folder : str or pathlib.Path
+        An empty folder.
+
+    Notes
+    -----
+    ``seeds.csv`` has one row per seed: ``seed``, ``start``, ``best`` (training objectives),
+    ``converged``, ``stop_reason``, ``generations`` (run, after the initial population),
+    ``evaluations``, ``at_bound`` (``name:side`` items separated by spaces) and the tuned
+    values, one column per parameter.
+    """
+    from pathlib import Path
+
+    import pandas as pd
+
+    folder = Path(folder)
+    rows = []
+    for r in results:
+        seed = int(r.settings["seed"])
+        sub = folder / f"seed_{seed}"
+        sub.mkdir()
+        write_tuning(r, sub)
+        g = r.generations
+        rows.append(
+            {
+                "seed": seed,
+                "start": r.start_objective,
+                "best": r.best_objective,
+                "converged": bool(r.converged),
+                "stop_reason": r.stop_reason,
+                "generations": int(g["generation"].iloc[-1]) if len(g) else 0,
+                "evaluations": len(r.history),
+                "at_bound": " ".join(f"{k}:{v}" for k, v in r.at_bound.items()),
+                **{p.name: float(v) for p, v in zip(r.parameters, r.best, strict=True)},
+            }
+        )
+    pd.DataFrame(rows).to_csv(folder / "seeds.csv", index=False, float_format=_FLOAT_FORMAT)
