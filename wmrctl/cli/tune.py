@@ -120,6 +120,11 @@ def cmd_tune(sub):
             raise common.CommandError(f"--tunables: {str(exc).split(': ', 1)[-1]}") from None
         if args.population == "auto":
             population = auto_population(dim)
+        elif args.population is not None and not args.population.strip().lstrip("-").isdigit():
+            raise common.CommandError(
+                f"--population: expected an integer >= {tuning.MIN_POPULATION} or 'auto', "
+                f"got {args.population!r}"
+            )
         else:
             population = common.integer(
                 "--population",
