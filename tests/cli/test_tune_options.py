@@ -88,3 +88,26 @@ def test_bad_values_are_one_line_and_exit_2(tmp_path, scenario_file, capsys, opt
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and needle in err and "Traceback" not in err
     assert not out.exists()
+
+
+def test_without_the_new_options_the_files_are_those_of_before(tmp_path, scenario_file, capsys):
+    """A plain `wmrctl tune` writes the three files of before (no generations.csv), the
+    history columns of before and the three-line header of before, and prints no convergence
+    or bound line (the new lines appear only with a new option)."""
+    out = tmp_path / "o"
+    assert _tune(scenario_file, out, "--budget", "7", "--population", "5") == 0
+    # (.wmrctl-output: the staged folder's own marker, written by every command)
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "convergence.png", "history.csv", "tuned.toml",
+    ]  # fmt: skip
+    columns = pd.read_csv(out / "history.csv").columns.tolist()
+    assert columns == [
+        "evaluation", "generation", "member", "kx", "ky", "ktheta", "objective", "itae",
+        "effort", "excess", "penalty", "diverged", "best_so_far",
+    ]  # fmt: skip
+    lines = (out / "tuned.toml").read_text().splitlines()
+    assert [line.startswith("# ") for line in lines[:4]] == [True] * 4
+    assert lines[3].startswith("# wmrctl scenario")  # the scenario's own first comment
+    printed = capsys.readouterr().out
+    assert "converged" not in printed and "at a bound" not in printed
+    assert "(tuned.toml, history.csv, convergence.png)" in printed
