@@ -440,3 +440,28 @@ def test_verdict_flips_are_pairs_distinguishable_in_opposite_orders():
     flips = verdict_flips(first, second)
     assert list(zip(flips["a"], flips["b"], strict=True)) == [("x", "y")]
     assert verdict_flips(first, first).empty
+
+
+def test_a_tuning_that_meets_the_convergence_rule_stops_before_its_cap(tmp_path):
+    """With tuning v2's rule in [tuning.convergence] (here a loose one: any stall of two
+    generations with the population within 10x of the best), population "auto" and objective
+    v2, every tuning stops before the cap of 200 and is flagged converged; the leaderboard and
+    tuning.csv say so."""
+    import wmrctl.analysis.tuning as T
+
+    if not hasattr(T, "Convergence"):
+        pytest.skip("needs tuning v2 (Convergence)")
+    text = _text(run='["backstepping"]')
+    text = text.replace('kind = "v1"\neffort_weight = 1.0', 'kind = "v2"\nheading_weight = 0.1')
+    text = text.replace("limit_weight = 10.0\n", "")
+    text = text.replace("population = 5\nbudget = 10", 'population = "auto"\nbudget = 200\n'
+                        "[tuning.convergence]\nwindow = 2\nrel_improvement = 0.5\nspread = 10.0")  # fmt: skip
+    result = run_bench_v2(load_suite(_write(tmp_path, text)), **FAST)
+    for t in ("ideal", "realistic"):
+        assert result.converged(t, "backstepping") == (2, 2)
+        for s in result.seeds:
+            tk = result.tuned[(t, "backstepping", s)]
+            assert tk.evaluations < 200 and tk.stop_reason == "converged"
+    from wmrctl.reporting.bench_leaderboard_v2 import format_leaderboard_v2
+
+    assert "yes (2/2)" in format_leaderboard_v2(result, "realistic")

@@ -255,6 +255,8 @@ def _provenance(result, converged, reason, flags) -> str:
     from ..analysis.tuning import header
 
     lines = header(result)
+    if "# at a bound" in lines:  # tuning v2's header states both already
+        return lines
     lines += f"# converged before the cap: {'yes' if converged else 'no'} ({reason})\n"
     if flags:
         lines += (
