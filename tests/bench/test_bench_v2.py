@@ -454,8 +454,8 @@ def test_a_tuning_that_meets_the_convergence_rule_stops_before_its_cap(tmp_path)
     text = _text(run='["backstepping"]')
     text = text.replace('kind = "v1"\neffort_weight = 1.0', 'kind = "v2"\nheading_weight = 0.1')
     text = text.replace("limit_weight = 10.0\n", "")
-    text = text.replace("population = 5\nbudget = 10", 'population = "auto"\nbudget = 200\n'
-                        "[tuning.convergence]\nwindow = 2\nrel_improvement = 0.5\nspread = 10.0")  # fmt: skip
+    rule = "[tuning.convergence]\nwindow = 2\nrel_improvement = 0.5\nspread = 10.0"
+    text = text.replace("population = 5\nbudget = 10", f'population = "auto"\nbudget = 200\n{rule}')
     result = run_bench_v2(load_suite(_write(tmp_path, text)), **FAST)
     for t in ("ideal", "realistic"):
         assert result.converged(t, "backstepping") == (2, 2)
