@@ -73,9 +73,9 @@ __all__ = [
 #: A tunable within this fraction of its search range (search scale) from a bound is flagged.
 AT_BOUND_FRACTION = 0.02
 #: CPU cost of a MuJoCo run-step in batch-engine run-steps: 0.8-1.0 CPU ms per MuJoCo step
-#: (10 s runs of backstepping and fuzzy at dt = 0.01 s) against 2.5-4 us per batch run-step,
-#: measured on this project's 2-core machine.
-MUJOCO_STEP_COST = 250
+#: (10 s runs of backstepping and fuzzy at dt = 0.01 s) against 5.7 us per run-step of a
+#: tuning (``--estimate``'s rate), measured on this project's 2-core machine.
+MUJOCO_STEP_COST = 160
 
 
 class BenchNeedsError(ValueError):

@@ -156,11 +156,11 @@ def cmd_bench(sub):
     return run
 
 
-#: Batch-engine run-steps per CPU second of one worker, measured on this project's 2-core
-#: machine (process time of 240-run batches of the training family, 20 s at dt = 0.01 s:
-#: fuzzy and LQR 0.24-0.25 M, pure pursuit and integral backstepping 0.31-0.33 M, backstepping
-#: and linear 0.39-0.40 M; weighted by the v2 caps about 0.28 M): ``--estimate``'s basis.
-RUN_STEPS_PER_SECOND = 2.8e5
+#: Run-steps per CPU second of one worker in a v2 tuning, measured on this project's 2-core
+#: machine (tune with population "auto", objective v2 and the convergence rule on the ideal
+#: training family, 3 cases of 15-20 s at dt = 0.01 s: backstepping 0.183 M, fuzzy 0.171 M;
+#: the scoring's larger batches run faster, 0.24-0.40 M): ``--estimate``'s basis.
+RUN_STEPS_PER_SECOND = 1.75e5
 
 
 def _seeds(text):
