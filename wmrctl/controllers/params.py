@@ -1,7 +1,9 @@
 """Block parameters: one flat, prefixed namespace built from a scenario and a controller.
 
 python-control merges every block's ``params`` into one dictionary, so each key is prefixed by
-its owner: ``plant_uncertainty``, ``limiter_v_max``/``limiter_w_max``, and each controller's
+its owner: ``plant_uncertainty``, ``limiter_v_max``/``limiter_w_max``, the actuator's
+``actuator_tau_v``/``actuator_tau_w``/``actuator_rate_v``/``actuator_rate_w`` (with an
+``[actuator]`` only), and each controller's
 gains ``{prefix}_{gain}`` (``fuzzy_kv``, ``bs_kx``, ...; see
 :attr:`wmrctl.controllers.Controller.param_names`). The python-control blocks and the
 direct/batch loop read the same keys, so a parameter means the same thing everywhere; pass an
@@ -19,6 +21,10 @@ from ..registry import get_controller
 PLANT = ("plant_uncertainty",)
 LIMITER = ("limiter_v_max", "limiter_w_max")
 COMMON = PLANT + LIMITER
+#: The actuator's parameters (time constants [s], rate limits [m/s^2, rad/s^2], inf for none):
+#: present only in a loop with an ``[actuator]`` (kind other than "none"), so that the loops
+#: without one have exactly the parameters they had.
+ACTUATOR = ("actuator_tau_v", "actuator_tau_w", "actuator_rate_v", "actuator_rate_w")
 
 
 class UnknownParameterError(ValueError):
@@ -26,13 +32,24 @@ class UnknownParameterError(ValueError):
 
 
 def common_params(scenario) -> dict:
-    """The plant's and the limiter's parameters of a scenario."""
+    """The plant's, the limiter's and (with one) the actuator's parameters of a scenario."""
     rb = scenario.robot
-    return {
+    out = {
         "plant_uncertainty": float(scenario.plant.uncertainty),
         "limiter_v_max": np.inf if rb.v_max is None else float(rb.v_max),
         "limiter_w_max": np.inf if rb.w_max is None else float(rb.w_max),
     }
+    act = getattr(scenario, "actuator", None)
+    if act is not None and act.kind != "none":
+        tau = act.time_constant
+        rate = (np.inf, np.inf) if act.rate_limit is None else act.rate_limit
+        out.update(
+            actuator_tau_v=float(tau[0]),
+            actuator_tau_w=float(tau[1]),
+            actuator_rate_v=float(rate[0]),
+            actuator_rate_w=float(rate[1]),
+        )
+    return out
 
 
 def scenario_params(scenario, controller) -> dict:

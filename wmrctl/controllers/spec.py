@@ -54,6 +54,7 @@ import numpy as np
 
 from ..controller_errors import PluginError, UserCodeError
 from ..core.posture import posture_error
+from ..core.actuator import ACTUATOR_SIGNALS
 from ..core.sensor import SENSOR_SIGNALS
 from .guarded import (
     DOCS,
@@ -740,4 +741,4 @@ def _shifted_reference(reference):
 
 # Signals every loop logs (and the time-series columns derived from them); a controller's own
 # signals may not reuse them.
-_RESERVED = (*COMMON_SIGNALS, *SENSOR_SIGNALS, "time", "err_x", "err_y")
+_RESERVED = (*COMMON_SIGNALS, *SENSOR_SIGNALS, *ACTUATOR_SIGNALS, "time", "err_x", "err_y")

@@ -15,11 +15,14 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..core.actuator import ACTUATOR_SIGNALS
 from ..core.posture import posture_error
 from .guarded import call_law, call_update, make_step
 from .signals import Command
 
-__all__ = ["COMMON_SIGNALS", "StepResult", "control_step", "loop_signals", "saturate"]
+__all__ = [
+    "COMMON_SIGNALS", "StepResult", "control_step", "is_actuated", "loop_signals", "saturate",
+]  # fmt: skip
 
 # Signals every loop logs, in this order; a controller's own signals follow.
 COMMON_SIGNALS = (
@@ -28,9 +31,21 @@ COMMON_SIGNALS = (
 )  # fmt: skip
 
 
-def loop_signals(spec):
-    """Every logged signal of ``spec``'s loop: :data:`COMMON_SIGNALS`, then its own."""
-    return list(COMMON_SIGNALS) + list(spec.signals)
+def loop_signals(spec, actuated=False):
+    """Every logged signal of ``spec``'s loop: :data:`COMMON_SIGNALS`, then its own.
+
+    With ``actuated`` (a loop with an ``[actuator]``), ``v_applied, w_applied`` (the command
+    the plant receives) come between the two; without, the list is what it always was, so that
+    the time series of a loop without an actuator keep their columns.
+    """
+    extra = list(ACTUATOR_SIGNALS) if actuated else []
+    return list(COMMON_SIGNALS) + extra + list(spec.signals)
+
+
+def is_actuated(scenario) -> bool:
+    """True when ``scenario`` has an actuator between the limiter and the plant."""
+    act = getattr(scenario, "actuator", None)
+    return act is not None and act.kind != "none"
 
 
 class StepResult(NamedTuple):

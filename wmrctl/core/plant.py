@@ -167,6 +167,65 @@ def unicycle_step(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
     return out
 
 
+def unicycle_step_varying(t, q, u, dt, uncertainty=0.0, disturbance=None, substeps=4):
+    """Integrate eq. (1) over ``[t, t + dt]`` with a command that varies within the sample.
+
+    The RK4 of :func:`unicycle_step`, given the command at the stage times of
+    :func:`stage_times` instead of one held value (an actuator's output:
+    :mod:`wmrctl.core.actuator`). Since thetȧ = (1 + Δ)·w(t) + d_theta(t) still does not
+    depend on the state, the angular command enters the stage headings exactly as the heading
+    disturbance does (the same constant linear map), and the linear one multiplies each stage's
+    cosine and sine. For a constant ``u`` this is the same RK4 as :func:`unicycle_step` up to
+    rounding.
+
+    Parameters
+    ----------
+    t, q, dt, uncertainty, disturbance, substeps
+        As for :func:`unicycle_step`.
+    u : array_like, shape (2·substeps + 1, ..., 2)
+        Command ``[v, w]`` at the stage times ``t + j·h/2``, j = 0..2·substeps.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 3)
+        Pose at ``t + dt``.
+    """
+    q = np.asarray(q, dtype=float)
+    u = np.asarray(u, dtype=float)
+    h = dt / substeps
+    gain = 1.0 + np.asarray(uncertainty, dtype=float)
+    v_real = gain * u[..., 0]  # (m, ...)
+    w_real = gain * u[..., 1]
+    m = 2 * substeps + 1
+    if disturbance is None:
+        d = np.zeros((m, 3))
+    elif callable(disturbance):
+        d = np.asarray(disturbance(stage_times(t, dt, substeps)), dtype=float)
+    else:
+        d = np.asarray(disturbance, dtype=float)
+    run_shape = np.broadcast_shapes(q.shape[:-1], v_real.shape[1:], d.shape[1:-1])
+    d = d.reshape(d.shape[:1] + (1,) * (len(run_shape) - d.ndim + 2) + d.shape[1:])
+    tau, mix, weights, simpson = _rk4_tables(h, substeps)
+    # The heading rate at the stage times, command and disturbance together.
+    rate = np.broadcast_to(w_real + d[..., 2], (m,) + run_shape).reshape(m, -1)
+    stages = (mix @ rate).reshape(tau.shape + run_shape) + q[..., 2]
+    # The linear command at each RK4 stage: k1 at stage time 2i, k2 and k3 at 2i + 1, k4 at
+    # 2i + 2 of substep i.
+    index = (2 * np.arange(substeps)[:, None] + np.array([0, 1, 1, 2])).reshape(-1)
+    v_stage = np.broadcast_to(v_real, (m,) + run_shape)[index]
+    flat = stages.reshape(tau.size, -1)
+    vflat = v_stage.reshape(tau.size, -1)
+    cos_sum = (weights @ (vflat * np.cos(flat))).reshape(run_shape)
+    sin_sum = (weights @ (vflat * np.sin(flat))).reshape(run_shape)
+    dx = np.broadcast_to(d[..., 0], (m,) + run_shape).reshape(m, -1)
+    dy = np.broadcast_to(d[..., 1], (m,) + run_shape).reshape(m, -1)
+    out = layout.empty(run_shape, 3)
+    out[..., 0] = q[..., 0] + cos_sum + (simpson @ dx).reshape(run_shape)
+    out[..., 1] = q[..., 1] + sin_sum + (simpson @ dy).reshape(run_shape)
+    out[..., 2] = q[..., 2] + (simpson @ rate).reshape(run_shape)
+    return out
+
+
 def unicycle_jacobian(q, u, uncertainty=0.0):
     """Analytic Jacobians ``(A, B) = (∂q̇/∂q, ∂q̇/∂u)`` of eq. (1) (d does not depend on q, u).
 

@@ -13,6 +13,12 @@ With a ``[sensor]`` (:mod:`wmrctl.core.sensor`) the control step is given the me
 q + n_k while the plant moves on q; the logged pose ``x, y, theta`` and posture error
 ``e_x, e_y, e_theta`` (and so the metrics and the divergence test) are the true ones. Without
 one (``kind = "none"``) the loop is exactly the loop without a sensor.
+
+With an ``[actuator]`` (:mod:`wmrctl.core.actuator`; block parameters ``actuator_*``) the
+plant receives the actuator's output, not the command sent: the loop carries the applied
+command as a state (from the reference's ``v_r(0), w_r(0)``), steps it with the plant by
+:func:`wmrctl.core.actuator.actuated_step` and logs it as ``v_applied, w_applied`` (``v, w``
+stay the command sent). Without one the loop is exactly the loop without an actuator.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from ..controllers.binding import bind
 from ..controllers.guarded import call_initial_state
 from ..controllers.step import control_step, loop_signals
 from ..core import layout
+from ..core.actuator import Actuator, actuated_step
 from ..core.disturbance import make_disturbance
 from ..core.plant import stage_times, unicycle_step
 from ..core.posture import posture_error
@@ -128,6 +135,9 @@ def run_loop(
     run_shape = np.broadcast_shapes(q.shape[:-1], *(v.shape for v in p.values()))
     if noise is not None:
         run_shape = np.broadcast_shapes(run_shape, noise.run_shape)
+    actuator = Actuator.from_params(p)
+    if actuator is not None:
+        run_shape = np.broadcast_shapes(run_shape, actuator.run_shape)
     # Channel-major state: each of x, y, theta is a contiguous row of R runs (wmrctl.core.layout).
     q_start = layout.empty(run_shape, 3)
     q_start[...] = q
@@ -137,7 +147,7 @@ def run_loop(
         None if bound is None else np.broadcast_to(np.square(np.asarray(bound, float)), run_shape)
     )
 
-    names = loop_signals(spec)
+    names = loop_signals(spec, actuated=actuator is not None)
     if record is not None:
         unknown = sorted(set(record) - set(names))
         if unknown:
@@ -158,6 +168,10 @@ def run_loop(
     diverged_at = np.full(run_shape, np.nan)
     alive = np.ones(run_shape, dtype=bool)
     all_alive = True
+    if actuator is not None:
+        # The actuator's state, the applied command: the reference's at t = 0 (core.actuator).
+        u_act = layout.empty(run_shape, 2)
+        u_act[..., 0], u_act[..., 1] = ref.v[0], ref.w[0]
     # The disturbance at the RK4 stage times of the first sample; the last stage of a sample is
     # the first of the next, and its first stage is the logged d(t_k).
     d_offsets = stage_times(0.0, dt, substeps)
@@ -182,6 +196,11 @@ def run_loop(
             signals.update(x=q[..., 0], y=q[..., 1], theta=q[..., 2], e_x=e[..., 0], e_y=e[..., 1])
             signals.update(e_theta=e[..., 2], v_cmd=step.v_cmd, w_cmd=step.w_cmd, v=v, w=w)
             signals.update(d_x=d[0, ..., 0], d_y=d[0, ..., 1], d_theta=d[0, ..., 2])
+            u = layout.empty(np.broadcast_shapes(np.shape(v), np.shape(w)), 2)
+            u[..., 0], u[..., 1] = v, w
+            if actuator is not None:
+                now = actuator.now(u_act, u)
+                signals.update(v_applied=now[..., 0], w_applied=now[..., 1])
             for name, arr in out.items():
                 if name in signals:
                     arr[k] = signals[name]
@@ -196,9 +215,12 @@ def run_loop(
                         break  # every row from here on is blanked below
             if last:
                 break
-            u = layout.empty(np.broadcast_shapes(np.shape(v), np.shape(w)), 2)
-            u[..., 0], u[..., 1] = v, w
-            q_next = unicycle_step(t, q, u, dt, p["plant_uncertainty"], d, substeps)
+            if actuator is None:
+                q_next = unicycle_step(t, q, u, dt, p["plant_uncertainty"], d, substeps)
+            else:
+                q_next, u_next = actuated_step(
+                    t, q, u_act, u, dt, actuator, p["plant_uncertainty"], d, substeps
+                )
             # One sum is finite exactly when every term is (or it overflowed: then look closer).
             if not (all_alive and np.isfinite(q_next.sum() + u.sum())):
                 finite = np.isfinite(q_next).all(axis=-1) & np.isfinite(u).all(axis=-1)
@@ -212,11 +234,15 @@ def run_loop(
                     break
             if all_alive:
                 q, z = q_next, step.z_next
+                if actuator is not None:
+                    u_act = u_next
             else:
                 # Frozen runs keep their last finite state so that they cannot poison the batch.
                 keep = alive[..., None]
                 q = np.where(keep, q_next, q)
                 z = np.where(keep, step.z_next, z)
+                if actuator is not None:
+                    u_act = np.where(keep, u_next, u_act)
             if progress is not None and k % 500 == 0:
                 progress(k)
     if progress is not None:

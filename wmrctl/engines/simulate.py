@@ -24,7 +24,7 @@ import pandas as pd
 
 from ..controllers import params as P
 from ..controllers.binding import bind
-from ..controllers.step import loop_signals
+from ..controllers.step import is_actuated, loop_signals
 from ..core.exceptions import DivergedError
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..core.metrics import tracking_metrics
@@ -98,7 +98,8 @@ def _interconnect_signals(binding):
     x0 = initial_state(scenario, spec, loop, binding=binding)
     resp = ct.input_output_response(loop, scenario.times, X0=x0, params=binding.overrides)
     outputs = np.atleast_2d(resp.outputs)
-    return dict(zip(loop_signals(spec), outputs, strict=True))
+    names = loop_signals(spec, actuated=is_actuated(scenario))
+    return dict(zip(names, outputs, strict=True))
 
 
 def _direct_loop(binding):

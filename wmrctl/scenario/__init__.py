@@ -15,6 +15,7 @@ Layout of a file (every section and every key is optional; omitted ones take the
     [<controller>] one section per controller it is given: [fuzzy], [backstepping], ...
     [sensor]       kind = "none" | "noise" (position_rms, heading_rms, seed): the measured pose
     [robot]        v_max, w_max
+    [actuator]     kind = "none" | "first_order" (time_constant, rate_limit): what the plant gets
     [metrics]      band, steady_fraction
     [mujoco]       wheel_radius, track_width, masses, servo, floor_friction, ... (MuJoCo plant)
     [montecarlo]   runs, seed, uncertainty, amplitude_min/max, phase_min/max, pose_offset
@@ -53,6 +54,7 @@ from .schema import (
     section,
 )
 from .sections import (
+    ACTUATOR_KINDS,
     DISTURBANCE_KINDS,
     MAX_COORDINATE,
     MAX_MONTECARLO_RUNS,
@@ -61,6 +63,7 @@ from .sections import (
     PLANT_MODELS,
     REFERENCE_KINDS,
     SENSOR_KINDS,
+    Actuator,
     CircleConfig,
     Disturbance,
     LemniscateConfig,
@@ -68,6 +71,8 @@ from .sections import (
     Metrics,
     MonteCarlo,
     MujocoConfig,
+    FirstOrderActuatorConfig,
+    NoActuatorConfig,
     NoDisturbanceConfig,
     NoiseConfig,
     NoSensorConfig,
@@ -83,6 +88,7 @@ from .sections import (
 )
 
 __all__ = [
+    "ACTUATOR_KINDS",
     "DISTURBANCE_KINDS",
     "MAX_COORDINATE",
     "MAX_MONTECARLO_RUNS",
@@ -92,6 +98,7 @@ __all__ = [
     "REFERENCE_KINDS",
     "SENSOR_KINDS",
     "STATIC_SECTIONS",
+    "Actuator",
     "Check",
     "CircleConfig",
     "ControllerCatalogue",
@@ -102,6 +109,8 @@ __all__ = [
     "Metrics",
     "MonteCarlo",
     "MujocoConfig",
+    "FirstOrderActuatorConfig",
+    "NoActuatorConfig",
     "NoDisturbanceConfig",
     "NoiseConfig",
     "NoSensorConfig",

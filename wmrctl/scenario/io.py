@@ -209,13 +209,28 @@ def _section_to_dict(obj: Any) -> dict[str, Any]:
     }
 
 
+#: Sections newer than the committed results: written only when not at their defaults, so that
+#: the scenario files written beside results stay byte for byte what they were.
+OMITTED_AT_DEFAULT = ("actuator",)
+
+
+def _written(scenario: Scenario) -> list[str]:
+    """The sections :func:`scenario_to_dict` and :func:`scenario_to_toml` write, in order."""
+    out = []
+    for name, spec in scenario.sections.items():
+        if name in OMITTED_AT_DEFAULT and getattr(scenario, name) == spec.cls():
+            continue
+        out.append(name)
+    return out
+
+
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """Nested dict of a scenario, as :func:`scenario_from_dict` takes it (None values left out).
 
     Tuples stay tuples; the dict is a fresh copy that the caller may modify.
     """
     out: dict[str, Any] = {"name": scenario.name}
-    for name in scenario.sections:
+    for name in _written(scenario):
         out[name] = _section_to_dict(getattr(scenario, name))
     return out
 
@@ -264,7 +279,9 @@ def scenario_to_toml(scenario: Scenario, header: str = AS_RUN_HEADER) -> str:
         header,
         f"name = {_toml_value(scenario.name)}  # scenario name",
     ]
-    for name, spec in scenario.sections.items():
+    sections = scenario.sections
+    for name in _written(scenario):
+        spec = sections[name]
         obj = getattr(scenario, name)
         lines += ["", f"# {_first_line(type(obj))}", f"[{name}]"]
         for f in dataclasses.fields(obj):

@@ -12,14 +12,17 @@ import numpy as np
 from .schema import ScenarioError, _got, section
 from .sections import (
     _SAMPLE_TOLERANCE,
+    ACTUATOR_KINDS,
     DISTURBANCE_KINDS,
     REFERENCE_KINDS,
     SENSOR_KINDS,
     Disturbance,
+    Actuator,
     LemniscateConfig,
     Metrics,
     MonteCarlo,
     MujocoConfig,
+    NoActuatorConfig,
     NoDisturbanceConfig,
     NoSensorConfig,
     Plant,
@@ -48,9 +51,12 @@ class Scenario:
     ----------
     name : str
         Free text on one line (terminal lines, table cells, headings).
-    simulation, reference, plant, disturbance, sensor, robot, metrics, mujoco, montecarlo : Section
+    simulation, reference, plant, disturbance, sensor, robot, actuator, metrics, mujoco : Section
         The ``[simulation]``, ``[reference]``, ... sections (docs/scenarios.md; the reference,
-        disturbance and sensor sections by their ``kind``); each defaults to its defaults.
+        disturbance, sensor and actuator sections by their ``kind``); each defaults to its
+        defaults.
+    montecarlo : Section
+        The ``[montecarlo]`` section.
     gains : mapping of str -> Section, optional
         One section per controller of ``controllers``, keyed by its section name.
     controllers : ControllerCatalogue, optional
@@ -68,6 +74,7 @@ class Scenario:
     )
     sensor: Sensor = section(NoSensorConfig, kinds=SENSOR_KINDS, default_kind="none")
     robot: Robot = section(Robot)
+    actuator: Actuator = section(NoActuatorConfig, kinds=ACTUATOR_KINDS, default_kind="none")
     metrics: Metrics = section(Metrics)
     mujoco: MujocoConfig = section(MujocoConfig)
     montecarlo: MonteCarlo = section(MonteCarlo)

@@ -7,9 +7,9 @@ The controllers' sections (their gains) are defined by the controllers themselve
 
 Extending
 ---------
-* A new reference, disturbance or sensor kind: write a dataclass whose first field is ``kind``
-  (a ``Literal``), and add it to :data:`REFERENCE_KINDS`, :data:`DISTURBANCE_KINDS` or
-  :data:`SENSOR_KINDS`.
+* A new reference, disturbance, sensor or actuator kind: write a dataclass whose first field is
+  ``kind`` (a ``Literal``), and add it to :data:`REFERENCE_KINDS`, :data:`DISTURBANCE_KINDS`,
+  :data:`SENSOR_KINDS` or :data:`ACTUATOR_KINDS`.
 * A new plant model: append its name to :data:`PLANT_MODELS`.
 """
 
@@ -273,6 +273,46 @@ Sensor = NoSensorConfig | PoseNoiseConfig
 
 #: Pose sensor kinds: ``kind`` string -> class.
 SENSOR_KINDS: dict[str, type] = _kind_table(NoSensorConfig, PoseNoiseConfig)
+
+
+# Actuator: what the plant receives of the command sent (after the [robot] limits).
+
+
+@dataclass(frozen=True)
+class NoActuatorConfig(Section):
+    """Ideal actuators: the plant receives the command sent, held over the sample."""
+
+    kind: Literal["none"] = key("none", "", "actuator kind")
+
+
+@dataclass(frozen=True)
+class FirstOrderActuatorConfig(Section):
+    """First-order lag with an optional rate limit per channel, between limiter and plant.
+
+    du_a/dt = clip((u_sent - u_a) / tau, -a, a) per channel (v, w), the sent command held over
+    the sample; u_a(0) = (v_r(0), w_r(0)) of the reference (wmrctl.core.actuator).
+    """
+
+    kind: Literal["first_order"] = key("first_order", "", "actuator kind")
+    time_constant: Pair = key(
+        (0.05, 0.05),
+        "s",
+        "lag time constants [tau_v, tau_w] (0: no lag on that channel)",
+        ge(0),
+        Check("<= 1e6", lambda v: v <= 1e6),
+    )
+    rate_limit: Pair | None = key(
+        None,
+        "m/s^2, rad/s^2",
+        "rate limits [a_v, a_w] of the applied command (omitted: none)",
+        gt(0),
+    )
+
+
+Actuator = NoActuatorConfig | FirstOrderActuatorConfig
+
+#: Actuator kinds: ``kind`` string -> class.
+ACTUATOR_KINDS: dict[str, type] = _kind_table(NoActuatorConfig, FirstOrderActuatorConfig)
 
 
 @dataclass(frozen=True)

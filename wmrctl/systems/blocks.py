@@ -22,6 +22,7 @@ from ..controllers import params as P
 from ..controllers.guarded import call_law, call_update, make_step, read_only_gains
 from ..controllers.signals import Command
 from ..controllers.step import saturate
+from ..core.actuator import ACTUATOR_SIGNALS, Actuator, actuated_step
 from ..core.cache import LastValue
 from ..core.disturbance import SIGNALS as DISTURBANCE_SIGNALS
 from ..core.exceptions import DivergedError
@@ -91,8 +92,13 @@ def disturbance_block(source, dt, name="disturbance"):
     )
 
 
-def plant_block(params, disturbance, dt, substeps=4, name="plant"):
+def plant_block(params, disturbance, dt, substeps=4, name="plant", actuated=False):
     """Sampled unicycle of eq. (1): inputs ``v, w`` (held), states and outputs ``x, y, theta``.
+
+    With ``actuated`` (a loop with an :func:`actuator_block`) the inputs are
+    ``v_applied, w_applied`` (the actuator's output at the sample) and ``v, w`` (the command
+    sent, held), and the update is :func:`wmrctl.core.actuator.actuated_step`: the applied
+    command varies within the sample as the actuator makes it (parameters ``actuator_*``).
 
     Parameters
     ----------
@@ -110,16 +116,61 @@ def plant_block(params, disturbance, dt, substeps=4, name="plant"):
         q = unicycle_step(t, x, u, dt, p["plant_uncertainty"], disturbance, substeps)
         return _finite_or_raise(t + dt, q, "robot pose")
 
+    def actuated_update(t, x, u, p):
+        act = Actuator.from_params(p)
+        q, _ = actuated_step(
+            t, x, u[0:2], u[2:4], dt, act, p["plant_uncertainty"], disturbance, substeps
+        )
+        return _finite_or_raise(t + dt, q, "robot pose")
+
     def out(t, x, u, p):
         return x
 
     return ct.nlsys(
-        update,
+        actuated_update if actuated else update,
         out,
-        inputs=["v", "w"],
+        inputs=[*ACTUATOR_SIGNALS, "v", "w"] if actuated else ["v", "w"],
         outputs=["x", "y", "theta"],
         states=["x", "y", "theta"],
-        params=P.pick(params, P.PLANT),
+        params=P.pick(params, P.PLANT + (P.ACTUATOR if actuated else ())),
+        dt=dt,
+        name=name,
+    )
+
+
+def actuator_block(params, dt, substeps=4, name="actuator"):
+    """Actuator between limiter and plant (:mod:`wmrctl.core.actuator`): inputs ``v, w`` (the
+    command sent, held); states and outputs ``v_applied, w_applied``.
+
+    The state is the applied command at the sample time; the output is the applied command
+    just after it (the state on a channel with a lag or a rate limit, the sent command on a
+    pass-through channel); the update is its value at the end of the sample, the last RK4 stage
+    value the plant's update computes from the same numbers (:meth:`Actuator.stages`).
+
+    Parameters
+    ----------
+    params : dict
+        Block parameters; this block reads ``actuator_tau_v, actuator_tau_w`` [s] and
+        ``actuator_rate_v, actuator_rate_w`` [m/s^2, rad/s^2] (inf: no rate limit).
+    dt : float
+        Sample time [s].
+    substeps : int
+        The plant's RK4 substeps (the stage times the actuator is evaluated at).
+    """
+
+    def update(t, x, u, p):
+        return Actuator.from_params(p).stages(x, u, dt, substeps)[-1]
+
+    def out(t, x, u, p):
+        return Actuator.from_params(p).now(x, u)
+
+    return ct.nlsys(
+        update,
+        LastValue(out, P.ACTUATOR),
+        inputs=["v", "w"],
+        outputs=list(ACTUATOR_SIGNALS),
+        states=list(ACTUATOR_SIGNALS),
+        params=P.pick(params, P.ACTUATOR),
         dt=dt,
         name=name,
     )

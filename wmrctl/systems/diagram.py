@@ -22,6 +22,18 @@ The plant's outputs are renamed ``x_true, y_true, theta_true``; the sensor block
 measured pose under the names the blocks of Fig. 3 read (``x, y, theta``), so no controller block
 changes; the loop's outputs ``x, y, theta, e_x, e_y, e_theta`` are taken from the true signals.
 Without a sensor the diagram is exactly the one above.
+
+With an actuator (``[actuator] kind = "first_order"``) one block more sits between the limiter
+and the plant::
+
+    limiter ─v,w─► actuator (lag, rate limit) ─v_applied,w_applied─► plant
+        └───────────── v, w (held over the sample) ────────────────►┘
+
+The plant reads the actuator's output at the sample and the held command sent, and integrates
+the applied command's course within the sample (:func:`wmrctl.core.actuator.actuated_step`,
+the same function as the direct loop's); ``v, w`` stay the command sent and the loop logs
+``v_applied, w_applied`` as well. The actuator's initial state is the reference's
+``v_r(0), w_r(0)``. Without an actuator the diagram is exactly the one above.
 """
 
 from __future__ import annotations
@@ -31,7 +43,7 @@ import numpy as np
 
 from ..controllers.binding import bind
 from ..controllers.guarded import call_initial_state
-from ..controllers.step import loop_signals
+from ..controllers.step import is_actuated, loop_signals
 from ..core.disturbance import make_disturbance
 from ..core.sensor import SENSOR_SIGNALS, make_sensor
 from ..registry import PluginError, check_controller
@@ -84,16 +96,19 @@ def loop_blocks(scenario, controller, params=None, *, binding=None):
     base = dict(b.params)
     source = make_disturbance(scenario.disturbance)
     q0 = np.asarray(sim.initial_pose, dtype=float)
+    actuated = is_actuated(scenario)
     if scenario.plant.model == "mujoco":
         # The MuJoCo robot (optional extra): its state is MuJoCo's physics state, and the
         # controller's first measured pose is the one the plant reports.
         from .mujoco_plant import MujocoPlant
 
         mujoco = MujocoPlant(scenario)
-        plant, plant_x0 = mujoco.block(base, source), mujoco.initial_state(q0)
+        plant = mujoco.block(base, source, actuated=actuated)
+        plant_x0 = mujoco.initial_state(q0)
         q0 = mujoco.output(plant_x0)
     else:
-        plant, plant_x0 = blocks.plant_block(base, source, dt, sim.substeps), q0
+        plant = blocks.plant_block(base, source, dt, sim.substeps, actuated=actuated)
+        plant_x0 = q0
     # Causal order (sources first) lets python-control's fixed-point pass settle quickly.
     sys_list = [
         blocks.reference_block(reference, dt, times=scenario.times),
@@ -120,6 +135,12 @@ def loop_blocks(scenario, controller, params=None, *, binding=None):
             initial[b.name] = np.array([z0[index[n]] for n in names])
     sys_list += ctrl_blocks
     sys_list.append(blocks.limiter_block(base, dt))
+    if actuated:
+        sys_list.append(blocks.actuator_block(base, dt, sim.substeps))
+        # The applied command at t = 0: the reference's (wmrctl.core.actuator), evaluated on
+        # the grid as the direct loop evaluates it.
+        ref = reference(scenario.times)
+        initial["actuator"] = np.array([ref.v[0], ref.w[0]], dtype=float)
     return sys_list, initial
 
 
@@ -151,7 +172,7 @@ def closed_loop(scenario, controller="fuzzy", *, binding=None):
     b = bind(scenario, controller) if binding is None else binding
     spec = b.spec
     sys_list, _ = loop_blocks(scenario, spec, binding=b)
-    outputs = loop_signals(spec)
+    outputs = loop_signals(spec, actuated=is_actuated(scenario))
     # With a sensor, the logged pose and posture error are the true ones (module docstring).
     true = dict(zip(("x", "y", "theta", "e_x", "e_y", "e_theta"), SENSOR_SIGNALS, strict=True))
     sensed = any(b.name == "sensor" for b in sys_list)
