@@ -53,8 +53,8 @@ from typing import Any
 import numpy as np
 
 from ..controller_errors import PluginError, UserCodeError
-from ..core.posture import posture_error
 from ..core.actuator import ACTUATOR_SIGNALS
+from ..core.posture import posture_error
 from ..core.sensor import SENSOR_SIGNALS
 from .guarded import (
     DOCS,

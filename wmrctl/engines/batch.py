@@ -19,7 +19,10 @@ the key and the run).
 
 The keys that may vary per run are :func:`batch_keys`: the initial pose, the uncertainty Δ, the
 disturbance's amplitude, frequency and phase, the pose sensor's noise RMS and seed (each run
-its own noise stream: :mod:`wmrctl.core.sensor`), the actuator limits and every registered
+its own noise stream: :mod:`wmrctl.core.sensor`), the actuator limits (``robot.v_max``,
+``robot.w_max``), the actuator's time constants and rate limits (``actuator.time_constant``,
+``actuator.rate_limit``, pairs ``[v, w]`` per run: :mod:`wmrctl.core.actuator`; the base
+scenario's ``[actuator]`` must then be ``kind = "first_order"``) and every registered
 controller's gains (``section.key``). Structural keys (dt, duration, the reference, a
 controller's ``per_run=False`` settings such as σ of the FLCs or the eq. (9) mode) are the
 same for every run of a batch: vary them with one batch each.
@@ -64,7 +67,7 @@ import pandas as pd
 
 from ..controllers.binding import bind
 from ..controllers.params import scenario_params
-from ..controllers.step import loop_signals
+from ..controllers.step import is_actuated, loop_signals
 from ..core.disturbance import make_disturbance
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..core.metrics import tracking_metrics
@@ -103,6 +106,8 @@ COMMON_BATCH_KEYS = (
     "sensor.seed",
     "robot.v_max",
     "robot.w_max",
+    "actuator.time_constant",
+    "actuator.rate_limit",
 )
 
 _COMMON_COMPONENTS = {
@@ -110,6 +115,8 @@ _COMMON_COMPONENTS = {
     "disturbance.amplitude": ("x", "y", "theta"),
     "disturbance.frequency": ("x", "y", "theta"),
     "disturbance.phase": ("x", "y", "theta"),
+    "actuator.time_constant": ("v", "w"),
+    "actuator.rate_limit": ("v", "w"),
 }
 
 
@@ -461,7 +468,9 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         initial_pose=inputs.initial_pose,
         disturbance=source,
         progress=report,
-        record=tuple(_METRIC_SIGNALS) + tuple(record) + (batch_checks.SIGNALS if checks else ()),
+        record=tuple(_METRIC_SIGNALS)
+        + tuple(record)
+        + (batch_checks.check_signals(is_actuated(scenario)) if checks else ()),
         bound=inputs.bound,
         sensor=noise,
     )
@@ -490,10 +499,10 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
     return out
 
 
-def _check_record(controller, record):
+def _check_record(controller, record, actuated=False):
     if record is None:
         return ()
-    names = loop_signals(get_controller(controller))
+    names = loop_signals(get_controller(controller), actuated=actuated)
     record = tuple(names) if record == "all" else tuple(record)
     unknown = sorted(set(record) - set(names))
     if unknown:
@@ -559,7 +568,7 @@ def run_batches(
             section="plant",
             key="model",
         )
-    records = {c: _check_record(c, record) for c in controllers}
+    records = {c: _check_record(c, record, is_actuated(scenario)) for c in controllers}
     cases, n = normalise_cases(cases, n_runs)
     execution = DEFAULT_EXECUTION if execution is None else execution
     chunk_size = max(1, int(execution.chunk_size))

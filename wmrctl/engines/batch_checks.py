@@ -40,6 +40,7 @@ import numpy as np
 import pandas as pd
 
 from ..controllers import params as P
+from ..core.actuator import ACTUATOR_SIGNALS, Actuator
 from ..core.disturbance import make_disturbance
 from ..registry import controllers as registered
 from ..registry import get_controller
@@ -59,6 +60,15 @@ NOMINAL_FREE_SECTIONS = ("disturbance", "sensor")
 
 #: Signals a chunk logs for the integration check (besides the metrics' x, y, v, w).
 SIGNALS = ("theta",)
+
+#: And with an actuator: the applied command (:func:`check_signals`).
+ACTUATED_SIGNALS = SIGNALS + ACTUATOR_SIGNALS
+
+
+def check_signals(actuated):
+    """The signals a chunk logs for the integration check, with or without an actuator."""
+    return ACTUATED_SIGNALS if actuated else SIGNALS
+
 
 #: Estimated cost of one stability task in run-samples (about 0.2 s, for the local backend's
 #: choice between in-process and a pool).
@@ -133,9 +143,14 @@ def chunk_integration(scenario, controller, inputs, signals, time, diverged_at):
     base = P.common_params(scenario)["plant_uncertainty"]
     delta = np.broadcast_to(inputs.params.get("plant_uncertainty", base), (n,))
     dist = SimpleNamespace(**inputs.disturbance)
+    base_params = P.common_params(scenario)
+    act_params = {k: inputs.params.get(k, base_params.get(k)) for k in P.ACTUATOR}
+    actuator = None if act_params["actuator_tau_v"] is None else Actuator.from_params(act_params)
+    applied = None if actuator is None else (signals["v_applied"], signals["w_applied"])
     bound = integration_bound(
-        signals["v"], signals["w"], sim.dt, sim.substeps, delta, disturbance_rates(dist)
-    )
+        signals["v"], signals["w"], sim.dt, sim.substeps, delta, disturbance_rates(dist),
+        actuator, applied,
+    )  # fmt: skip
     bound = np.broadcast_to(bound, (n,))
     diverged = np.isfinite(diverged_at)
     error = np.where(diverged, np.nan, bound)
@@ -147,9 +162,16 @@ def chunk_integration(scenario, controller, inputs, signals, time, diverged_at):
         )
         pose = np.stack([signals[c][:, i] for c in ("x", "y", "theta")], axis=1)
         u = np.stack([signals["v"][:, i], signals["w"][:, i]], axis=1)
+        own, own_applied = None, None
+        if actuator is not None:
+            own = Actuator(
+                np.broadcast_to(actuator.time_constant, (n, 2))[i],
+                np.broadcast_to(actuator.rate_limit, (n, 2))[i],
+            )
+            own_applied = np.stack([a[:, i] for a in applied], axis=1)
         error[i], at[i] = plant_step_error(
             time, pose, u, sim.dt, float(delta[i]), source, start,
-            stop_above=INTEGRATION_TOLERANCE,
+            stop_above=INTEGRATION_TOLERANCE, actuator=own, applied=own_applied,
         )  # fmt: skip
     return error, at
 

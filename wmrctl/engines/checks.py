@@ -14,7 +14,8 @@
   :mod:`wmrctl.systems.stability`), for any registered controller.
 * :func:`integration_error` (after the run): the plant's RK4 step over the samples where it is
   hardest (largest |w|, |v|) is compared with ``scipy.integrate.solve_ivp`` (DOP853, rtol 1e-10)
-  from the same pose with the same held command and disturbance. A per-sample error above
+  from the same pose with the same held command and disturbance (with an ``[actuator]``, the
+  applied command's exact course over the sample). A per-sample error above
   :data:`INTEGRATION_TOLERANCE` gives ``status = "inaccurate"`` (raise ``substeps`` or lower dt).
 
 A diverged run keeps ``status = "diverged"``; its message gets the stability verdict appended
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..controllers import params as P
+from ..core.actuator import ACTUATOR_SIGNALS, Actuator
 from ..core.disturbance import make_disturbance
 from ..core.plant import unicycle_rhs
 from ..core.trajectory import SIGNALS as REFERENCE_SIGNALS
@@ -183,7 +185,8 @@ def integration_error(scenario, timeseries, params=None, n=INTEGRATION_SAMPLES):
         t_k [s] of that sample (NaN if none).
     """
     p = P.common_params(scenario)
-    p.update({k: v for k, v in (params or {}).items() if k in P.COMMON})
+    p.update({k: v for k, v in (params or {}).items() if k in P.COMMON + P.ACTUATOR})
+    actuator = Actuator.from_params(p)
     return plant_step_error(
         timeseries["time"].to_numpy(),
         timeseries[["x", "y", "theta"]].to_numpy(),
@@ -193,11 +196,13 @@ def integration_error(scenario, timeseries, params=None, n=INTEGRATION_SAMPLES):
         make_disturbance(scenario.disturbance),
         getattr(scenario.disturbance, "start_time", None),
         n,
+        actuator=actuator,
+        applied=None if actuator is None else timeseries[list(ACTUATOR_SIGNALS)].to_numpy(),
     )
 
 
 def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRATION_SAMPLES,
-                     stop_above=np.inf):  # fmt: skip
+                     stop_above=np.inf, actuator=None, applied=None):  # fmt: skip
     """:func:`integration_error` of one run given as arrays (the batch engine's per-run check).
 
     Parameters
@@ -221,6 +226,12 @@ def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRAT
     stop_above : float
         Return at the first checked sample whose error exceeds this (the verdict is then
         known; the batch engine passes the tolerance). Default: check every sample.
+    actuator : wmrctl.core.actuator.Actuator, optional
+        The run's actuator (one run's parameters): the reference integration then drives
+        eq. (1) with the applied command's exact course over the sample,
+        ``actuator.at(applied[k], u[k], time - t[k])``, not with ``u[k]`` held.
+    applied : numpy.ndarray, shape (N + 1, 2), optional
+        The logged applied commands ``v_applied, w_applied`` (with ``actuator``).
 
     Returns
     -------
@@ -231,7 +242,10 @@ def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRAT
 
     gain = float(uncertainty)
     worst, at = 0.0, float("nan")
-    for k in hard_samples(u[:, 0], u[:, 1], pose, n):
+    checked = hard_samples(u[:, 0], u[:, 1], pose, n)
+    if actuator is not None:
+        checked = np.union1d(checked, kink_samples(actuator, applied, u, pose, dt, n))
+    for k in checked:
         if start is not None and t[k] < start < t[k] + dt:
             continue
 
@@ -243,7 +257,9 @@ def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRAT
             calls[0] += 1
             if calls[0] > MAX_RHS_CALLS:
                 raise _BudgetExhausted
-            return unicycle_rhs(q, u[k], gain, source(time))
+            if actuator is None:
+                return unicycle_rhs(q, u[k], gain, source(time))
+            return unicycle_rhs(q, actuator.at(applied[k], u[k], time - t[k]), gain, source(time))
 
         try:
             sol = solve_ivp(
@@ -259,6 +275,28 @@ def plant_step_error(t, pose, u, dt, uncertainty, source, start=None, n=INTEGRAT
         if worst > stop_above:
             break
     return worst, at
+
+
+def kink_samples(actuator, applied, u, pose, dt, n=INTEGRATION_SAMPLES):
+    """Indices k < N of samples in which a rate limit lets go of the applied command.
+
+    There the applied command's slope jumps (from the rate limit to the lag's), and RK4,
+    exact for smooth inputs to h^4, is only second order: these are the samples where an
+    actuated step is hardest. About ``n // 3`` of them, spread over the run.
+    """
+    rate = np.asarray(actuator.rate_limit, dtype=float)
+    if np.all(np.isinf(rate)) or applied is None:
+        return np.zeros(0, dtype=int)
+    tau = np.asarray(actuator.time_constant, dtype=float)
+    with np.errstate(invalid="ignore"):
+        e = np.abs(np.asarray(u, float)[:-1] - np.asarray(applied, float)[:-1])
+        t1 = np.maximum(e - np.where(tau > 0, rate * tau, 0.0), 0.0) / rate
+        ok = np.isfinite(pose[:-1]).all(1) & np.isfinite(pose[1:]).all(1)
+        kinks = np.flatnonzero(((t1 > 0) & (t1 < dt)).any(axis=1) & ok)
+    if kinks.size == 0:
+        return kinks
+    third = max(1, n // 3)
+    return kinks[np.unique(np.linspace(0, kinks.size - 1, third).round().astype(int))]
 
 
 def disturbance_rates(config):
@@ -296,7 +334,8 @@ def disturbance_rates(config):
     return a.sum(axis=-1), a[..., 2], omega
 
 
-def integration_bound(v, w, dt, substeps, uncertainty=0.0, disturbance=(0.0, 0.0, 0.0)):
+def integration_bound(v, w, dt, substeps, uncertainty=0.0, disturbance=(0.0, 0.0, 0.0),
+                      actuator=None, applied=None):  # fmt: skip
     """An upper bound of the per-sample plant integration error, from the run's peak rates.
 
     RK4 with h = dt / substeps makes a local error of order h^5 times the fifth-order
@@ -318,6 +357,16 @@ def integration_bound(v, w, dt, substeps, uncertainty=0.0, disturbance=(0.0, 0.0
         Δ per run.
     disturbance : tuple
         ``(speed, turn, omega)`` of :func:`disturbance_rates`.
+    actuator : wmrctl.core.actuator.Actuator, optional
+        The runs' actuator (parameters of shape (..., 2)). The applied command lies between
+        its value at the sample and the command sent, so the peaks are taken over both; a lag
+        ``tau`` adds ``1/tau`` to the rate bound (the n-th derivative of ``e·exp(-t/tau)`` is
+        ``e/tau^n``) and a factor 2 (the product of two varying factors); a rate limit ``a``
+        adds the error of RK4 across the sample where the limit lets go (the slope jumps,
+        RK4 is second order there): ``(1 + Δ)(a_v + a_w (1 + M dt)) h^2 / 4``, about seven
+        times the largest error measured on such samples.
+    applied : tuple of array_like, shape (N + 1, ...), optional
+        ``(v_applied, w_applied)`` over the run (with ``actuator``).
 
     Returns
     -------
@@ -329,11 +378,26 @@ def integration_bound(v, w, dt, substeps, uncertainty=0.0, disturbance=(0.0, 0.0
         v_peak = np.nanmax(np.abs(np.asarray(v, dtype=float)), axis=0, initial=0.0)
         w_peak = np.nanmax(np.abs(np.asarray(w, dtype=float)), axis=0, initial=0.0)
         speed, turn, omega = disturbance
-        m = gain * v_peak + speed
-        rate = gain * w_peak + turn + omega
+        kink = 0.0
+        factor = 1.0
         h = dt / substeps
-        local = substeps * m * rate**4 * h**5
-        return np.minimum(local, 2.0 * m * dt)
+        lag_rate = 0.0
+        if actuator is not None:
+            va, wa = (np.abs(np.asarray(a, dtype=float)) for a in applied)
+            v_peak = np.maximum(v_peak, np.nanmax(va, axis=0, initial=0.0))
+            w_peak = np.maximum(w_peak, np.nanmax(wa, axis=0, initial=0.0))
+            tau = np.asarray(actuator.time_constant, dtype=float)
+            tau_min = np.min(np.where(tau > 0, tau, np.inf), axis=-1)
+            lag_rate = np.where(np.isfinite(tau_min), 1.0 / tau_min, 0.0)
+            factor = 2.0
+            limit = np.asarray(actuator.rate_limit, dtype=float)
+            limit = np.where(np.isfinite(limit), limit, 0.0)
+        m = gain * v_peak + speed
+        rate = gain * w_peak + turn + omega + lag_rate
+        local = factor * substeps * m * rate**4 * h**5
+        if actuator is not None:
+            kink = gain * (limit[..., 0] + limit[..., 1] * (1.0 + m * dt)) * h**2 / 4.0
+        return np.minimum(local + kink, 2.0 * m * dt)
 
 
 #: Longest run (samples) whose loop :func:`instability_message` rebuilds at dt / 10.

@@ -136,7 +136,7 @@ def _controller_indices(loop, spec):
     """Loop state index of each controller state, in ``spec.states`` order."""
     index = {}
     for name, (j, b) in _loop_slots(loop).items():
-        if name in ("plant", "reference", "disturbance", "error", "limiter"):
+        if name in ("plant", "reference", "disturbance", "error", "limiter", "actuator"):
             continue
         for i, label in enumerate(b.state_labels):
             index[label] = j + i
@@ -230,10 +230,15 @@ def sampled_error_map(scenario, controller, k=None, params=None, loop=None, refe
         raise TypeError("sampled_error_map: give exactly one of k and t")
     t = float(k * dt) if t is None else float(t)
     ref = dict(zip(offsets, reference(t + dt * np.array(offsets)).stacked(), strict=True))
-    plant = _loop_slots(loop)["plant"][0]
+    slots_of = _loop_slots(loop)
+    plant = slots_of["plant"][0]
     ctrl = _controller_indices(loop, spec)
     x = np.zeros(loop.nstates)
     x[plant : plant + 3] = ref[0][0:3]
+    if "actuator" in slots_of:
+        # Perfect tracking: the plant receives the reference's command (wmrctl.core.actuator).
+        act = slots_of["actuator"][0]
+        x[act : act + 2] = ref[0][3:5]
     x[ctrl] = tracking_state(spec, scenario.controller_config(spec), ref[-1], ref[0])
     T = [np.eye(loop.nstates), np.eye(loop.nstates)]
     for step in (0, 1):
