@@ -512,6 +512,7 @@ class MujocoRobot:
         dt: float,
         force: ForceFn | None = None,
         t0: float = 0.0,
+        commands: np.ndarray | None = None,
     ) -> np.ndarray:
         """Advance the robot by ``dt`` with the command (v, w) held constant.
 
@@ -530,6 +531,9 @@ class MujocoRobot:
             ``t0 + i * timestep`` and held over that step.
         t0 : float, default 0
             Time at the start of the period [s]; only used to evaluate ``force``.
+        commands : numpy.ndarray, shape (n, 2), optional
+            A command ``(v, w)`` per MuJoCo step of the period instead of the held ``v, w``
+            (an actuator's output, :mod:`wmrctl.core.actuator`), each held over its step.
 
         Returns
         -------
@@ -547,7 +551,15 @@ class MujocoRobot:
         self._load(state, t0)
         d.ctrl[:] = self.wheel_speeds(v, w)
         with _captured_warnings(mj) as warnings:
-            if force is None:
+            if commands is not None:
+                xfrc = d.xfrc_applied[self._chassis]
+                for i in range(n):
+                    d.ctrl[:] = self.wheel_speeds(commands[i, 0], commands[i, 1])
+                    if force is not None:
+                        f_x, f_y, tau_z = force(t0 + i * ts)
+                        xfrc[0], xfrc[1], xfrc[5] = f_x, f_y, tau_z
+                    mj.mj_step(self.model, d)
+            elif force is None:
                 mj.mj_step(self.model, d, nstep=n)
             else:
                 xfrc = d.xfrc_applied[self._chassis]

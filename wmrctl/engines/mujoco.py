@@ -14,6 +14,11 @@ MuJoCo steps one robot, so there is no run axis: one scenario at a time, scalar 
 With a ``[sensor]`` the noise goes on MuJoCo's pose before the step API, which is given the
 measured pose as a robot's would be; the logged ``x, y, theta`` and ``e_x, e_y, e_theta`` are
 then the true pose and posture error, as on every engine (:mod:`wmrctl.engines.direct`).
+
+With an ``[actuator]`` the step API follows the applied command (from the reference's
+``v_r(0), w_r(0)``) and logs it as ``v_applied, w_applied``; the loop gives it to the plant,
+whose wheel set points follow the actuator within the sample (:mod:`wmrctl.core.actuator`), as
+the diagram's ``actuator`` block does.
 """
 
 from __future__ import annotations
@@ -23,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers.step import loop_signals
+from ..controllers.step import is_actuated, loop_signals
+from ..core.actuator import Actuator
 from ..core.disturbance import make_disturbance
 from ..core.exceptions import DivergedError
 from ..core.posture import posture_error
@@ -75,8 +81,9 @@ def run_loop(scenario, controller, params=None, *, binding=None) -> MujocoLoopRe
     source = make_disturbance(scenario.disturbance)
     noise = make_sensor(scenario.sensor, scenario.simulation.dt)
     times = scenario.times
-    out = {n: np.full(times.size, np.nan) for n in loop_signals(ctrl.spec)}
+    out = {n: np.full(times.size, np.nan) for n in loop_signals(ctrl.spec, is_actuated(scenario))}
     x = plant.initial_state(scenario.simulation.initial_pose)
+    actuator = Actuator.from_params(ctrl.params)
     diverged = None
     for k, t in enumerate(times):
         q = plant.output(x)
@@ -87,6 +94,7 @@ def run_loop(scenario, controller, params=None, *, binding=None) -> MujocoLoopRe
             break
         for name, value in ctrl.signals.items():
             out[name][k] = value
+        u = np.array([v, w])
         if noise is not None:
             # The step API logged what it was given; the loop logs the truth.
             r = (out["x_ref"][k], out["y_ref"][k], out["theta_ref"][k])
@@ -97,7 +105,13 @@ def run_loop(scenario, controller, params=None, *, binding=None) -> MujocoLoopRe
         if k == times.size - 1:
             break
         try:
-            x = plant.update(t, x, np.array([v, w]), uncertainty, source)
+            if actuator is None:
+                x = plant.update(t, x, u, uncertainty, source)
+            else:
+                # The step API follows the actuator (its state over the samples): its applied
+                # command at this sample is where the plant's set points start.
+                now = np.array([ctrl.signals["v_applied"], ctrl.signals["w_applied"]])
+                x = plant.update(t, x, u, uncertainty, source, actuator, now)
         except DivergedError as exc:
             diverged = exc
             break

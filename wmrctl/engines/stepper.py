@@ -27,6 +27,16 @@ poses assumes one nominal period.
 The first call after :meth:`~SteppedController.reset` starts the feed-forward from the measured
 pose with zero delayed velocity error, as the simulated loop does at t = 0.
 
+Actuator
+--------
+With an ``[actuator]`` in the scenario the step object also follows the modelled actuator
+(:mod:`wmrctl.core.actuator`): each step advances its applied command over the previous
+sample (from the reference's ``v_r, w_r`` at the first step) and logs it in
+:attr:`~SteppedController.signals` as ``v_applied, w_applied``, what the plant receives at
+this sample; :meth:`~SteppedController.step` still returns the command sent. A simulated
+loop built on it (the MuJoCo loop) gives that applied command to its plant; on a real robot,
+whose actuators are its own, it is the model's prediction.
+
 The heading may be given on any 2π branch (e.g. wrapped to (−π, π] as a ROS quaternion gives
 it): every law uses it through a wrapped e_theta, a wrapped heading change, or sin and cos.
 """
@@ -40,7 +50,8 @@ import numpy as np
 
 from ..controllers.binding import bind
 from ..controllers.guarded import call_initial_state
-from ..controllers.step import control_step, loop_signals
+from ..controllers.step import control_step, is_actuated, loop_signals
+from ..core.actuator import Actuator
 from ..core.exceptions import DivergedError
 
 __all__ = ["SteppedController", "controller", "stepped_controller"]
@@ -91,13 +102,16 @@ class SteppedController:
         self._reference = b.reference
         self._setup = b.setup
         self._config = b.config
-        self._order = loop_signals(self.spec)
+        self._order = loop_signals(self.spec, actuated=is_actuated(scenario))
+        self._actuator = Actuator.from_params(self.params)
+        self._substeps = scenario.simulation.substeps
         self.reset()
 
     def reset(self):
         """Forget the past: the next :meth:`step` is the first sample of a run."""
         self._state = None
         self._t_prev = -math.inf
+        self._applied = None  # the actuator's state and the last command sent
         self.signals = {}
 
     @property
@@ -158,8 +172,21 @@ class SteppedController:
         signals.update(step.logged)
         signals.update(x=q[0], y=q[1], theta=q[2], e_x=e[0], e_y=e[1], e_theta=e[2])
         signals.update(v_cmd=step.v_cmd, w_cmd=step.w_cmd, v=step.v, w=step.w)
+        if self._actuator is not None:
+            signals.update(zip(("v_applied", "w_applied"), self._actuate(ref, step), strict=True))
         self.signals = {k: float(signals[k]) for k in self._order if k in signals}
         return float(step.v), float(step.w)
+
+    def _actuate(self, ref, step):
+        """The applied command at this sample: the actuator over the previous sample (one
+        nominal ``dt``, the sent command held), then its output for the new command."""
+        act, sent = self._actuator, np.array([step.v, step.w], dtype=float)
+        if self._applied is None:
+            u_act = np.array([ref[3], ref[4]], dtype=float)
+        else:
+            u_act = act.stages(*self._applied, self.dt, self._substeps)[-1]
+        self._applied = (u_act, sent)
+        return act.now(u_act, sent)
 
     def __repr__(self):
         return f"<SteppedController {self.name!r} of scenario {self.scenario.name!r}, dt={self.dt}>"

@@ -56,6 +56,7 @@ import math
 import numpy as np
 
 from ..controllers import params as P
+from ..core.actuator import ACTUATOR_SIGNALS, Actuator
 from ..core.exceptions import DivergedError
 from ..core.mujoco_robot import MujocoParams, MujocoRobot, MujocoUnstableError
 
@@ -134,7 +135,7 @@ class MujocoPlant:
         px, py, yaw = self.robot.pose(x[: self._n])
         return np.array([px, py, yaw + _TWO_PI * x[self._n]])
 
-    def update(self, t, x, u, uncertainty=0.0, disturbance=None) -> np.ndarray:
+    def update(self, t, x, u, uncertainty=0.0, disturbance=None, actuator=None, applied=None):
         """State at ``t + dt`` with the command ``u = (v [m/s], w [rad/s])`` held from ``t``.
 
         Parameters
@@ -149,6 +150,15 @@ class MujocoPlant:
             Δ: the set points are computed for wheels of radius r / (1 + Δ).
         disturbance : callable, optional
             ``d(t) -> (3,)`` velocity disturbance, applied as the force ``gains * d``.
+        actuator : wmrctl.core.actuator.Actuator, optional
+            An actuator between the command and the wheels: the set points then follow its
+            applied command, evaluated at each MuJoCo step's start and held over that step.
+        applied : array_like, shape (2,), optional
+            With ``actuator``: the applied command at ``t`` (its output at the sample).
+
+        Returns
+        -------
+        numpy.ndarray, shape (18,)
 
         Raises
         ------
@@ -164,8 +174,15 @@ class MujocoPlant:
             def force(s):
                 return gains * disturbance(s)
 
+        commands = None
+        if actuator is not None:
+            n = self.robot.substeps(self.dt)
+            s = np.arange(n) * self.robot.params.timestep
+            commands = gain * actuator.at(applied, u, s)
         try:
-            physics = self.robot.step(x[: self._n], gain * u[0], gain * u[1], self.dt, force, t)
+            physics = self.robot.step(
+                x[: self._n], gain * u[0], gain * u[1], self.dt, force, t, commands
+            )
         except MujocoUnstableError as exc:
             raise DivergedError(t + self.dt, str(exc)) from None
         if not np.all(np.isfinite(physics)):
@@ -175,8 +192,11 @@ class MujocoPlant:
         # The branch of the new yaw nearest the previous heading (it turns by |w|·dt << π).
         return np.append(physics, round((theta_prev - yaw) / _TWO_PI))
 
-    def block(self, params, disturbance, name="plant"):
+    def block(self, params, disturbance, name="plant", actuated=False):
         """The discrete python-control block: inputs ``v, w``; outputs ``x, y, theta``.
+
+        With ``actuated`` the inputs are ``v_applied, w_applied, v, w`` (the actuator block's
+        output and the command sent) and the set points follow the applied command.
 
         Parameters
         ----------
@@ -195,16 +215,20 @@ class MujocoPlant:
         def update(t, x, u, p):
             return self.update(t, x, u, p["plant_uncertainty"], disturbance)
 
+        def actuated_update(t, x, u, p):
+            act = Actuator.from_params(p)
+            return self.update(t, x, u[2:4], p["plant_uncertainty"], disturbance, act, u[0:2])
+
         def out(t, x, u, p):
             return self.output(x)
 
         return ct.nlsys(
-            update,
+            actuated_update if actuated else update,
             out,
-            inputs=["v", "w"],
+            inputs=[*ACTUATOR_SIGNALS, "v", "w"] if actuated else ["v", "w"],
             outputs=["x", "y", "theta"],
             states=list(STATES),
-            params=P.pick(params, P.PLANT),
+            params=P.pick(params, P.PLANT + (P.ACTUATOR if actuated else ())),
             dt=self.dt,
             name=name,
         )
