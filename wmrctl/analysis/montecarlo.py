@@ -8,12 +8,17 @@ The ``[montecarlo]`` section of a scenario (:class:`wmrctl.scenario.MonteCarlo`)
   step and noise disturbances);
 * ``disturbance.phase``: per channel uniform in ``[phase_min, phase_max]`` (sinusoid only);
 * ``simulation.initial_pose``: the scenario's ``initial_pose`` plus an offset per coordinate
-  uniform in ``±pose_offset``.
+  uniform in ``±pose_offset``;
+* ``actuator.time_constant``, ``actuator.rate_limit``: per channel (v, w) uniform in
+  ``[actuator_time_constant_min, actuator_time_constant_max]`` and
+  ``[actuator_rate_limit_min, actuator_rate_limit_max]``, when those ranges are given (they
+  need a first_order ``[actuator]``); drawn after the others, in this order.
 
-All four are drawn for every case in this order whatever the disturbance kind, so a seed draws
-the same Δ and poses for any kind. With a pose sensor (``[sensor] kind = "noise"``) case ``i``
-also gets its own noise stream, ``sensor.seed = [sensor] seed + i`` (drawn from nothing: the
-other values are those of the scenario without a sensor), so that the cases are independent.
+The first four are drawn for every case in this order whatever the disturbance kind, so a seed
+draws the same Δ and poses for any kind (and whether or not the actuator ranges are given).
+With a pose sensor (``[sensor] kind = "noise"``) case ``i`` also gets its own noise stream,
+``sensor.seed = [sensor] seed + i`` (drawn from nothing: the other values are those of the
+scenario without a sensor), so that the cases are independent.
 :func:`run_study` runs the controllers on the cases with the batch engine
 (:mod:`wmrctl.engines.batch`): by default the paper's pair
 (:func:`wmrctl.registry.default_controllers`), or any registered controllers, resolved from the
@@ -86,7 +91,8 @@ def sample_cases(scenario, runs=None, seed=None):
         Batch cases (:mod:`wmrctl.engines.batch`): ``plant.uncertainty`` (R,), and where the
         disturbance kind has them ``disturbance.amplitude`` (R, 3) and ``disturbance.phase``
         (R, 3); ``simulation.initial_pose`` (R, 3); with a pose sensor ``sensor.seed`` (R,),
-        ``[sensor] seed + i`` for case i.
+        ``[sensor] seed + i`` for case i; with the actuator ranges
+        ``actuator.time_constant`` and ``actuator.rate_limit`` (R, 2).
     """
     mc = configure(scenario, runs, seed).montecarlo
     rng = np.random.default_rng(mc.seed)
@@ -104,6 +110,12 @@ def sample_cases(scenario, runs=None, seed=None):
     cases["simulation.initial_pose"] = np.asarray(scenario.simulation.initial_pose) + offset
     if scenario.sensor.kind != "none":
         cases["sensor.seed"] = scenario.sensor.seed + np.arange(n)
+    # Drawn after the others and only when asked for, so that every other draw is unchanged.
+    for name in ("time_constant", "rate_limit"):
+        lows = getattr(mc, f"actuator_{name}_min")
+        if lows is not None:
+            highs = getattr(mc, f"actuator_{name}_max")
+            cases[f"actuator.{name}"] = rng.uniform(lows, highs, size=(n, 2))
     return cases
 
 

@@ -213,6 +213,14 @@ def _section_to_dict(obj: Any) -> dict[str, Any]:
 #: the scenario files written beside results stay byte for byte what they were.
 OMITTED_AT_DEFAULT = ("actuator",)
 
+#: Keys of that kind in older sections: ``(section, key)`` left out, not commented out, when
+#: not set.
+OMITTED_UNSET = frozenset(
+    ("montecarlo", f"actuator_{name}_{end}")
+    for name in ("time_constant", "rate_limit")
+    for end in ("min", "max")
+)
+
 
 def _written(scenario: Scenario) -> list[str]:
     """The sections :func:`scenario_to_dict` and :func:`scenario_to_toml` write, in order."""
@@ -287,6 +295,8 @@ def scenario_to_toml(scenario: Scenario, header: str = AS_RUN_HEADER) -> str:
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
             comment = _comment(f, spec.kinds)
+            if value is None and (name, f.name) in OMITTED_UNSET:
+                continue
             if value is None:
                 # Commented out, with its unit and meaning, so that setting it is one edit.
                 lines.append(f"# {f.name} = (not set)  # {comment}")

@@ -109,6 +109,14 @@ class Scenario:
                 raise ScenarioError(
                     f"expected {expected}, got {type(value).__name__}", key=name, owner="Scenario"
                 )
+        mc = self.montecarlo
+        for name in ("actuator_time_constant_min", "actuator_rate_limit_min"):
+            if getattr(mc, name) is not None and self.actuator.kind == "none":
+                raise ScenarioError(
+                    'draws an actuator parameter: needs [actuator] kind = "first_order"',
+                    section="montecarlo",
+                    key=name,
+                )
         if self.plant.model == "mujoco":
             # Only the MuJoCo plant steps in [mujoco] timestep, a whole number of times per dt.
             dt, step = self.simulation.dt, self.mujoco.timestep

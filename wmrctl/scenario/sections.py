@@ -394,7 +394,9 @@ class MonteCarlo(Section):
     Each case draws Delta, the disturbance amplitude and phase per channel and an offset of the
     initial pose, independently and uniformly within the ranges (min = max fixes a value). The
     amplitude applies to a sinusoid, step or noise [disturbance], the phase to a sinusoid only;
-    with kind = "none" no disturbance is sampled. Every controller runs on the same cases.
+    with kind = "none" no disturbance is sampled. With a first_order [actuator], the actuator
+    ranges (when given) draw its time constants and rate limits per channel as well. Every
+    controller runs on the same cases.
     """
 
     runs: int = key(
@@ -422,13 +424,46 @@ class MonteCarlo(Section):
         "half-widths of the uniform offsets added to [simulation] initial_pose [x, y, theta]",
         ge(0),
     )
+    actuator_time_constant_min: Pair | None = key(
+        None,
+        "s",
+        "lowest actuator time constant [tau_v, tau_w] (first_order [actuator]; omitted: not drawn)",
+        ge(0),
+        Check("<= 1e6", lambda v: v <= 1e6),
+    )
+    actuator_time_constant_max: Pair | None = key(
+        None,
+        "s",
+        "highest actuator time constant [tau_v, tau_w] (with actuator_time_constant_min)",
+        ge(0),
+        Check("<= 1e6", lambda v: v <= 1e6),
+    )
+    actuator_rate_limit_min: Pair | None = key(
+        None,
+        "m/s^2, rad/s^2",
+        "lowest actuator rate limit [a_v, a_w] (first_order [actuator]; omitted: not drawn)",
+        gt(0),
+    )
+    actuator_rate_limit_max: Pair | None = key(
+        None,
+        "m/s^2, rad/s^2",
+        "highest actuator rate limit [a_v, a_w] (with actuator_rate_limit_min)",
+        gt(0),
+    )
 
     def _validate(self) -> None:
         lo, hi = self.uncertainty
         if lo > hi:
             raise self._error("uncertainty", f"needs min <= max, got {_show(self.uncertainty)}")
-        for name in ("amplitude", "phase"):
+        for name in ("actuator_time_constant", "actuator_rate_limit"):
             lows, highs = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
+            if (lows is None) != (highs is None):
+                given, missing = (f"{name}_min", f"{name}_max")[:: 1 if highs is None else -1]
+                raise self._error(missing, f"is needed with {given} (a range has both ends)")
+        for name in ("amplitude", "phase", "actuator_time_constant", "actuator_rate_limit"):
+            lows, highs = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
+            if lows is None:
+                continue
             for i, (a, b) in enumerate(zip(lows, highs, strict=True)):
                 if a > b:
                     raise self._error(
