@@ -47,7 +47,7 @@ def test_builtin_loads_with_every_section(paper):
     from wmrctl.registry import controllers
 
     own = {"simulation", "reference", "plant", "disturbance", "robot", "metrics", "mujoco"}
-    own |= {"sensor", "montecarlo"}
+    own |= {"sensor", "actuator", "montecarlo"}
     assert set(SECTIONS) == own | {c.section for c in controllers()}
     # The controllers' sections sit where the paper's gains always were, in registry order.
     names = list(SECTIONS)
