@@ -94,8 +94,8 @@ def test_every_engine_agrees_with_the_actuator_on(lagged, controller):
     """With a lag and rate limits, each batch run equals ``control.input_output_response`` of
     the diagram with its ``actuator`` block for that run's scenario (different time constants,
     rate limits, Δ and initial pose): every signal (``v_applied, w_applied`` included) to 1e-9,
-    the metrics to a relative 1e-9, the same status; and the direct loop of the base scenario
-    equals the diagram."""
+    the metrics to a relative 1e-9, the same status, an integration bound no smaller than the
+    error simulate measures; and the direct loop of the base scenario equals the diagram."""
     batch = run_batch(lagged, controller, CASES, record="all")
     assert "v_applied" in batch.signals
     for i in range(3):
@@ -107,6 +107,9 @@ def test_every_engine_agrees_with_the_actuator_on(lagged, controller):
             )
         for m in METRIC_COLUMNS:
             np.testing.assert_allclose(batch.metrics.loc[i, m], ref.metrics[m], rtol=1e-9)
+        # The batch's integration check: a bound at least the measured error, or the measure.
+        bound = batch.checks.loc[i, "integration_error"]
+        assert bound >= ref.checks["integration_error"] * (1 - 1e-9)
     direct = run_loop(lagged, controller)
     ref = wmrctl.simulate(lagged, controller, engine="interconnect").timeseries
     for name, values in direct.signals.items():
@@ -233,3 +236,36 @@ def test_a_per_run_actuator_key_needs_a_first_order_actuator(short):
     line naming the key and the run."""
     with pytest.raises(ScenarioError, match=r"run 0.*\[actuator\] time_constant"):
         run_batch(short, "backstepping", {"actuator.time_constant": [[0.1, 0.1]]})
+
+
+def test_the_integration_bound_covers_the_samples_where_a_rate_limit_lets_go():
+    """Where a rate limit lets go within a sample the applied command's slope jumps and RK4 is
+    second order there: the batch's bound (:func:`integration_bound` with the actuator) is at
+    least the error of such samples measured against solve_ivp, for steep limits, with and
+    without a lag."""
+    from scipy.integrate import solve_ivp
+
+    from wmrctl.core.actuator import Actuator, actuated_step
+    from wmrctl.core.plant import unicycle_rhs
+    from wmrctl.engines.checks import integration_bound
+
+    dt, substeps = 0.01, 4
+    worst = 0.0
+    for a_v, a_w, tau in [(1.0, 5.0, 0.0), (5.0, 40.0, 0.0), (2.0, 20.0, 0.01)]:
+        act = Actuator(np.array([tau, tau]), np.array([a_v, a_w]))
+        q = np.array([0.0, 0.0, 0.3])
+        for frac in np.linspace(0.05, 0.95, 5):
+            u0 = np.array([0.5, 1.0])
+            sent = u0 + np.array([a_v, a_w]) * (frac * dt + tau)  # the knee at frac·dt
+            sol = solve_ivp(
+                lambda t, y, act=act, u0=u0, sent=sent: unicycle_rhs(y, act.at(u0, sent, t)),
+                (0.0, dt), q, method="DOP853", rtol=1e-12, atol=1e-14, max_step=dt / 20,
+            )  # fmt: skip
+            q1, u1 = actuated_step(0.0, q, u0, sent, dt, act, 0.0, None, substeps)
+            err = np.max(np.abs(q1 - sol.y[:, -1]))
+            worst = max(worst, err)
+            v, w = np.array([sent[0], sent[0]]), np.array([sent[1], sent[1]])
+            applied = (np.array([u0[0], u1[0]]), np.array([u0[1], u1[1]]))
+            bound = integration_bound(v, w, dt, substeps, 0.0, (0.0, 0.0, 0.0), act, applied)
+            assert bound >= err
+    assert worst > 1e-7  # kinks the bound must cover (RK4 is ~1e-13 on smooth samples)
