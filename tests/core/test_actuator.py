@@ -70,7 +70,8 @@ def test_no_lag_and_no_limit_is_the_sent_command_exactly():
 
 
 def test_per_run_parameters_broadcast_over_runs():
-    """Parameters of shape (R, 2) give run r the response of its own parameters."""
+    """Parameters of shape (R, 2) give run r the response of its own parameters (to rounding:
+    a run without a rate limit alone takes the exponential's shorter form)."""
     tau = np.array([[0.0, 0.1], [0.05, 0.0], [0.2, 0.3]])
     rate = np.array([[np.inf, 1.0], [2.0, np.inf], [np.inf, np.inf]])
     u0, sent = np.zeros((3, 2)), np.ones((3, 2))
@@ -78,7 +79,8 @@ def test_per_run_parameters_broadcast_over_runs():
     both = applied(u0, sent, s, tau, rate)
     assert both.shape == (3, 3, 2)
     for r in range(3):
-        np.testing.assert_array_equal(both[:, r], applied(u0[r], sent[r], s, tau[r], rate[r]))
+        one = applied(u0[r], sent[r], s, tau[r], rate[r])
+        np.testing.assert_allclose(both[:, r], one, rtol=0, atol=1e-15)
 
 
 def test_the_varying_plant_step_is_the_held_one_for_a_constant_command():

@@ -78,8 +78,15 @@ def applied(u0, u_sent, s, tau, rate):
     rate = np.asarray(rate, dtype=float)
     s = np.asarray(s, dtype=float)
     e0 = u_sent - u0
-    m = np.abs(e0)
     lagged = tau > 0
+    if not np.any(np.isfinite(rate)):
+        # No rate limit on any channel: the exponential alone, in a few array operations (the
+        # batch engine's common case); expm1 keeps u0 exact at s = 0 and small steps accurate.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ss = s.reshape(s.shape + (1,) * np.ndim(e0 * tau))
+            out = u0 - e0 * np.expm1(-ss / np.where(lagged, tau, 1.0))
+        return out if np.all(lagged) else np.where(lagged, out, u_sent)
+    m = np.abs(e0)
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         # a·tau is nan for a = inf, tau = 0 (no lag, no limit): the knee is then 0.
         knee = np.where(lagged, rate * tau, 0.0)
