@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import layout
 from .plant import stage_times, unicycle_step, unicycle_step_varying
 
 __all__ = ["ACTUATOR_SIGNALS", "Actuator", "actuated_step", "applied", "make_actuator"]
@@ -127,6 +128,13 @@ class Actuator:
     def __post_init__(self):
         tau = np.asarray(self.time_constant, dtype=float)
         rate = np.asarray(self.rate_limit, dtype=float)
+        if tau.ndim > 1 or rate.ndim > 1:
+            # Per-run parameters stored channel by channel, as the loop's commands are
+            # (wmrctl.core.layout): mixed layouts make every ufunc of a step slower.
+            shape = np.broadcast_shapes(tau.shape, rate.shape)
+            tau_c, rate_c = layout.empty(shape[:-1], 2), layout.empty(shape[:-1], 2)
+            tau_c[...], rate_c[...] = tau, rate
+            tau, rate = tau_c, rate_c
         object.__setattr__(self, "time_constant", tau)
         object.__setattr__(self, "rate_limit", rate)
 
