@@ -269,3 +269,18 @@ def test_the_integration_bound_covers_the_samples_where_a_rate_limit_lets_go():
             bound = integration_bound(v, w, dt, substeps, 0.0, (0.0, 0.0, 0.0), act, applied)
             assert bound >= err
     assert worst > 1e-7  # kinks the bound must cover (RK4 is ~1e-13 on smooth samples)
+
+
+def test_the_stability_check_linearises_the_loop_with_its_actuator(short):
+    """The sampled-stability check linearises the loop with its actuator block about the
+    applied command v_r, w_r: a pass-through actuator gives the verdict of the loop without
+    one (its states add eigenvalues 0), and a lag moves the spectral radius."""
+    from wmrctl.engines.checks import stability_verdict
+
+    def rho(**actuator):
+        sc = short if not actuator else with_overrides(short, {"actuator": actuator})
+        return stability_verdict(sc, "backstepping").rho_max
+
+    none = rho()
+    assert rho(kind="first_order", time_constant=[0.0, 0.0]) == pytest.approx(none, abs=1e-9)
+    assert abs(rho(kind="first_order", time_constant=[0.2, 0.2]) - none) > 1e-5
