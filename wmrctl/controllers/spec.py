@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from ..controller_errors import PluginError, UserCodeError
+from ..core.actuator import ACTUATOR_SIGNALS
 from ..core.posture import posture_error
 from ..core.sensor import SENSOR_SIGNALS
 from .guarded import (
@@ -740,4 +741,4 @@ def _shifted_reference(reference):
 
 # Signals every loop logs (and the time-series columns derived from them); a controller's own
 # signals may not reuse them.
-_RESERVED = (*COMMON_SIGNALS, *SENSOR_SIGNALS, "time", "err_x", "err_y")
+_RESERVED = (*COMMON_SIGNALS, *SENSOR_SIGNALS, *ACTUATOR_SIGNALS, "time", "err_x", "err_y")

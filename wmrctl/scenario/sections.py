@@ -7,9 +7,9 @@ The controllers' sections (their gains) are defined by the controllers themselve
 
 Extending
 ---------
-* A new reference, disturbance or sensor kind: write a dataclass whose first field is ``kind``
-  (a ``Literal``), and add it to :data:`REFERENCE_KINDS`, :data:`DISTURBANCE_KINDS` or
-  :data:`SENSOR_KINDS`.
+* A new reference, disturbance, sensor or actuator kind: write a dataclass whose first field is
+  ``kind`` (a ``Literal``), and add it to :data:`REFERENCE_KINDS`, :data:`DISTURBANCE_KINDS`,
+  :data:`SENSOR_KINDS` or :data:`ACTUATOR_KINDS`.
 * A new plant model: append its name to :data:`PLANT_MODELS`.
 """
 
@@ -275,6 +275,46 @@ Sensor = NoSensorConfig | PoseNoiseConfig
 SENSOR_KINDS: dict[str, type] = _kind_table(NoSensorConfig, PoseNoiseConfig)
 
 
+# Actuator: what the plant receives of the command sent (after the [robot] limits).
+
+
+@dataclass(frozen=True)
+class NoActuatorConfig(Section):
+    """Ideal actuators: the plant receives the command sent, held over the sample."""
+
+    kind: Literal["none"] = key("none", "", "actuator kind")
+
+
+@dataclass(frozen=True)
+class FirstOrderActuatorConfig(Section):
+    """First-order lag with an optional rate limit per channel, between limiter and plant.
+
+    du_a/dt = clip((u_sent - u_a) / tau, -a, a) per channel (v, w), the sent command held over
+    the sample; u_a(0) = (v_r(0), w_r(0)) of the reference (wmrctl.core.actuator).
+    """
+
+    kind: Literal["first_order"] = key("first_order", "", "actuator kind")
+    time_constant: Pair = key(
+        (0.05, 0.05),
+        "s",
+        "lag time constants [tau_v, tau_w] (0: no lag on that channel)",
+        ge(0),
+        Check("<= 1e6", lambda v: v <= 1e6),
+    )
+    rate_limit: Pair | None = key(
+        None,
+        "m/s^2, rad/s^2",
+        "rate limits [a_v, a_w] of the applied command (omitted: none)",
+        gt(0),
+    )
+
+
+Actuator = NoActuatorConfig | FirstOrderActuatorConfig
+
+#: Actuator kinds: ``kind`` string -> class.
+ACTUATOR_KINDS: dict[str, type] = _kind_table(NoActuatorConfig, FirstOrderActuatorConfig)
+
+
 @dataclass(frozen=True)
 class Robot(Section):
     """Actuator limits; an omitted limit means no saturation."""
@@ -354,7 +394,9 @@ class MonteCarlo(Section):
     Each case draws Delta, the disturbance amplitude and phase per channel and an offset of the
     initial pose, independently and uniformly within the ranges (min = max fixes a value). The
     amplitude applies to a sinusoid, step or noise [disturbance], the phase to a sinusoid only;
-    with kind = "none" no disturbance is sampled. Every controller runs on the same cases.
+    with kind = "none" no disturbance is sampled. With a first_order [actuator], the actuator
+    ranges (when given) draw its time constants and rate limits per channel as well. Every
+    controller runs on the same cases.
     """
 
     runs: int = key(
@@ -382,13 +424,46 @@ class MonteCarlo(Section):
         "half-widths of the uniform offsets added to [simulation] initial_pose [x, y, theta]",
         ge(0),
     )
+    actuator_time_constant_min: Pair | None = key(
+        None,
+        "s",
+        "lowest actuator time constant [tau_v, tau_w] (first_order [actuator]; omitted: not drawn)",
+        ge(0),
+        Check("<= 1e6", lambda v: v <= 1e6),
+    )
+    actuator_time_constant_max: Pair | None = key(
+        None,
+        "s",
+        "highest actuator time constant [tau_v, tau_w] (with actuator_time_constant_min)",
+        ge(0),
+        Check("<= 1e6", lambda v: v <= 1e6),
+    )
+    actuator_rate_limit_min: Pair | None = key(
+        None,
+        "m/s^2, rad/s^2",
+        "lowest actuator rate limit [a_v, a_w] (first_order [actuator]; omitted: not drawn)",
+        gt(0),
+    )
+    actuator_rate_limit_max: Pair | None = key(
+        None,
+        "m/s^2, rad/s^2",
+        "highest actuator rate limit [a_v, a_w] (with actuator_rate_limit_min)",
+        gt(0),
+    )
 
     def _validate(self) -> None:
         lo, hi = self.uncertainty
         if lo > hi:
             raise self._error("uncertainty", f"needs min <= max, got {_show(self.uncertainty)}")
-        for name in ("amplitude", "phase"):
+        for name in ("actuator_time_constant", "actuator_rate_limit"):
             lows, highs = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
+            if (lows is None) != (highs is None):
+                given, missing = (f"{name}_min", f"{name}_max")[:: 1 if highs is None else -1]
+                raise self._error(missing, f"is needed with {given} (a range has both ends)")
+        for name in ("amplitude", "phase", "actuator_time_constant", "actuator_rate_limit"):
+            lows, highs = getattr(self, f"{name}_min"), getattr(self, f"{name}_max")
+            if lows is None:
+                continue
             for i, (a, b) in enumerate(zip(lows, highs, strict=True)):
                 if a > b:
                     raise self._error(
