@@ -56,6 +56,7 @@ uses the real v_r, and at a stopped reference only e_x and e_θ are steered back
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +73,36 @@ ANCHOR_SPACING = 1.0
 _TOLERANCE = 1e-13
 _MAX_ITERATIONS = 50
 WEIGHTS = ("q_x", "q_y", "q_theta", "r_v", "r_w")
+
+
+@dataclass(frozen=True)
+class DesignModel:
+    """What the gain schedule designs on: the sampled model and the names of its weights.
+
+    The schedule (:class:`LqrSetup`, :func:`batch_gains`, :func:`hewer`) works for any
+    number of states; ``lqr`` designs on :func:`zoh` (3 states), ``lqi``
+    (:mod:`wmrctl.controllers.lqi`) on the same model augmented with integral states.
+
+    Attributes
+    ----------
+    name : str
+        The controller's name, in error messages (``"lqr"``).
+    weights : tuple of str
+        Gain names of the diagonal weights, ``Q``'s (one per state) then ``R``'s (``r_v``,
+        ``r_w``).
+    discretise : callable
+        ``discretise(v_design, w_ref, dt) -> (A_d, B_d)``, broadcasting over the speeds:
+        shapes (..., n, n) and (..., n, 2).
+    """
+
+    name: str
+    weights: tuple[str, ...]
+    discretise: Callable
+
+    @property
+    def n_states(self) -> int:
+        """Number of states of the design model (the weights less the two of R)."""
+        return len(self.weights) - 2
 
 
 #: Weights span at most 1e-6 ... 1e6: beyond, the Riccati equation of the design is so
@@ -150,8 +181,14 @@ def design_speed(v_ref, v_min):
     return np.where(v_ref < 0.0, np.minimum(v_ref, -v_min), np.maximum(v_ref, v_min))
 
 
-def dlqr_gain(v_ref, w_ref, weights, dt, v_min):
-    """K of one (v_r, w_r) with ``control.dlqr`` (the reference design), shape (2, 3).
+#: The design model of ``lqr``: the ZOH error model, weights ``(q_x, q_y, q_theta, r_v, r_w)``.
+LQR_MODEL = DesignModel("lqr", WEIGHTS, zoh)
+
+
+def dlqr_gain(v_ref, w_ref, weights, dt, v_min, model=LQR_MODEL):
+    """K of one (v_r, w_r) with ``control.dlqr`` (the reference design), shape (2, n).
+
+    ``model`` (:class:`DesignModel`, default ``lqr``'s) gives the sampled model and n.
 
     Raises
     ------
@@ -159,12 +196,13 @@ def dlqr_gain(v_ref, w_ref, weights, dt, v_min):
         If the ZOH model at this (v_r, w_r) and dt has no stabilising LQR gain.
     """
     v_d = design_speed(v_ref, v_min)
-    Ad, Bd = zoh(v_d, w_ref, dt)
-    weights = _check_weights(weights)
-    return _dlqr(Ad, Bd, np.diag(weights[:3]), np.diag(weights[3:]), v_d, w_ref, dt)
+    Ad, Bd = model.discretise(v_d, w_ref, dt)
+    weights = _check_weights(weights, model)
+    n = model.n_states
+    return _dlqr(Ad, Bd, np.diag(weights[:n]), np.diag(weights[n:]), v_d, w_ref, dt, model)
 
 
-def _dlqr(Ad, Bd, Q, R, v_design, w_ref, dt):
+def _dlqr(Ad, Bd, Q, R, v_design, w_ref, dt, model=LQR_MODEL):
     """``control.dlqr(Ad, Bd, Q, R)``'s K, or :class:`NoDesignError` naming the point and dt.
 
     The ZOH error model loses stabilisability where sampling hides the e_x–e_y rotation:
@@ -187,19 +225,21 @@ def _dlqr(Ad, Bd, Q, R, v_design, w_ref, dt):
             else ""
         )
         raise NoDesignError(
-            f"no stabilising LQR at dt = {dt:.4g} s: the ZOH error model at v_r = {v:.4g} m/s, "
+            f"no stabilising {model.name.upper()} at dt = {dt:.4g} s: the ZOH error model at "
+            f"v_r = {v:.4g} m/s, "
             f"w_r = {w:.4g} rad/s (w_r·dt = {w * dt:.4g} rad) is not stabilisable{why}",
             dt,
         )
     return K
 
 
-def _check_weights(weights):
+def _check_weights(weights, model=LQR_MODEL):
     weights = np.asarray(weights, dtype=float)
     bad = ~(np.isfinite(weights) & (weights > 0))
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise ValueError(f"lqr: weight lqr_{WEIGHTS[i]} must be finite and > 0, got {weights[i]}")
+        name = f"{model.name}_{model.weights[i]}"
+        raise ValueError(f"{model.name}: weight {name} must be finite and > 0, got {weights[i]}")
     return weights
 
 
@@ -212,22 +252,22 @@ def hewer(Ad, Bd, Q, R, K):
 
     Returns
     -------
-    K : numpy.ndarray, shape (N, 2, 3)
+    K : numpy.ndarray, shape (N, 2, n_x)
     ok : numpy.ndarray of bool, shape (N,)
         Whether the start was stabilising and the gain converged.
     """
-    n = Ad.shape[0]
+    n, nx = Ad.shape[0], Ad.shape[-1]
     acl = Ad - Bd @ K
     ok = np.max(np.abs(np.linalg.eigvals(acl)), axis=-1) < 1.0
-    eye = np.eye(9)
+    eye = np.eye(nx * nx)
     done = np.zeros(n, dtype=bool)
     for _ in range(_MAX_ITERATIONS):
         acl = Ad - Bd @ K
         xt = np.swapaxes(acl, -1, -2)
         # Row-major vec: vec(X P Xᵀ) = (X ⊗ X) vec(P) with X = A_clᵀ.
-        lyap = eye - np.einsum("nij,nkl->nikjl", xt, xt).reshape(n, 9, 9)
-        rhs = (Q + np.swapaxes(K, -1, -2) @ R @ K).reshape(n, 9, 1)
-        P = np.linalg.solve(lyap, rhs).reshape(n, 3, 3)
+        lyap = eye - np.einsum("nij,nkl->nikjl", xt, xt).reshape(n, nx * nx, nx * nx)
+        rhs = (Q + np.swapaxes(K, -1, -2) @ R @ K).reshape(n, nx * nx, 1)
+        P = np.linalg.solve(lyap, rhs).reshape(n, nx, nx)
         P = 0.5 * (P + np.swapaxes(P, -1, -2))
         bt_p = np.swapaxes(Bd, -1, -2) @ P
         K_new = np.linalg.solve(R + bt_p @ Bd, bt_p @ Ad)
@@ -242,7 +282,8 @@ def hewer(Ad, Bd, Q, R, K):
 class LqrSetup:
     """The reference on the sample grid, and the gain schedule of each weight set asked for."""
 
-    def __init__(self, config, context):
+    def __init__(self, config, context, model=LQR_MODEL):
+        self.model = model
         self.dt = float(context.dt)
         self.v_min = float(config.v_min)
         n = round(context.duration / self.dt)
@@ -254,22 +295,24 @@ class LqrSetup:
         self._stacks = {}
 
     def schedule(self, weights):
-        """K at every sample of the grid for one weight set ``(q_x, q_y, q_theta, r_v, r_w)``."""
+        """K at every sample of the grid for one weight set (``(q_x, q_y, q_theta, r_v, r_w)``
+        for ``lqr``; the names of :attr:`model`)."""
         weights = tuple(float(w) for w in weights)
         if weights not in self._schedules:
             self._schedules[weights] = self._solve(weights)
         return self._schedules[weights]
 
     def _solve(self, weights):
-        w = _check_weights(weights)
-        Q, R = np.diag(w[:3]), np.diag(w[3:])
+        w = _check_weights(weights, self.model)
+        nx = self.model.n_states
+        Q, R = np.diag(w[:nx]), np.diag(w[nx:])
         v_d = design_speed(self.v_ref, self.v_min)
-        Ad, Bd = zoh(v_d, self.w_ref, self.dt)
+        Ad, Bd = self.model.discretise(v_d, self.w_ref, self.dt)
         step = max(1, round(ANCHOR_SPACING / self.dt))
         anchors = np.unique(np.r_[np.arange(0, self.times.size, step), self.times.size - 1])
 
         def dlqr(i):
-            return _dlqr(Ad[i], Bd[i], Q, R, v_d[i], self.w_ref[i], self.dt)
+            return _dlqr(Ad[i], Bd[i], Q, R, v_d[i], self.w_ref[i], self.dt, self.model)
 
         K_anchor = np.stack([dlqr(i) for i in anchors])
         nearest = np.abs(np.arange(self.times.size)[:, None] - anchors[None, :]).argmin(axis=1)
@@ -280,7 +323,8 @@ class LqrSetup:
         return K
 
     def gain(self, t, v_ref, w_ref, weights):
-        """K for the sample ``(t, v_r, w_r)``; ``weights`` (5,) or (R, 5) -> (2, 3) or (R, 2, 3)."""
+        """K for the sample ``(t, v_r, w_r)``; ``weights`` (m,) or (R, m) -> (2, n) or (R, 2, n)
+        (m weights, n states: 5 and 3 for ``lqr``)."""
         k = int(round(t / self.dt))
         on_grid = (
             0 <= k < self.times.size
@@ -309,14 +353,15 @@ class LqrSetup:
         the nearest sample's gain, a few Newton steps give the exact solution in a fraction of
         a ``control.dlqr`` call; far from the grid (or without convergence) ``control.dlqr``.
         """
-        w = _check_weights(weights)
+        w = _check_weights(weights, self.model)
         if 0 <= k < self.times.size:
-            Ad, Bd = zoh(design_speed(v_ref, self.v_min), w_ref, self.dt)
+            nx = self.model.n_states
+            Ad, Bd = self.model.discretise(design_speed(v_ref, self.v_min), w_ref, self.dt)
             start = self.schedule(w)[k]
-            K, ok = hewer(Ad[None], Bd[None], np.diag(w[:3]), np.diag(w[3:]), start[None])
+            K, ok = hewer(Ad[None], Bd[None], np.diag(w[:nx]), np.diag(w[nx:]), start[None])
             if ok[0]:
                 return K[0]
-        return dlqr_gain(v_ref, w_ref, w, self.dt, self.v_min)
+        return dlqr_gain(v_ref, w_ref, w, self.dt, self.v_min, self.model)
 
 
 def setup(config, context):
@@ -324,9 +369,10 @@ def setup(config, context):
     return LqrSetup(config, context)
 
 
-def weights_of(g):
-    """The weights of the gains ``g``: shape (5,) for one run, (R, 5) for a batch."""
-    values = [np.asarray(g[name], dtype=float) for name in WEIGHTS]
+def weights_of(g, names=WEIGHTS):
+    """The weights ``names`` of the gains ``g``: shape (m,) for one run, (R, m) for a batch
+    (m = 5, ``lqr``'s :data:`WEIGHTS`, by default)."""
+    values = [np.asarray(g[name], dtype=float) for name in names]
     if all(v.ndim == 0 for v in values):
         return np.array([float(v) for v in values])
     return np.stack(np.broadcast_arrays(*values), axis=-1)
@@ -366,15 +412,15 @@ def _doubling(Ad, Bd, Q, R):
 
     Returns
     -------
-    numpy.ndarray, shape (N, 2, 3)
+    numpy.ndarray, shape (N, 2, n_x)
         Gains; NaN or not stabilising where the point has no stabilising solution (Hewer's
         check then rejects them).
     """
-    n = Ad.shape[0]
-    eye = np.eye(3)
+    n, nx = Ad.shape[0], Ad.shape[-1]
+    eye = np.eye(nx)
     A = Ad.copy()
-    G = np.broadcast_to(Bd @ np.linalg.solve(R, np.swapaxes(Bd, -1, -2)), (n, 3, 3)).copy()
-    H = np.broadcast_to(Q, (n, 3, 3)).copy()
+    G = np.broadcast_to(Bd @ np.linalg.solve(R, np.swapaxes(Bd, -1, -2)), (n, nx, nx)).copy()
+    H = np.broadcast_to(Q, (n, nx, nx)).copy()
     with np.errstate(all="ignore"):
         for _ in range(_DOUBLING_STEPS):
             W = eye + G @ H
@@ -384,7 +430,7 @@ def _doubling(Ad, Bd, Q, R):
             except np.linalg.LinAlgError:
                 X = np.stack([_solve_or_nan(w, np.concatenate([a, g], axis=-1))
                               for w, a, g in zip(W, A, G, strict=True)])  # fmt: skip
-            WA, WG = X[..., :3], X[..., 3:]
+            WA, WG = X[..., :nx], X[..., nx:]
             At = np.swapaxes(A, -1, -2)
             H_new = H + At @ H @ WA
             G = G + A @ WG @ At
@@ -397,7 +443,7 @@ def _doubling(Ad, Bd, Q, R):
         try:
             return np.linalg.solve(R + bt_p @ Bd, bt_p @ Ad)
         except np.linalg.LinAlgError:
-            return np.full((n, 2, 3), np.nan)
+            return np.full((n, Bd.shape[-1], nx), np.nan)
 
 
 def _solve_or_nan(a, b):
@@ -407,8 +453,8 @@ def _solve_or_nan(a, b):
         return np.full(b.shape, np.nan)
 
 
-def batch_gains(v_ref, w_ref, weights, dt, v_min):
-    """K of many (v_r, w_r) at once, each the one ``control.dlqr`` gives, shape (N, 2, 3).
+def batch_gains(v_ref, w_ref, weights, dt, v_min, model=LQR_MODEL):
+    """K of many (v_r, w_r) at once, each the one ``control.dlqr`` gives, shape (N, 2, n).
 
     The distinct design points are solved together: :func:`_doubling` gives a stabilising
     start, :func:`hewer` converges from it to the tolerance of the schedule (K changes by
@@ -420,21 +466,24 @@ def batch_gains(v_ref, w_ref, weights, dt, v_min):
     Parameters
     ----------
     v_ref, w_ref : array_like, shape (N,)
-    weights : array_like, shape (5,)
-        ``(q_x, q_y, q_theta, r_v, r_w)``.
+    weights : array_like, shape (m,)
+        ``(q_x, q_y, q_theta, r_v, r_w)`` for ``lqr``; the weights of ``model`` in general.
     dt, v_min : float
+    model : DesignModel, optional
+        The design model (default ``lqr``'s: :func:`zoh`, n = 3).
     """
-    weights = _check_weights(weights)
+    weights = _check_weights(weights, model)
+    nx = model.n_states
     v_ref = np.asarray(v_ref, dtype=float).reshape(-1)
     w_ref = np.asarray(w_ref, dtype=float).reshape(-1)
     if v_ref.size == 0:
-        return np.zeros((0, 2, 3))
+        return np.zeros((0, 2, nx))
     v_d = design_speed(v_ref, v_min)
     # A line or a circle is one design point however many times the study asks for it.
     points, inverse = np.unique(np.stack([v_d, w_ref], axis=-1), axis=0, return_inverse=True)
     inverse = inverse.reshape(-1)
-    Q, R = np.diag(weights[:3]), np.diag(weights[3:])
-    Ad, Bd = zoh(points[:, 0], points[:, 1], dt)
+    Q, R = np.diag(weights[:nx]), np.diag(weights[nx:])
+    Ad, Bd = model.discretise(points[:, 0], points[:, 1], dt)
     K = _doubling(Ad, Bd, Q, R)
     # Hewer's iteration only from a start that is finite and stabilising (from any other its
     # Lyapunov equations may be singular); the rest go to control.dlqr.
@@ -448,7 +497,7 @@ def batch_gains(v_ref, w_ref, weights, dt, v_min):
         except np.linalg.LinAlgError:
             ok[:] = False
     for i in np.flatnonzero(~ok):
-        K[i] = _dlqr(Ad[i], Bd[i], Q, R, points[i, 0], points[i, 1], dt)
+        K[i] = _dlqr(Ad[i], Bd[i], Q, R, points[i, 0], points[i, 1], dt, model)
     return K[inverse]
 
 
