@@ -164,7 +164,8 @@ def _unit(spec, tunable) -> str:
 
 
 def parameters(controller) -> tuple[Parameter, ...]:
-    """The tuned parameters of ``controller``: its ``tunables``, resolved from the registry now.
+    """The tuned parameters of ``controller``: its ``tunables`` (those searched by default,
+    ``Tunable.by_default``), resolved from the registry now.
 
     Parameters
     ----------
@@ -193,6 +194,7 @@ def parameters(controller) -> tuple[Parameter, ...]:
             t.doc,
         )
         for t in spec.tunables
+        if t.by_default
     )
 
 

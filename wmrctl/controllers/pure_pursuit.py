@@ -17,6 +17,29 @@ path is about v_r·T_la). In the robot frame it lies at
 
 at the distance L_d = sqrt(x_l² + y_l²) and the bearing α = atan2(y_l, x_l).
 
+A look-ahead distance (``lookahead_mode = "distance"``)
+-------------------------------------------------------
+Coulter's pure pursuit pursues the path point at a fixed *distance* L from the robot. Tuned on
+time, the look-ahead can shrink below L_min (a tuned T_la of 0.1 s at v_r ≈ 0.05–0.35 m/s puts
+the point 5–34 mm away, inside L_min = 0.05 m all the time): the curvature is then
+2 y_l / L_min², a fixed high-gain proportional law set by the untuned L_min, not pure
+pursuit. With ``lookahead_mode = "distance"`` the point is the first reference position ahead
+of the reference's current one, in time, at the distance ``lookahead_distance`` = L from the
+robot: the reference is sampled every dt from t to t + ``lookahead_horizon``, the first sample
+at least L away found, and the point interpolated on the segment before it (cubic Hermite, from
+the samples' positions and velocities) to lie exactly L away (:func:`distance_point`). So
+``l_d = L`` while the robot is within L of its reference, and ``l_d`` > L (the reference
+itself, pursued) when it is farther; L ≥ L_min keeps the clamp off in both. Only where the
+reference comes no farther than L within the horizon (it stops closer than L ahead) is the
+point the reference at the horizon's end, possibly closer than L_min (the clamp then fades the
+curvature, as in the time mode). The key's lower bound
+0.1 m (twice the default L_min, and 20 samples of the paper's reference at 0.5 m/s and dt =
+0.01 s) is also the tunable's lower bound, so a tuner cannot drive the look-ahead below the
+minimum; its upper bound 2 m is the size of the paper's lemniscate. The default mode stays
+``"time"`` (v1's numbers); the v2 bench should use ``"distance"`` and tune
+``lookahead_distance`` and ``kv`` (``lookahead_distance`` is a tunable searched only when
+named, :attr:`~wmrctl.controllers.Tunable.by_default`).
+
 The law
 -------
 The arc through the robot, tangent to its heading, that passes through the look-ahead point
@@ -40,7 +63,9 @@ Properties (tested)
   the sampled loop, exactly (w = v_r/R = w_r), as long as L_d ≥ L_min. Pure pursuit cuts
   corners only where the curvature changes over the look-ahead (a lemniscate).
 * Linearised about zero error on a line, (e_y, e_θ) is a second-order loop with
-  ω_n = √2/T_la and ζ = 1/√2, stable for every look-ahead (:func:`linearization`).
+  ω_n = √2/T_la and ζ = 1/√2, stable for every look-ahead (:func:`linearization`); in the
+  distance mode T_la = L / v_r (the same loop, ω_n = √2 v_r / L).
+* In the distance mode on a line or a circle from zero error, l_d = L exactly at every sample.
 """
 
 from __future__ import annotations
@@ -54,6 +79,10 @@ from .signals import Command
 from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
 
 SIGNALS = ("alpha", "l_d", "kappa")
+#: ``lookahead_mode``: the look-ahead point at a time ahead (v1) or at a distance.
+LOOKAHEAD_MODES = ("time", "distance")
+#: Lower bound [m] of ``lookahead_distance`` (key and tunable): twice the default L_min.
+MIN_LOOKAHEAD_DISTANCE = 0.1
 
 
 @dataclass(frozen=True)
@@ -70,6 +99,36 @@ class PurePursuitConfig(Section):
         "L_min: curvature 2 y_l / max(L_d, L_min)^2 near a stopped reference (no 0/0)",
         gt(0),
     )
+    lookahead_mode: str = key(
+        "time",
+        "",
+        "look-ahead point: the reference at t + lookahead (time), or lookahead_distance from "
+        "the robot along the reference (distance)",
+        choices=LOOKAHEAD_MODES,
+    )
+    lookahead_distance: float = key(
+        0.3,
+        "m",
+        "L: the look-ahead distance of lookahead_mode = distance (>= 0.1 m = 2 x the default "
+        "L_min, so the L_min clamp stays off)",
+        ge(MIN_LOOKAHEAD_DISTANCE),
+    )
+    lookahead_horizon: float = key(
+        10.0,
+        "s",
+        "distance mode: how far ahead in time the reference is searched for the point",
+        gt(0),
+        per_run=False,
+    )
+
+    def _validate(self):
+        # The distance mode's point is L away: below L_min the clamp would set the curvature.
+        if self.lookahead_mode == "distance" and self.lookahead_distance < self.min_distance:
+            raise self._error(
+                "lookahead_distance",
+                f"must be >= min_distance ({self.min_distance:g} m) with lookahead_mode = "
+                f"distance, got {self.lookahead_distance:g}",
+            )
 
 
 class PurePursuitSetup:
@@ -79,17 +138,25 @@ class PurePursuitSetup:
     ``k·dt``; for them the look-ahead point is read from a table evaluated once. A look-ahead
     time other than the table's (a batch of gains, ``params=``) or a time off the grid (the
     step API) evaluates the reference directly: the table is a cache, not an approximation.
+    In the distance mode the table holds the reference's positions and velocities on the grid
+    up to ``lookahead_horizon`` past the end, the polyline :func:`distance_point` searches.
     """
 
     def __init__(self, config, context):
         self.reference = context.reference
         self.dt = float(context.dt)
+        self.mode = config.lookahead_mode
         self.lookahead = float(config.lookahead)
         n = round(context.duration / self.dt)
         self.times = np.arange(n + 1) * self.dt
         ahead = context.reference(self.times + self.lookahead)
         self.x = np.asarray(ahead.x, dtype=float)
         self.y = np.asarray(ahead.y, dtype=float)
+        if self.mode == "distance":
+            # Samples of the search window: the horizon, whole samples, at least one.
+            self.window = max(1, int(np.ceil(config.lookahead_horizon / self.dt - 1e-9)))
+            grid = np.arange(n + 1 + self.window) * self.dt
+            self.path = _path(context.reference(grid))
 
     def point(self, t, lookahead):
         """Reference position ``(x, y)`` [m] at ``t + lookahead`` (arrays for array look-aheads)."""
@@ -99,6 +166,99 @@ class PurePursuitSetup:
                 return self.x[k], self.y[k]
         ahead = self.reference(t + np.asarray(lookahead, dtype=float))
         return ahead.x, ahead.y
+
+    def point_at_distance(self, t, q, distance):
+        """The look-ahead point ``(x, y)`` [m] of the distance mode for pose(s) ``q``
+        (:func:`distance_point` on the reference from ``t`` to ``t`` + the horizon)."""
+        k = int(round(t / self.dt))
+        if 0 <= k < self.times.size and self.times[k] == t:
+            window = self.path[:, k : k + self.window + 1]
+        else:
+            window = _path(self.reference(t + self.dt * np.arange(self.window + 1)))
+        return distance_point(q, window, distance, self.dt)
+
+
+def _path(sample):
+    """Rows x, y [m], dx/dt, dy/dt [m/s] of a reference sample (arrays of times)."""
+    v = np.asarray(sample.v, dtype=float)
+    theta = np.asarray(sample.theta, dtype=float)
+    return np.stack([np.asarray(sample.x, dtype=float), np.asarray(sample.y, dtype=float),
+                     v * np.cos(theta), v * np.sin(theta)])  # fmt: skip
+
+
+#: Newton steps on the Hermite segment in :func:`distance_point`: from the chord's root, each
+#: squares the error (the chord is off by (v dt)² κ / 8 ≈ 1e-6 m at most); three reach rounding.
+_NEWTON_STEPS = 3
+
+
+def distance_point(q, path, distance, dt):
+    """The first point of the reference ahead (in time) at ``distance`` from the robot.
+
+    The first sample at least L away is found; on the segment before it the reference is the
+    cubic Hermite interpolant of the samples' positions and velocities (exact to O(dt⁴): a
+    chord would cut a circle by (v dt)²/(8R), enough to move zero error off its equilibrium)
+    and the point is where it is exactly L away (the chord's root, then Newton steps).
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 3)
+        Robot pose(s).
+    path : numpy.ndarray, shape (4, n)
+        Reference x, y [m] and dx/dt, dy/dt [m/s] at t, t + dt, ... (:func:`_path`).
+    distance : float or array_like, shape (...)
+        L [m].
+    dt : float
+        The samples' spacing [s].
+
+    Returns
+    -------
+    x, y : numpy.ndarray, shape (...)
+        The point [m]: the reference at t if it is already L or farther away; the last
+        sample if none is L away.
+    """
+    q = np.asarray(q, dtype=float)
+    px, py, pvx, pvy = path
+    L = np.asarray(distance, dtype=float)
+    dx = px - q[..., 0:1]
+    dy = py - q[..., 1:2]
+    beyond = dx * dx + dy * dy >= (L * L)[..., None]
+    found = beyond.any(axis=-1)
+    j = np.where(found, beyond.argmax(axis=-1), px.size - 1)
+    i = np.maximum(j - 1, 0)
+    cross = found & (j > 0)
+    x0, y0 = px[i] - q[..., 0], py[i] - q[..., 1]
+    sx, sy = px[j] - px[i], py[j] - py[i]
+    # The chord: |p_i + s (p_j − p_i) − q| = L, a s² + 2 b s + c = 0 with c < 0 ≤ its value at 1.
+    a = sx * sx + sy * sy
+    b = x0 * sx + y0 * sy
+    c = x0 * x0 + y0 * y0 - L * L
+    ok = cross & (a > 0)
+    s = np.where(ok, (-b + np.sqrt(np.maximum(b * b - a * c, 0.0))) / np.where(ok, a, 1.0), 1.0)
+    s = np.minimum(np.maximum(s, 0.0), 1.0)
+    mx0, my0, mx1, my1 = dt * pvx[i], dt * pvy[i], dt * pvx[j], dt * pvy[j]
+    for _ in range(_NEWTON_STEPS):
+        hx, hy, gx, gy = _hermite(s, x0, y0, mx0, my0, x0 + sx, y0 + sy, mx1, my1)
+        slope = 2.0 * (hx * gx + hy * gy)
+        step = np.where(ok & (np.abs(slope) > 0), (hx * hx + hy * hy - L * L), 0.0)
+        s = np.minimum(np.maximum(s - step / np.where(slope != 0, slope, 1.0), 0.0), 1.0)
+    hx, hy, _, _ = _hermite(s, x0, y0, mx0, my0, x0 + sx, y0 + sy, mx1, my1)
+    # j = 0 (already L away) and not found (the last sample): the sample itself.
+    x = np.where(cross, q[..., 0] + hx, px[j])
+    y = np.where(cross, q[..., 1] + hy, py[j])
+    return x, y
+
+
+def _hermite(s, x0, y0, mx0, my0, x1, y1, mx1, my1):
+    """Cubic Hermite interpolant on s ∈ [0, 1] and its derivative d/ds (positions relative to
+    the robot, tangents m = dt·velocity)."""
+    s2, s3 = s * s, s * s * s
+    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+    d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+    hx = h00 * x0 + h10 * mx0 + h01 * x1 + h11 * mx1
+    hy = h00 * y0 + h10 * my0 + h01 * y1 + h11 * my1
+    gx = d00 * x0 + d10 * mx0 + d01 * x1 + d11 * mx1
+    gy = d00 * y0 + d10 * my0 + d01 * y1 + d11 * my1
+    return hx, hy, gx, gy
 
 
 def setup(config, context):
@@ -144,13 +304,17 @@ def pure_pursuit(q, point, e, v_ref, kv, min_distance):
 
 
 def law(step):
-    """Pure pursuit towards the reference at ``t + T_la`` (:func:`pure_pursuit`); stateless.
+    """Pure pursuit towards the reference at ``t + T_la``, or ``lookahead_distance`` from the
+    robot along it (``lookahead_mode``, module docstring; :func:`pure_pursuit`); stateless.
 
     It reads the pose: the look-ahead point is in the world frame (both shift alike, so the
     law is still invariant under a shift of the world frame, as the first-use check tests).
     """
     g = step.gains
-    point = step.setup.point(step.t, g["lookahead"])
+    if step.setup.mode == "distance":
+        point = step.setup.point_at_distance(step.t, step.pose, g["lookahead_distance"])
+    else:
+        point = step.setup.point(step.t, g["lookahead"])
     v, w, alpha, l_d, kappa = pure_pursuit(
         step.pose, point, step.error, step.reference.v, g["kv"], g["min_distance"]
     )
@@ -225,6 +389,11 @@ CONTROLLER = Controller(
                 "loop) to 10 s (a third of the paper's lemniscate lap)"),
         Tunable("kv", "kv", 0.05, 20.0, True,
                 "k_v: along-track gain (the e_x loop's bandwidth, 1/s), as backstepping's k_x"),
+        Tunable("lookahead_distance", "lookahead_distance", MIN_LOOKAHEAD_DISTANCE, 2.0, True,
+                "L [m], the look-ahead distance of lookahead_mode = distance (the v2 bench's "
+                "mode; searched only when named, with kv, in place of lookahead): from 0.1 m "
+                "(twice the default L_min, so the point never falls inside the clamp) to 2 m "
+                "(the size of the paper's lemniscate); log scale", by_default=False),
     ),
     # The closed form is exact on lines and circles only (it takes the reference over the
     # look-ahead as the arc of the current v_r, w_r); on a general reference the studies and the

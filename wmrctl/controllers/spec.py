@@ -105,6 +105,10 @@ class Tunable:
         What it is and why the bounds are where they are.
     index : int or None
         Element of an array-valued key, else None.
+    by_default : bool
+        True (default): searched by ``wmrctl tune`` unless it is told which to search. False:
+        searched only when named (``tune(..., tunables=...)``), e.g. the gain of an opt-in
+        structural mode, so that the default search space (and every v1 number) is unchanged.
     """
 
     name: str
@@ -114,6 +118,7 @@ class Tunable:
     log: bool = True
     doc: str = ""
     index: int | None = None
+    by_default: bool = True
 
 
 @dataclass(frozen=True)
