@@ -1,5 +1,5 @@
-"""Backstepping with integral action (after Bouzgou et al. 2017): law, integrators, anti-windup,
-linearisation, rejection of the model error Δ, and the engines."""
+"""Kanayama + PI (this project's design, registered as integral_backstepping): law, integrators,
+anti-windup, linearisation, rejection of the model error Δ, and the engines."""
 
 import math
 
@@ -257,11 +257,12 @@ def test_a_batch_of_gains_equals_the_runs_one_by_one(short):
 
 def test_its_section_and_parameters(paper):
     """[integral_backstepping] holds Kanayama's gains (the baseline's defaults), the integral
-    gains and the clamps; they become ibs_* block parameters; a bad value is one line."""
+    gains, the clamps and the damping mode's zeta_x; they become ibs_* block parameters; a bad
+    value is one line."""
     cfg = paper.integral_backstepping
     assert (cfg.kx, cfg.ky, cfg.ktheta) == (
         paper.backstepping.kx, paper.backstepping.ky, paper.backstepping.ktheta
     )  # fmt: skip
-    assert set(SPEC.param_names) == {f"ibs_{k}" for k in GAINS}
+    assert set(SPEC.param_names) == {f"ibs_{k}" for k in (*GAINS, "zeta_x")}
     with pytest.raises(ScenarioError, match=r"\[integral_backstepping\] v_int_max: must be > 0"):
         with_overrides(paper, {"integral_backstepping.v_int_max": 0.0})

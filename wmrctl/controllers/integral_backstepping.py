@@ -1,11 +1,14 @@
-"""Kanayama's backstepping law with integral action: the opponent that sees the model error.
+"""Kanayama + PI: Kanayama's tracking law with integral action, a design of this project.
 
-After K. Bouzgou, B. Ibari, L. Benchikh, Z. Ahmed-Foitih, "Integral backstepping approach for
-mobile robot control", TELKOMNIKA 15(3), 1173-1180, 2017. There a kinematic tracking law
-(Kanayama's: Y. Kanayama et al., ICRA 1990) gives the velocities, and integral action combined
-with backstepping in the robot's dynamic (torque) loop compensates the dynamic disturbances, so
+Registered as ``integral_backstepping`` (the name of v1, kept so that v1 reproduces); shown as
+"Kanayama + PI". It is *not* the controller of K. Bouzgou, B. Ibari, L. Benchikh,
+Z. Ahmed-Foitih, "Integral backstepping approach for mobile robot control", TELKOMNIKA 15(3),
+1173-1180, 2017, which motivated it: there a kinematic tracking law (Kanayama's:
+Y. Kanayama et al., ICRA 1990) gives the velocities, and integral action combined with
+backstepping in the robot's dynamic (torque) loop compensates the dynamic disturbances, so
 that the robot realises the velocities it is asked for. wmrctl's plants are kinematic, with no
-torque loop to put an integrator in: the velocity error they have is the model error Δ (the
+torque loop to put an integrator in, so this project puts PI action on the posture error
+instead: the velocity error they have is the model error Δ (the
 robot realises (1 + Δ) times the command), and what it leaves behind is a constant posture
 error. So the integrators here act on the posture error, one per command channel::
 
@@ -56,6 +59,28 @@ controller is that baseline plus integral action. k_ix = 0.25 1/s² puts the alo
 ``s² + k_x s + k_ix = (s + 0.5)²`` (critically damped); k_iy = 5 1/m³ is a sixth of the
 stability bound k_θ k_y = 30: per metre of path it moves the lateral pair from Kanayama's
 −1.5 ± 2.8j to −1.2 ± 2.7j and adds one slow real pole at −0.58 (in time: −0.58 v_r 1/s).
+
+Integral gains with a stated damping (``integral_gains = "damping"``)
+---------------------------------------------------------------------
+Tuned with k_ix free (``integral_gains = "direct"``, the default and v1's), the along-track loop
+can ring: v1's tuned k_x = 0.653 1/s, k_ix = 17.2 1/s² give ζ_x = 0.079 (a 0.66 Hz ring). The
+along-track loop linearised about zero error (``ξ_v`` inside its clamp) is, with
+``δv = v − v_r cos e_θ = k_x e_x + ξ_v`` and ``dξ_v/dt = k_ix e_x``::
+
+    ė_x = w_r e_y − δv = w_r e_y − k_x e_x − ξ_v,      ξ̇_v = k_ix e_x,
+
+so on a line (w_r = 0, where e_x decouples from e_y and e_θ) its characteristic polynomial is::
+
+    s² + k_x s + k_ix = s² + 2 ζ_x ω_x s + ω_x²,     ω_x = √k_ix,   ζ_x = k_x / (2 √k_ix).
+
+With ``integral_gains = "damping"`` the gain ``zeta_x`` is searched instead of ``kix``, which is
+derived, ``k_ix = (k_x / (2 ζ_x))²`` (:func:`integral_gain`; the ``kix`` key is then not used),
+and ``zeta_x`` is bounded below by :data:`ZETA_MIN` = 0.5 (the pair's step response overshoots
+16 % there, the usual lower limit of "well damped"). On a curve w_r couples e_x to e_y, and ζ_x
+is the damping of the line's loop (of the e_x pair at small w_r). The lateral loop has no
+analogous closed form: in arc length it is the cubic ``σ³ + k_θ σ² + k_y σ + k_iy``, whose
+damping is not a function of k_iy alone; k_iy keeps its direct gain and the stability bound
+``k_iy < k_θ k_y`` (above), in both modes.
 """
 
 from __future__ import annotations
@@ -72,11 +97,15 @@ from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunabl
 
 #: Integral terms, in command units: ξ_v [m/s] is added to v, ξ_κ [1/m] to w / v_r.
 STATES = ("xi_v", "xi_kappa")
+#: ``integral_gains``: k_ix as given (v1), or derived from the along-track damping ζ_x.
+INTEGRAL_GAIN_MODES = ("direct", "damping")
+#: Lower bound of ``zeta_x`` (key and tunable): the stated minimum damping of the e_x loop.
+ZETA_MIN = 0.5
 
 
 @dataclass(frozen=True)
 class IntegralBacksteppingConfig(Section):
-    """Kanayama's law plus k_ix int e_x in v and v_r k_iy int v_r e_y dt in w, clamped."""
+    """Kanayama + PI: k_ix int e_x in v and v_r k_iy int v_r e_y dt in w, clamped."""
 
     kx: float = key(1.0, "1/s", "gain on e_x", ge(0))
     ky: float = key(10.0, "1/m^2", "gain on e_y, times v_r", ge(0))
@@ -89,6 +118,50 @@ class IntegralBacksteppingConfig(Section):
     kappa_int_max: float = key(
         1.0, "1/m", "anti-windup clamp of the integral term in w / v_r (a curvature)", gt(0)
     )
+    integral_gains: str = key(
+        "direct",
+        "",
+        "kix as given (direct), or kix = (kx / (2 zeta_x))^2 from the along-track damping "
+        "(damping)",
+        choices=INTEGRAL_GAIN_MODES,
+    )
+    zeta_x: float = key(
+        1.0,
+        "",
+        "damping ratio of the along-track loop s^2 + kx s + kix (integral_gains = damping)",
+        ge(ZETA_MIN),
+    )
+
+
+class IbsSetup:
+    """What the law needs fixed per run: the sample time and the integral-gain mode.
+
+    Attributes
+    ----------
+    dt : float
+        Sample time [s].
+    integral_gains : str
+        ``"direct"`` or ``"damping"`` (:data:`INTEGRAL_GAIN_MODES`).
+    """
+
+    def __init__(self, dt, integral_gains="direct"):
+        self.dt = float(dt)
+        self.integral_gains = integral_gains
+
+
+def integral_gain(g, mode):
+    """k_ix [1/s²]: the gain ``kix`` (``"direct"``) or ``(k_x / (2 ζ_x))²`` (``"damping"``: the
+    along-track loop s² + k_x s + k_ix then has damping ζ_x; module docstring)."""
+    if mode == "damping":
+        return (g["kx"] / (2.0 * g["zeta_x"])) ** 2
+    return g["kix"]
+
+
+def _dt_and_mode(s):
+    # The setup (IbsSetup), or the sample time alone (a float: the direct mode).
+    if isinstance(s, IbsSetup):
+        return s.dt, s.integral_gains
+    return s, "direct"
 
 
 def law(step):
@@ -130,15 +203,17 @@ def integral_update(z, e, v_ref, kix, kiy, v_int_max, kappa_int_max, dt):
 
 
 def setup(config, context):
-    """The sample time ``dt``: the integrators need it; nothing else is fixed per run."""
-    return context.dt
+    """The sample time and the integral-gain mode (:class:`IbsSetup`)."""
+    return IbsSetup(context.dt, config.integral_gains)
 
 
 def update(step, sent):
-    """The integrals after the sample (:func:`integral_update`)."""
+    """The integrals after the sample (:func:`integral_update`, k_ix by :func:`integral_gain`)."""
     g = step.gains
-    return integral_update(step.state.array, step.error, step.reference.v, g["kix"], g["kiy"],
-                           g["v_int_max"], g["kappa_int_max"], step.setup)  # fmt: skip
+    dt, mode = _dt_and_mode(step.setup)
+    return integral_update(step.state.array, step.error, step.reference.v,
+                           integral_gain(g, mode), g["kiy"], g["v_int_max"], g["kappa_int_max"],
+                           dt)  # fmt: skip
 
 
 def linearization(g, s, v_ref, w_ref):
@@ -146,11 +221,15 @@ def linearization(g, s, v_ref, w_ref):
 
     ``δv = k_x δe_x + ξ_v``, ``δw = v_r (k_y δe_y + k_θ δe_θ) + v_r ξ_κ``; the integrators
     ``ξ_v ← ξ_v + dt k_ix e_x``, ``ξ_κ ← ξ_κ + dt k_iy v_r e_y`` (``dξ/dt`` = the same
-    without dt in continuous time).
+    without dt in continuous time). ``s`` is the setup (:class:`IbsSetup`) or the sample time
+    (then k_ix is the gain ``kix``).
     """
+    dt, mode = _dt_and_mode(s)
+    kix = integral_gain(g, mode)
     v_ref = np.asarray(v_ref, dtype=float)
-    gains = ("kx", "ky", "ktheta", "kix", "kiy")
-    shape = np.broadcast_shapes(v_ref.shape, np.shape(w_ref), *(np.shape(g[k]) for k in gains))
+    gains = ("kx", "ky", "ktheta", "kiy")
+    shape = np.broadcast_shapes(v_ref.shape, np.shape(w_ref), np.shape(kix),
+                                *(np.shape(g[k]) for k in gains))  # fmt: skip
     D = np.zeros(shape + (2, 3))
     D[..., 0, 0] = g["kx"]
     D[..., 1, 1] = v_ref * g["ky"]
@@ -159,10 +238,10 @@ def linearization(g, s, v_ref, w_ref):
     H[..., 0, 0] = 1.0
     H[..., 1, 1] = v_ref
     G_c = np.zeros(shape + (2, 3))
-    G_c[..., 0, 0] = g["kix"]
+    G_c[..., 0, 0] = kix
     G_c[..., 1, 1] = g["kiy"] * v_ref
     F = np.broadcast_to(np.eye(2), shape + (2, 2)).copy()
-    return Linearization(D, H, F, s * G_c, STATES, np.zeros(shape + (2, 2)), G_c)
+    return Linearization(D, H, F, dt * G_c, STATES, np.zeros(shape + (2, 2)), G_c)
 
 
 CONTROLLER = Controller(
@@ -176,12 +255,13 @@ CONTROLLER = Controller(
     prefix="ibs",
     version="1",
     presentation=Presentation(
-        label="backstepping + integral action",
+        label="Kanayama + PI",
         style={"color": "tab:purple", "linestyle": "--", "linewidth": 1.5},
         citation=(
-            "Bouzgou, Ibari, Benchikh, Ahmed-Foitih, Integral backstepping approach for mobile "
-            "robot control, TELKOMNIKA 15(3), 2017; on Kanayama, Kimura, Miyazaki, Noguchi, "
-            "ICRA 1990"
+            "this project's design: Kanayama, Kimura, Miyazaki, Noguchi, ICRA 1990 with PI "
+            "action on the posture error (motivated by, but not, Bouzgou, Ibari, Benchikh, "
+            "Ahmed-Foitih, Integral backstepping approach for mobile robot control, TELKOMNIKA "
+            "15(3), 2017, whose integral action is in the torque loop)"
         ),
     ),
     tunables=(
@@ -195,6 +275,11 @@ CONTROLLER = Controller(
         Tunable("kiy", "kiy", 0.05, 200.0, True,
                 "k_iy: integral gain of the lateral loop in arc length; stable for "
                 "kiy < ktheta ky (30 at the defaults), log scale over the same decades as ky"),
+        Tunable("zeta_x", "zeta_x", ZETA_MIN, 2.0, False,
+                "zeta_x: damping ratio of the along-track loop s^2 + kx s + kix with "
+                "integral_gains = damping (kix = (kx / (2 zeta_x))^2 derived; searched only "
+                "when named, in place of kix): from the stated minimum 0.5 (16 % overshoot) to "
+                "2 (twice critical), a linear scale as linear's zeta", by_default=False),
     ),
     analysis=AnalysisHooks(linearization=linearization),
 )  # fmt: skip
