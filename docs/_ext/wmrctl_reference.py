@@ -30,6 +30,7 @@ DIMENSIONLESS = {
     ("fuzzy", "sigma"),
     ("fuzzy", "integral_limit"),
     ("linear", "zeta"),
+    ("integral_backstepping", "zeta_x"),
     ("metrics", "steady_fraction"),
     ("mujoco", "floor_friction"),
     ("montecarlo", "uncertainty"),
@@ -166,6 +167,10 @@ def scenario_reference() -> str:
     return "\n".join(lines)
 
 
+def _names(tunables):
+    return ", ".join(f"``{t.name}``" for t in tunables)
+
+
 def controller_pages() -> str:
     """The generated part of the controllers page (reStructuredText, included by it)."""
     from wmrctl.registry import controllers
@@ -178,7 +183,12 @@ def controller_pages() -> str:
         lines += [
             f"*Scenario section:* ``[{ctrl.section}]``; block parameters ``{ctrl.prefix}_<key>``;",
             f"state: {', '.join(f'``{s}``' for s in ctrl.states) or 'none'};",
-            f"tuned by ``wmrctl tune``: {', '.join(f'``{t.name}``' for t in ctrl.tunables)};",
+            f"tuned by ``wmrctl tune``: {_names(t for t in ctrl.tunables if t.by_default)};",
+            *(
+                [f"also tunable when named: {_names(extra)};"]
+                if (extra := [t for t in ctrl.tunables if not t.by_default])
+                else []
+            ),
             "analytic linearisation: "
             f"{'yes' if ctrl.analysis.linearization else 'no (numerical)'}.",
             "",

@@ -110,7 +110,7 @@ class PurePursuitConfig(Section):
         0.3,
         "m",
         "L: the look-ahead distance of lookahead_mode = distance (>= 0.1 m = 2 x the default "
-        "L_min, so the L_min clamp stays off)",
+        "L_min, and >= min_distance, so the L_min clamp stays off)",
         ge(MIN_LOOKAHEAD_DISTANCE),
     )
     lookahead_horizon: float = key(
