@@ -161,6 +161,9 @@ def _unit(spec, tunable) -> str:
 def parameters(controller, *, tunables=None, bounds=None, scenario=None) -> tuple[Parameter, ...]:
     """The tuned parameters of ``controller``: its ``tunables``, resolved from the registry now.
 
+    Without ``tunables``, those searched by default (``Tunable.by_default``); ``tunables`` may
+    name any of them.
+
     Parameters
     ----------
     controller : str or wmrctl.controllers.Controller
@@ -202,9 +205,11 @@ def parameters(controller, *, tunables=None, bounds=None, scenario=None) -> tupl
         )
         for t in spec.tunables
     )
+    if tunables is None:
+        params = tuple(p for p, t in zip(params, spec.tunables, strict=True) if t.by_default)
     if tunables is None and bounds is None:
         return params
-    names = [p.name for p in params]
+    names = [t.name for t in spec.tunables]
     known = ", ".join(names)
     if tunables is not None:
         if isinstance(tunables, str) or not all(isinstance(n, str) for n in tunables):
