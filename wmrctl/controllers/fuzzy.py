@@ -24,6 +24,38 @@ Paper-reading choices made here
 * **Integral anti-windup.** The FLC input ∫e_x is clipped to the universe anyway, so the integral
   state is clamped at ``integral_limit·s_iex``: integrating beyond what the FLC can see only
   delays recovery.
+
+Additions of wmrctl (not in the paper)
+--------------------------------------
+* **Velocity-estimate filter** (``velocity_filter`` = τ [s], default 0: the unfiltered reading).
+  Differencing two measured poses turns pose noise of RMS σ into a velocity estimate of RMS
+  √2·σ/dt (1.4 m/s at 1 cm, dt = 0.01 s), which eq. (9) feeds back with gain γ. A practitioner
+  low-passes it: the delayed velocity error is passed through the first-order lag
+  ``τ·dv̄/dt = v_e − v̄``, discretised exactly for an input held over the sample (ZOH):
+  ``v̄_k = v̄_{k−1} + α·(v_e(k−1) − v̄_{k−1})``, ``α = 1 − exp(−dt/τ)`` (:func:`lowpass_alpha`),
+  and the same for w. The filter is linear, so filtering v_e = v_cmd − v̂ equals filtering the
+  pose-difference estimate v̂ and the command it is compared with alike: both carry the same
+  lag, and on a perfect plant the filtered error still vanishes (the linearisation is
+  unchanged). With τ = 0 (α = 1) the raw value is used as is, bit for bit. For white pose noise
+  the estimate's RMS is multiplied by ``α/√(2 − α)`` (:func:`filtered_noise_ratio`: the
+  difference n_k − n_{k−1} is not white, which is why it is not the white-noise factor
+  √(α/(2 − α))); at dt = 0.01 s, τ = 0.1 s gives 0.069 (1.4 m/s → 0.098 m/s). The price is a
+  lag of τ in what the feed-forward sees of a model error. It applies in both modes.
+* **Own saturation** (diagnostics ``own_excess_v`` [m/s], ``own_excess_w`` [rad/s], recorded
+  only when asked: :data:`wmrctl.controllers.step.OWN_EXCESS_SIGNALS`). Each FLC's output lies
+  in [−1, 1] (a convex combination of the singletons), so ``|v_fb| <= k_v`` and
+  ``|w_fb| <= k_w`` whatever the error: the law saturates inside, where the robot's limiter
+  never sees it. Its unsaturated small-signal extension is its linearisation at the origin
+  with the inputs not clipped, ``k_v·|a_1·x_1 + a_2·x_2|`` with ``x_1 = e_x/s_ex``,
+  ``x_2 = ∫e_x/s_iex`` and ``(a_1, a_2)`` the FLC's slopes at the origin
+  (:meth:`wmrctl.core.fuzzy.FLC.slopes`, −0.717 each at σ = 0.15); its excess over the bound is
+  ``own_excess_v = k_v·max(0, |a_1·x_1 + a_2·x_2| − 1)`` (:func:`own_excess`), and
+  ``own_excess_w`` the same with k_w, e_y/s_ey and e_θ/s_eθ. This is exactly what a linear law
+  of the same small-signal gains followed by a limiter at ±k_v would be charged as the
+  limiter's excess, so an objective that charges both charges every controller alike. It is 0
+  for small errors (along one input axis inside the whole universe, since |a| < 1), grows
+  linearly, with slope k_v·|a_1|/s_ex per metre of e_x, once the extension passes the bound,
+  and is not charged where the two inputs cancel (where the FLC's output is small too).
 """
 
 from __future__ import annotations
@@ -45,8 +77,9 @@ TABLE_SIGN = -1.0
 
 VELOCITY_ERROR_MODES = ("measured", "literal")
 
-# Feed-forward discrete state: the previous pose, the previous (saturated) command and the
-# previous feed-forward output. Measured mode uses the first five, literal mode the last two.
+# Feed-forward discrete state: the previous pose, the previous (saturated) command, the
+# previous feed-forward output and the filtered velocity error. Measured mode uses the first
+# five, literal mode the next two; the last two are read with a velocity filter only.
 FEEDFORWARD_STATES = (
     "x_prev",
     "y_prev",
@@ -55,7 +88,13 @@ FEEDFORWARD_STATES = (
     "w_prev",
     "v_ff_prev",
     "w_ff_prev",
+    "v_e_filt",
+    "w_e_filt",
 )
+
+#: Diagnostics of the paper's controller (recorded only when asked): its own saturation
+#: (module docstring) and the delayed velocity error of eq. (9) as the feed-forward used it.
+DIAGNOSTICS = ("own_excess_v", "own_excess_w", "v_e", "w_e")
 
 
 def feedforward_initial_state(q0):
@@ -99,38 +138,122 @@ def pose_velocity(q_prev, q, dt):
     return chord / (dt * ratio), dtheta / dt
 
 
-def velocity_error(ff_state, q, dt, mode="measured"):
-    """Delayed velocity error ``(v_e(k−1), w_e(k−1))`` of eq. (9); see the module docstring."""
+def lowpass_alpha(tau, dt):
+    """Weight ``α = 1 − exp(−dt/τ)`` of the velocity-estimate filter (module docstring).
+
+    The exact discretisation of ``τ·dy/dt = u − y`` for an input held over the sample: over one
+    sample y moves the fraction α of the way to u. ``τ = 0`` gives α = 1 exactly (no filter).
+
+    Parameters
+    ----------
+    tau : float or array_like
+        Time constant τ [s], >= 0 (one per run).
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    numpy.ndarray
+        α in (0, 1].
+    """
+    tau = np.asarray(tau, dtype=float)
+    on = tau > 0.0
+    return np.where(on, -np.expm1(-dt / np.where(on, tau, 1.0)), 1.0)
+
+
+def lowpass(y_prev, u, alpha):
+    """One sample of the filter: ``y_prev + α·(u − y_prev)``, and ``u`` itself where α = 1."""
+    if np.all(alpha == 1.0):
+        return u  # no filter: the raw value bit for bit (y + (u − y) may round differently)
+    return np.where(alpha == 1.0, u, y_prev + alpha * (u - y_prev))
+
+
+def filtered_noise_ratio(alpha):
+    """RMS of the filtered pose-difference velocity over the unfiltered one, for white pose noise.
+
+    The estimate ``(n_k − n_{k−1})/dt`` of white noise n (RMS σ) has RMS √2·σ/dt; after the
+    filter, ``y_k = α·Σ_j (1 − α)^j·u_{k−j}``, its variance is ``α²/(2 − α)`` times that
+    (the sum telescopes: ``(α/dt)·(n_k − α·Σ_{j≥1} (1 − α)^{j−1}·n_{k−j})``), so the RMS ratio
+    is ``α/√(2 − α)``.
+
+    Parameters
+    ----------
+    alpha : float or array_like
+        Filter weight (:func:`lowpass_alpha`).
+
+    Returns
+    -------
+    float or numpy.ndarray
+    """
+    alpha = np.asarray(alpha, dtype=float)
+    return alpha / np.sqrt(2.0 - alpha)
+
+
+def velocity_error(ff_state, q, dt, mode="measured", alpha=1.0):
+    """Delayed velocity error ``(v_e(k−1), w_e(k−1))`` of eq. (9); see the module docstring.
+
+    ``alpha`` < 1 low-passes it (:func:`lowpass`, the filter's previous output in the state's
+    ``v_e_filt``, ``w_e_filt``); the default 1 reads it unfiltered.
+    """
     ff_state = np.asarray(ff_state, dtype=float)
     if mode == "measured":
         v_hat, w_hat = pose_velocity(ff_state[..., 0:3], np.asarray(q, dtype=float), dt)
-        return ff_state[..., 3] - v_hat, ff_state[..., 4] - w_hat
-    if mode == "literal":
-        return ff_state[..., 5], ff_state[..., 6]
-    raise ValueError(f"velocity_error mode must be one of {VELOCITY_ERROR_MODES}, got {mode!r}")
+        v_e, w_e = ff_state[..., 3] - v_hat, ff_state[..., 4] - w_hat
+    elif mode == "literal":
+        v_e, w_e = ff_state[..., 5], ff_state[..., 6]
+    else:
+        raise ValueError(
+            f"velocity_error mode must be one of {VELOCITY_ERROR_MODES}, got {mode!r}"
+        )
+    if np.all(alpha == 1.0):
+        return v_e, w_e
+    return lowpass(ff_state[..., 7], v_e, alpha), lowpass(ff_state[..., 8], w_e, alpha)
 
 
-def feedforward(ff_state, q, e_theta, v_ref, w_ref, gamma_v, gamma_w, dt, mode="measured"):
+def feedforward_terms(
+    ff_state, q, e_theta, v_ref, w_ref, gamma_v, gamma_w, dt, mode="measured", alpha=1.0
+):
+    """Eq. (9) and the delayed velocity error it used.
+
+    Returns
+    -------
+    v_ff, w_ff, v_e, w_e : numpy.ndarray
+        The feed-forward [m/s], [rad/s] (:func:`feedforward`) and the (filtered) velocity error
+        (:func:`velocity_error`), which the state update remembers for the filter.
+    """
+    v_e, w_e = velocity_error(ff_state, q, dt, mode, alpha)
+    return v_ref * np.cos(e_theta) + gamma_v * v_e, w_ref + gamma_w * w_e, v_e, w_e
+
+
+def feedforward(
+    ff_state, q, e_theta, v_ref, w_ref, gamma_v, gamma_w, dt, mode="measured", alpha=1.0
+):
     """Feed-forward velocities of eq. (9).
 
-    ``v_ff = v_ref·cos(e_theta) + γ1·v_e(k−1)``, ``w_ff = w_ref + γ2·w_e(k−1)``.
+    ``v_ff = v_ref·cos(e_theta) + γ1·v_e(k−1)``, ``w_ff = w_ref + γ2·w_e(k−1)``, the velocity
+    error filtered with weight ``alpha`` (:func:`lowpass_alpha`; 1: unfiltered).
 
     Returns
     -------
     v_ff, w_ff : numpy.ndarray
     """
-    v_e, w_e = velocity_error(ff_state, q, dt, mode)
-    return v_ref * np.cos(e_theta) + gamma_v * v_e, w_ref + gamma_w * w_e
+    return feedforward_terms(ff_state, q, e_theta, v_ref, w_ref, gamma_v, gamma_w, dt, mode, alpha)[
+        0:2
+    ]
 
 
-def feedforward_update(q, u, u_ff):
-    """Next feed-forward state: remember this sample's pose, command and feed-forward output."""
+def feedforward_update(q, u, u_ff, u_e=None):
+    """Next feed-forward state: remember this sample's pose, command, feed-forward output and
+    (filtered) velocity error ``u_e`` (default zeros: the filter's state is read only with one).
+    """
     q, u, u_ff = (np.asarray(a, dtype=float) for a in (q, u, u_ff))
-    shape = np.broadcast_shapes(q.shape[:-1], u.shape[:-1], u_ff.shape[:-1])
+    u_e = np.zeros(2) if u_e is None else np.asarray(u_e, dtype=float)
+    shape = np.broadcast_shapes(q.shape[:-1], u.shape[:-1], u_ff.shape[:-1], u_e.shape[:-1])
     state = layout.empty(shape, len(FEEDFORWARD_STATES))
     state[..., 0:3] = q
     state[..., 3:5] = u
     state[..., 5:7] = u_ff
+    state[..., 7:9] = u_e
     return state
 
 
@@ -160,6 +283,31 @@ def fuzzy_feedback(e, int_ex, flc_v, flc_w, kv, kw, input_scale):
     v_fb = TABLE_SIGN * kv * flc_v.evaluate(e[..., 0] / s[..., 0], int_ex / s[..., 1])
     w_fb = TABLE_SIGN * kw * flc_w.evaluate(e[..., 1] / s[..., 2], e[..., 2] / s[..., 3])
     return v_fb, w_fb
+
+
+def own_excess(x1, x2, slopes, k):
+    """How far the FLC's unsaturated small-signal extension goes beyond its own bound ``k``.
+
+    ``k·max(0, |a_1·x_1 + a_2·x_2| − 1)`` (module docstring): 0 while the linearisation at the
+    origin stays within ±k, then growing linearly with the inputs.
+
+    Parameters
+    ----------
+    x1, x2 : array_like
+        The FLC's normalised inputs, not clipped (e.g. ``e_x/s_ex`` and ``∫e_x/s_iex``).
+    slopes : (float, float)
+        ``(a_1, a_2)``, the FLC's slopes at the origin (:meth:`wmrctl.core.fuzzy.FLC.slopes`).
+    k : float or array_like
+        Its output gain (``k_v`` [m/s] or ``k_w`` [rad/s]), the bound of its output.
+
+    Returns
+    -------
+    numpy.ndarray
+        The excess, >= 0, in the unit of ``k``.
+    """
+    a1, a2 = slopes
+    reach = np.abs(a1 * np.asarray(x1, dtype=float) + a2 * np.asarray(x2, dtype=float))
+    return np.abs(k) * np.maximum(reach - 1.0, 0.0)
 
 
 def integral_update(int_ex, e_x, dt, limit):
@@ -204,6 +352,12 @@ class FuzzyConfig(Section):
     integral_limit: float = key(
         1.0, "", "anti-windup bound on int e_x, in units of its scale", gt(0)
     )
+    velocity_filter: float = key(
+        0.0,
+        "s",
+        "time constant of the first-order filter on the velocity error of eq. (9) (0: none)",
+        ge(0),
+    )
 
 
 #: State of the paper's controller: the feed-forward's memory, then ∫e_x dt.
@@ -213,12 +367,15 @@ SIGNALS = ("v_ff", "w_ff", "v_fb", "w_fb")
 
 @dataclass(frozen=True)
 class FuzzySetup:
-    """What a run of the paper's controller fixes: the two FLCs, the eq. (9) mode and dt."""
+    """What a run of the paper's controller fixes: the two FLCs, the eq. (9) mode and dt, and
+    the FLCs' slopes at the origin (for :func:`own_excess`)."""
 
     flc_v: FLC
     flc_w: FLC
     mode: str
     dt: float
+    slopes_v: tuple = (0.0, 0.0)
+    slopes_w: tuple = (0.0, 0.0)
 
 
 def make_flcs(config):
@@ -226,10 +383,22 @@ def make_flcs(config):
     return FLC(TABLE_I, sigma=config.sigma), FLC(TABLE_II, sigma=config.sigma)
 
 
-def setup(config, context):
-    """The two fuzzy systems (:func:`make_flcs`), the velocity-error mode and ``dt``."""
+def setup(config, context, mode=None):
+    """The two fuzzy systems (:func:`make_flcs`), the velocity-error mode and ``dt``.
+
+    ``mode`` overrides ``config.velocity_error`` (for a section without that key).
+    """
     flc_v, flc_w = make_flcs(config)
-    return FuzzySetup(flc_v, flc_w, config.velocity_error, context.dt)
+    mode = config.velocity_error if mode is None else mode
+    return FuzzySetup(flc_v, flc_w, mode, context.dt, flc_v.slopes(), flc_w.slopes())
+
+
+def own_excesses(e, int_ex, s, kv, kw, scale):
+    """``(own_excess_v, own_excess_w)`` of :func:`own_excess` for both FLCs of setup ``s``."""
+    e = np.asarray(e, dtype=float)
+    ov = own_excess(e[..., 0] / scale[..., 0], int_ex / scale[..., 1], s.slopes_v, kv)
+    ow = own_excess(e[..., 1] / scale[..., 2], e[..., 2] / scale[..., 3], s.slopes_w, kw)
+    return ov, ow
 
 
 def input_scale(g):
@@ -242,53 +411,89 @@ def input_scale(g):
     )
 
 
+N_FF = len(FEEDFORWARD_STATES)
+
+
 def initial_state(q0, config):
     """No motion and no command before the first sample (v_e = 0), and ∫e_x = 0."""
     q0 = np.asarray(q0, dtype=float)
     z = layout.empty(q0.shape[:-1], len(STATES))
-    z[..., :7] = feedforward_initial_state(q0)
-    z[..., 7] = 0.0
+    z[..., :N_FF] = feedforward_initial_state(q0)
+    z[..., N_FF] = 0.0
     return z
+
+
+def eq9(step):
+    """Eq. (9) at one sample of a controller with the ``[fuzzy]`` eq. (9) keys: the
+    feed-forward and the velocity error it used (:func:`feedforward_terms`).
+
+    The feed-forward's memory is the state's span ``x_prev`` .. ``w_e_filt``; the gains are
+    ``gamma_v``, ``gamma_w`` and ``velocity_filter``, the mode and dt the setup's.
+    """
+    g, s, r = step.gains, step.setup, step.reference
+    memory = step.state.span(FEEDFORWARD_STATES[0], FEEDFORWARD_STATES[-1])
+    alpha = lowpass_alpha(g["velocity_filter"], s.dt)
+    return feedforward_terms(
+        memory, step.pose, step.e_theta, r.v, r.w, g["gamma_v"], g["gamma_w"], s.dt, s.mode, alpha
+    )
+
+
+def eq9_update(step, sent):
+    """The feed-forward's next memory (:func:`feedforward_update`): this sample's pose, the
+    command sent, and ``sent.logged``'s ``v_ff, w_ff`` and ``v_e, w_e``."""
+    logged = sent.logged
+
+    def pair(a, b):
+        out = layout.empty(np.broadcast_shapes(np.shape(a), np.shape(b)), 2)
+        out[..., 0], out[..., 1] = a, b
+        return out
+
+    return feedforward_update(
+        step.pose,
+        pair(sent.v, sent.w),
+        pair(logged["v_ff"], logged["w_ff"]),
+        pair(logged["v_e"], logged["w_e"]),
+    )
 
 
 def law(step):
     """Eq. (8): ``u = u_ff (eq. 9) + u_fb (eqs. 10-11)``."""
-    g, s, r, e = step.gains, step.setup, step.reference, step.error
-    memory = step.state.span(FEEDFORWARD_STATES[0], FEEDFORWARD_STATES[-1])
-    v_ff, w_ff = feedforward(
-        memory, step.pose, step.e_theta, r.v, r.w, g["gamma_v"], g["gamma_w"], s.dt, s.mode
-    )
-    v_fb, w_fb = fuzzy_feedback(
-        e, step.state["int_e_x"], s.flc_v, s.flc_w, g["kv"], g["kw"], input_scale(g)
-    )
+    g, s, e = step.gains, step.setup, step.error
+    v_ff, w_ff, v_e, w_e = eq9(step)
+    int_ex, scale = step.state["int_e_x"], input_scale(g)
+    v_fb, w_fb = fuzzy_feedback(e, int_ex, s.flc_v, s.flc_w, g["kv"], g["kw"], scale)
+    own_v, own_w = own_excesses(e, int_ex, s, g["kv"], g["kw"], scale)
     logged = {"v_ff": v_ff, "w_ff": w_ff, "v_fb": v_fb, "w_fb": w_fb}
+    logged.update(own_excess_v=own_v, own_excess_w=own_w, v_e=v_e, w_e=w_e)
     return Command(v_ff + v_fb, w_ff + w_fb, logged)
 
 
 def update(step, sent):
-    """Remember this sample's pose, command and feed-forward output; integrate e_x."""
-    g, s, logged = step.gains, step.setup, sent.logged
-    v, w = sent.v, sent.w
-    shape = np.broadcast_shapes(np.shape(v), np.shape(w))
-    u_sent = layout.empty(shape, 2)
-    u_sent[..., 0], u_sent[..., 1] = v, w
-    v_ff, w_ff = logged["v_ff"], logged["w_ff"]
-    u_ff = layout.empty(np.broadcast_shapes(np.shape(v_ff), np.shape(w_ff)), 2)
-    u_ff[..., 0], u_ff[..., 1] = v_ff, w_ff
-    ff = feedforward_update(step.pose, u_sent, u_ff)
+    """Remember this sample's pose, command, feed-forward output and velocity error; integrate
+    e_x."""
+    g, s = step.gains, step.setup
+    ff = eq9_update(step, sent)
     limit = g["integral_limit"] * g["input_scale_iex"]
     integral = integral_update(step.state["int_e_x"], step.e_x, s.dt, limit)
     out = layout.empty(np.broadcast_shapes(ff.shape[:-1], np.shape(integral)), len(STATES))
-    out[..., :7] = ff
-    out[..., 7] = integral
+    out[..., :N_FF] = ff
+    out[..., N_FF] = integral
     return out
+
+
+def feedforward_tracking_state(r_prev):
+    """The feed-forward's memory at perfect tracking: the previous reference pose and velocity
+    (as command and as feed-forward output), no velocity error."""
+    z = np.zeros(N_FF)
+    z[0:3] = r_prev[0:3]
+    z[3:7] = np.tile(r_prev[3:5], 2)
+    return z
 
 
 def tracking_state(r_prev, r, config):
     """Perfect tracking: the memory holds the previous reference pose and velocity, ∫e_x = 0."""
     z = np.zeros(len(STATES))
-    z[0:3] = r_prev[0:3]
-    z[3:7] = np.tile(r_prev[3:5], 2)
+    z[:N_FF] = feedforward_tracking_state(r_prev)
     return z
 
 
@@ -373,16 +578,22 @@ def fig3_blocks(spec, params, s, dt):
 
     own = spec.param_names
 
-    def ff_out(t, x, u, p):
+    def ff_terms(t, x, u, p):
         g = spec.gains(p)
-        return np.array(
-            feedforward(x, u[3:6], u[2], u[0], u[1], g["gamma_v"], g["gamma_w"], s.dt, s.mode)
+        alpha = lowpass_alpha(g["velocity_filter"], s.dt)
+        terms = feedforward_terms(
+            x, u[3:6], u[2], u[0], u[1], g["gamma_v"], g["gamma_w"], s.dt, s.mode, alpha
         )
+        return np.array(terms, dtype=float)
 
-    ff_out = LastValue(ff_out, own, n_used=6)
+    ff_terms = LastValue(ff_terms, own, n_used=6)
+
+    def ff_out(t, x, u, p):
+        return ff_terms(t, x, u, p)[0:2]
 
     def ff_update(t, x, u, p):
-        return feedforward_update(u[3:6], u[6:8], ff_out(t, x, u, p))
+        terms = ff_terms(t, x, u, p)
+        return feedforward_update(u[3:6], u[6:8], terms[0:2], terms[2:4])
 
     def fb_out(t, x, u, p):
         g = spec.gains(p)
@@ -438,6 +649,7 @@ CONTROLLER = Controller(
     states=STATES,
     initial_state=initial_state,
     signals=SIGNALS,
+    diagnostics=DIAGNOSTICS,
     version="1",
     presentation=Presentation(
         label="proposed (feed-forward + fuzzy)",

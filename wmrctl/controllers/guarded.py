@@ -247,6 +247,7 @@ def check_law_output(spec, out, run_shape):
         return (
             f"logged {sorted(logged)} ({', '.join(parts)}), but the controller declares "
             f"signals {list(spec.signals)}"
+            + (f" and diagnostics {list(spec.diagnostics)}" if spec.diagnostics else "")
         )
     for name, value in (("v_cmd", v), ("w_cmd", w), *logged.items()):
         problem = _value_problem(value, run_shape)

@@ -328,7 +328,14 @@ class Controller:
     setup : callable, optional
         ``setup(config, context) -> object``, built once per run or batch chunk.
     signals : tuple of str, optional
-        Names of the signals the law logs.
+        Names of the signals the law logs (every engine records them: time-series columns).
+    diagnostics : tuple of str, optional
+        Names of further values the law returns in ``Command.logged`` beside its ``signals``
+        that the loops record only when asked (``record=`` of
+        :func:`wmrctl.engines.direct.run_loop` and :func:`wmrctl.engines.batch.run_batches`),
+        so that declaring one leaves every time series and its CSV file unchanged; the update
+        receives them in ``sent.logged`` like the signals. E.g. ``own_excess_v``,
+        ``own_excess_w`` (:data:`wmrctl.controllers.step.OWN_EXCESS_SIGNALS`).
     tunables : tuple of Tunable, optional
         The parameters ``wmrctl tune`` searches.
     section : str, optional
@@ -364,6 +371,7 @@ class Controller:
     update: Callable | None
     setup: Callable
     signals: tuple[str, ...]
+    diagnostics: tuple[str, ...]
     tunables: tuple[Tunable, ...]
     section: str
     prefix: str
@@ -384,6 +392,7 @@ class Controller:
         update: Callable | None = None,
         setup: Callable = _no_setup,
         signals: tuple[str, ...] = (),
+        diagnostics: tuple[str, ...] = (),
         tunables: tuple[Tunable, ...] = (),
         section: str = "",
         prefix: str = "",
@@ -408,7 +417,8 @@ class Controller:
             homes["presentation"] = dataclasses.replace(homes["presentation"], label=name)
         values = dict(
             name=name, config=config, law=law, states=states, initial_state=initial_state,
-            update=update, setup=setup, signals=signals, tunables=tunables, section=section,
+            update=update, setup=setup, signals=signals, diagnostics=diagnostics,
+            tunables=tunables, section=section,
             prefix=prefix, version=version, blocks=blocks,
             uses_world_position=bool(uses_world_position), **homes,
         )  # fmt: skip
@@ -499,11 +509,16 @@ class Controller:
         if self.update is None:
             object.__setattr__(self, "update", _keep_state)
         object.__setattr__(self, "signals", tuple(self.signals))
-        object.__setattr__(self, "_signal_set", frozenset(self.signals))
+        object.__setattr__(self, "diagnostics", tuple(self.diagnostics))
+        # What the law's logged must hold: its signals and its diagnostics.
+        object.__setattr__(self, "_signal_set", frozenset(self.signals + self.diagnostics))
         reserved = set(_RESERVED)
-        clash = sorted(reserved & set(self.signals))
+        clash = sorted(reserved & set(self.signals + self.diagnostics))
         if clash:
             raise bad(f"signals {clash} are names of the loop's common signals")
+        both = sorted(set(self.signals) & set(self.diagnostics))
+        if both or len(set(self.diagnostics)) != len(self.diagnostics):
+            raise bad(f"diagnostics {list(self.diagnostics)} repeat a name (or a signal's)")
         gains = gain_keys(self.config)
         object.__setattr__(self, "_gains", gains)
         keys = {f.name: f for f in dataclasses.fields(self.config)}

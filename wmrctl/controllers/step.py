@@ -19,7 +19,15 @@ from ..core.posture import posture_error
 from .guarded import call_law, call_update, make_step
 from .signals import Command
 
-__all__ = ["COMMON_SIGNALS", "StepResult", "control_step", "loop_signals", "saturate"]
+__all__ = [
+    "COMMON_SIGNALS",
+    "OWN_EXCESS_SIGNALS",
+    "StepResult",
+    "control_step",
+    "loop_signals",
+    "recordable_signals",
+    "saturate",
+]
 
 # Signals every loop logs, in this order; a controller's own signals follow.
 COMMON_SIGNALS = (
@@ -28,9 +36,20 @@ COMMON_SIGNALS = (
 )  # fmt: skip
 
 
+#: The diagnostics of a law that saturates inside (``Controller(diagnostics=...)``): per sample,
+#: how far its unsaturated small-signal extension would have gone beyond its own output bound,
+#: in m/s and rad/s (>= 0). A law that does not declare them has none: read them as 0.
+OWN_EXCESS_SIGNALS = ("own_excess_v", "own_excess_w")
+
+
 def loop_signals(spec):
     """Every logged signal of ``spec``'s loop: :data:`COMMON_SIGNALS`, then its own."""
     return list(COMMON_SIGNALS) + list(spec.signals)
+
+
+def recordable_signals(spec):
+    """What a loop can record when asked: :func:`loop_signals`, then ``spec.diagnostics``."""
+    return loop_signals(spec) + list(spec.diagnostics)
 
 
 class StepResult(NamedTuple):

@@ -64,7 +64,7 @@ import pandas as pd
 
 from ..controllers.binding import bind
 from ..controllers.params import scenario_params
-from ..controllers.step import loop_signals
+from ..controllers.step import loop_signals, recordable_signals
 from ..core.disturbance import make_disturbance
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..core.metrics import tracking_metrics
@@ -493,8 +493,11 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
 def _check_record(controller, record):
     if record is None:
         return ()
-    names = loop_signals(get_controller(controller))
+    spec = get_controller(controller)
+    names = loop_signals(spec)
     record = tuple(names) if record == "all" else tuple(record)
+    # Diagnostics (Controller(diagnostics=)) are kept when named, not with "all".
+    names = recordable_signals(spec)
     unknown = sorted(set(record) - set(names))
     if unknown:
         raise ValueError(f"unknown signal(s) {unknown} for {controller!r}; known: {names}")
@@ -523,7 +526,9 @@ def run_batches(
     n_runs : int, optional
         Number of runs when ``cases`` is empty.
     record : iterable of str or "all", optional
-        Signals to keep in ``BatchResult.signals`` (memory: 8 bytes × samples × runs each).
+        Signals to keep in ``BatchResult.signals`` (memory: 8 bytes × samples × runs each);
+        ``"all"`` is :func:`~wmrctl.controllers.step.loop_signals`, a controller's
+        ``diagnostics`` (e.g. ``own_excess_v``) are kept when named.
     execution : wmrctl.engines.execution.Execution, optional
         Where and how the chunks run (workers, chunk size, the progress callback, which counts
         run-samples out of ``len(controllers) × n_runs × n_samples``, the ``prepare`` callback

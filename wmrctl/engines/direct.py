@@ -23,7 +23,7 @@ import numpy as np
 
 from ..controllers.binding import bind
 from ..controllers.guarded import call_initial_state
-from ..controllers.step import control_step, loop_signals
+from ..controllers.step import control_step, loop_signals, recordable_signals
 from ..core import layout
 from ..core.disturbance import make_disturbance
 from ..core.plant import stage_times, unicycle_step
@@ -93,8 +93,9 @@ def run_loop(
         Called as ``progress(k_done)`` every few hundred samples and once at the end with
         ``k_done = N`` (e.g. to update a tqdm bar).
     record : iterable of str, optional
-        Signals to log (default all of them); a batch that only needs metrics saves memory
-        and time by logging fewer.
+        Signals to log (default all of :func:`~wmrctl.controllers.step.loop_signals`); a batch
+        that only needs metrics saves memory and time by logging fewer. The controller's
+        ``diagnostics`` are logged only when named here.
     bound : float or array_like, shape (R,), optional
         Position-error bound [m]: a run whose ``hypot(x_ref − x, y_ref − y)`` exceeds it at a
         sample is marked diverged from that sample on and frozen, like a non-finite one. Default
@@ -139,6 +140,8 @@ def run_loop(
 
     names = loop_signals(spec)
     if record is not None:
+        # A controller's diagnostics are recorded only when asked (Controller(diagnostics=)).
+        names = recordable_signals(spec)
         unknown = sorted(set(record) - set(names))
         if unknown:
             raise ValueError(f"unknown signal(s) {unknown} for {spec.name!r}; known: {names}")

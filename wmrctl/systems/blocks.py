@@ -213,10 +213,15 @@ def controller_block(spec, params, setup, dt, name=None):
     """
     n_in = len(CONTROLLER_INPUTS) - 2  # v, w only enter the update
 
+    # The diagnostics of the last computed output (not block outputs): the update gets them in
+    # sent.logged as in every engine. LastValue's one entry is that same computation.
+    last = {}
+
     def out(t, x, u, p):
         g = read_only_gains(spec.gains(p))
         step = make_step(spec, t, dt, u[0:3], u[3:8], u[8:11], x, g, setup)
         v_cmd, w_cmd, logged = call_law(spec, step)
+        last["diagnostics"] = {s: logged[s] for s in spec.diagnostics}
         return np.array([v_cmd, w_cmd, *(logged[s] for s in spec.signals)], dtype=float)
 
     out = LastValue(out, spec.param_names, n_used=n_in)
@@ -224,6 +229,7 @@ def controller_block(spec, params, setup, dt, name=None):
     def update(t, x, u, p):
         y = out(t, x, u, p)
         logged = dict(zip(spec.signals, y[2:], strict=True))
+        logged.update(last["diagnostics"])
         g = read_only_gains(spec.gains(p))
         step = make_step(spec, t, dt, u[0:3], u[3:8], u[8:11], x, g, setup)
         z = call_update(spec, step, Command(u[11], u[12], logged))
