@@ -39,10 +39,23 @@ def backstepping(e, v_ref, w_ref, kx, ky, ktheta):
     v, w : numpy.ndarray
     """
     e = np.asarray(e, dtype=float)
-    ex, ey, eth = e[..., 0], e[..., 1], e[..., 2]
-    v = v_ref * np.cos(eth) + kx * ex
-    w = w_ref + v_ref * (ky * ey + ktheta * np.sin(eth))
-    return v, w
+    v_fb, w_fb = kanayama_feedback(e, v_ref, kx, ky, ktheta)
+    return v_ref * np.cos(e[..., 2]) + v_fb, w_ref + w_fb
+
+
+def kanayama_feedback(e, v_ref, kx, ky, ktheta):
+    """The feedback part of Kanayama's law: ``(k_x·e_x, v_ref·(k_y·e_y + k_theta·sin e_theta))``.
+
+    Its feed-forward ``(v_ref·cos e_theta, w_ref)`` is added by :func:`backstepping` (or, in the
+    ``backstepping_eq9`` ablation, replaced by the paper's eq. (9)); ``v_ref`` here schedules the
+    gains, as in Kanayama's law.
+
+    Returns
+    -------
+    v_fb, w_fb : numpy.ndarray
+    """
+    e = np.asarray(e, dtype=float)
+    return kx * e[..., 0], v_ref * (ky * e[..., 1] + ktheta * np.sin(e[..., 2]))
 
 
 def law(step):

@@ -202,9 +202,7 @@ def velocity_error(ff_state, q, dt, mode="measured", alpha=1.0):
     elif mode == "literal":
         v_e, w_e = ff_state[..., 5], ff_state[..., 6]
     else:
-        raise ValueError(
-            f"velocity_error mode must be one of {VELOCITY_ERROR_MODES}, got {mode!r}"
-        )
+        raise ValueError(f"velocity_error mode must be one of {VELOCITY_ERROR_MODES}, got {mode!r}")
     if np.all(alpha == 1.0):
         return v_e, w_e
     return lowpass(ff_state[..., 7], v_e, alpha), lowpass(ff_state[..., 8], w_e, alpha)
@@ -237,9 +235,8 @@ def feedforward(
     -------
     v_ff, w_ff : numpy.ndarray
     """
-    return feedforward_terms(ff_state, q, e_theta, v_ref, w_ref, gamma_v, gamma_w, dt, mode, alpha)[
-        0:2
-    ]
+    terms = feedforward_terms(ff_state, q, e_theta, v_ref, w_ref, gamma_v, gamma_w, dt, mode, alpha)
+    return terms[0:2]
 
 
 def feedforward_update(q, u, u_ff, u_e=None):
