@@ -686,3 +686,18 @@ CONTROLLER = Controller(
         notes=linearization_notes,
     ),
 )  # fmt: skip
+
+#: The velocity filter's time constant as a tunable, for a search that adds it (it is not in
+#: ``CONTROLLER.tunables``: a new dimension would change v1's tuning, which stays byte-identical).
+#: 0 is the unfiltered reading; 0.5 s (50 samples at dt = 0.01 s) is a design limit, not a
+#: stability one: a slower filter lags a change of the model error for longer than the feedback
+#: takes to correct it (1/k_x = 1 s at Kanayama's default gain), so it no longer helps.
+VELOCITY_FILTER_TUNABLE = Tunable(
+    "velocity_filter",
+    "velocity_filter",
+    0.0,
+    0.5,
+    False,
+    "tau of the first-order filter on eq. (9)'s velocity error [s]; 0: unfiltered; 0.5 s: a "
+    "slower filter lags a model-error change for longer than the feedback takes to correct it",
+)
