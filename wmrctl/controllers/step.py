@@ -21,7 +21,8 @@ from .guarded import call_law, call_update, make_step
 from .signals import Command
 
 __all__ = [
-    "COMMON_SIGNALS", "StepResult", "control_step", "is_actuated", "loop_signals", "saturate",
+    "COMMON_SIGNALS", "OWN_EXCESS_SIGNALS", "StepResult", "control_step", "is_actuated",
+    "loop_signals", "recordable_signals", "saturate",
 ]  # fmt: skip
 
 # Signals every loop logs, in this order; a controller's own signals follow.
@@ -29,6 +30,12 @@ COMMON_SIGNALS = (
     "x_ref", "y_ref", "theta_ref", "v_ref", "w_ref", "x", "y", "theta",
     "e_x", "e_y", "e_theta", "v_cmd", "w_cmd", "v", "w", "d_x", "d_y", "d_theta",
 )  # fmt: skip
+
+
+#: The diagnostics of a law that saturates inside (``Controller(diagnostics=...)``): per sample,
+#: how far its unsaturated small-signal extension would have gone beyond its own output bound,
+#: in m/s and rad/s (>= 0). A law that does not declare them has none: read them as 0.
+OWN_EXCESS_SIGNALS = ("own_excess_v", "own_excess_w")
 
 
 def loop_signals(spec, actuated=False):
@@ -46,6 +53,11 @@ def is_actuated(scenario) -> bool:
     """True when ``scenario`` has an actuator between the limiter and the plant."""
     act = getattr(scenario, "actuator", None)
     return act is not None and act.kind != "none"
+
+
+def recordable_signals(spec, actuated=False):
+    """What a loop can record when asked: :func:`loop_signals`, then ``spec.diagnostics``."""
+    return loop_signals(spec, actuated=actuated) + list(spec.diagnostics)
 
 
 class StepResult(NamedTuple):
