@@ -359,10 +359,12 @@ def test_help_texts_mirror_the_library_defaults():
     kinds and tune's defaults."""
     from wmrctl.analysis import tuning
     from wmrctl.cli import common, compare, scenario, tune
+    from wmrctl.controllers.builtin import PAPER_PAIR
     from wmrctl.engines.simulate import ENGINES
     from wmrctl.scenario import PLANT_MODELS
 
     assert common.ENGINES == tuple(ENGINES)
+    assert common.PAPER_PAIR == PAPER_PAIR
     assert compare.PLANT_MODELS == tuple(PLANT_MODELS)
     assert scenario.HELP_KINDS == scenario.library_kinds()
     objective = tuning.Objective()

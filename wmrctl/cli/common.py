@@ -140,15 +140,26 @@ class RegistryDefault:
         Returns the default names (e.g. :func:`wmrctl.registry.default_controllers`).
     """
 
-    def __init__(self, names):
+    def __init__(self, names, shown=None):
         self._names = names
+        self._shown = shown
 
     def names(self):
         """The default names, from the registry now (after the plug-ins are loaded)."""
         return tuple(self._names())
 
     def __str__(self):
+        # The help names the built-in defaults from a constant: asking the registry imports
+        # every built-in controller (scikit-fuzzy, SciPy: 1-2 s), which `--help` must not pay.
+        # `--plugin` is loaded after the parse, so the help's registry holds only the built-ins.
+        if self._shown is not None:
+            return ",".join(self._shown)
         return ",".join(self.names())
+
+
+#: The paper's pair as ``--help`` names it (:data:`wmrctl.controllers.builtin.PAPER_PAIR`;
+#: tests/cli/test_cli.py checks it, so that ``--help`` need not import the controllers).
+PAPER_PAIR = ("fuzzy", "backstepping")
 
 
 def _paper_pair():
@@ -169,7 +180,7 @@ def add_controllers(p, default=None):
     ``default`` is the text ``--help`` gives for the default; None: the paper's pair, named.
     """
     if default is None:
-        value, shown = RegistryDefault(_paper_pair), "%(default)s, the paper's pair"
+        value, shown = RegistryDefault(_paper_pair, PAPER_PAIR), "%(default)s, the paper's pair"
     else:
         value, shown = None, default
     p.add_argument(
@@ -187,7 +198,7 @@ def add_controller(p, required=False):
     if required:
         value, text = None, "a registered controller (required)"
     else:
-        value = RegistryDefault(_paper_proposed)
+        value = RegistryDefault(_paper_proposed, PAPER_PAIR[:1])
         text = "the controller to run, any registered name (default: %(default)s, the paper's "
         text += "proposed controller)"
     p.add_argument(

@@ -196,11 +196,13 @@ def _main(argv) -> int:
     import threading
     import warnings
 
+    parser, runners = build_parser()
+    args = _parse(parser, argv)
+    # Imported after the parse: `--help` and argparse's usage errors exit inside it, and the
+    # registry imports the scenario model, hence NumPy (0.2-0.8 s), which the help never needs.
     from ..engines.execution import WorkerLostError
     from ..registry import UserCodeError
 
-    parser, runners = build_parser()
-    args = _parse(parser, argv)
     errors = _user_errors()
     # Python's default SIGTERM handling exits without unwinding, which would leave a staged
     # folder behind; signal handlers can only be set from the main thread.
