@@ -97,3 +97,33 @@ def _counted(out, calls):
         return out(t, x, u)
 
     return wrapped
+
+
+def test_jacobians_are_control_linearize_bit_for_bit(short):
+    """compat.jacobians (control.linearize's forward differences without its StateSpace) gives
+    python-control's A, B, C, D bit for bit: on the closed loop (states only, no inputs) at a
+    state off the operating point, and on a controller block (states and inputs); with
+    outputs=False its A and B are the same arrays and C, D are not computed."""
+    from wmrctl.systems import blocks
+
+    loop = closed_loop(short, "fuzzy")
+    x0 = initial_state(short, "fuzzy", loop) + 0.01 * np.arange(loop.nstates)
+    lin = ct.linearize(loop, x0, [], t=0.5, params={"plant_uncertainty": 0.0})
+    A, B, C, D = compat.jacobians(loop, x0, [], t=0.5, params={"plant_uncertainty": 0.0})
+    for ours, theirs in zip((A, B, C, D), (lin.A, lin.B, lin.C, lin.D), strict=True):
+        assert ours.shape == theirs.shape
+        assert ours.tobytes() == np.asarray(theirs, float).tobytes()
+    A2, B2, C2, D2 = compat.jacobians(loop, x0, [], t=0.5, params={"plant_uncertainty": 0.0},
+                                      outputs=False)  # fmt: skip
+    assert A2.tobytes() == A.tobytes() and B2.tobytes() == B.tobytes()
+    assert C2 is None and D2 is None
+
+    plant = next(b for b in loop.syslist if b.name == "plant")
+    continuous = blocks.continuous_plant_block({"plant_uncertainty": 0.1})
+    for sys in (plant, continuous):
+        n, m = sys.nstates, sys.ninputs
+        xs, us = 0.1 + 0.2 * np.arange(n), 0.3 + 0.1 * np.arange(m)
+        lin = ct.linearize(sys, xs, us, t=1.25)
+        got = compat.jacobians(sys, xs, us, t=1.25)
+        for ours, theirs in zip(got, (lin.A, lin.B, lin.C, lin.D), strict=True):
+            assert ours.tobytes() == np.asarray(theirs, float).tobytes()

@@ -57,6 +57,7 @@ from ..registry import get_controller
 from ..scenario.schema import NoDesignError
 from ..systems import blocks
 from ..systems import stability as S
+from ..systems.compat import jacobians
 from ..systems.stability import nominal  # noqa: F401  (part of this module's API)
 
 
@@ -334,13 +335,14 @@ def numeric_linearization(scenario, controller, t, dt=None, params=None, setup=N
     r = ref[0]
     z0 = S.tracking_state(spec, scenario.controller_config(spec), ref[-1], r)
     u0 = np.concatenate([np.zeros(3), r, r[0:3], r[3:5]])
-    lin = ct.linearize(sys, z0, u0, t=float(t))
+    # control.linearize's matrices bit for bit, without the StateSpace objects around them.
+    lin_A, lin_B, lin_C, lin_D = jacobians(sys, z0, u0, t=float(t))
     n = len(spec.states)
     m = len(blocks.CONTROLLER_INPUTS)
-    A = np.asarray(lin.A, float).reshape(n, n)
-    B = np.asarray(lin.B, float).reshape(n, m)
-    C = np.asarray(lin.C, float).reshape(2 + len(spec.signals), n)[0:2]
-    Dfull = np.asarray(lin.D, float)[0:2]
+    A = np.asarray(lin_A, float).reshape(n, n)
+    B = np.asarray(lin_B, float).reshape(n, m)
+    C = np.asarray(lin_C, float).reshape(2 + len(spec.signals), n)[0:2]
+    Dfull = np.asarray(lin_D, float)[0:2]
     Q = np.linalg.inv(S.to_error_frame(r[2]))  # δq = Q δe at zero error
     D = Dfull[:, 0:3] + Dfull[:, 8:11] @ Q
     B_e = B[:, 0:3] + B[:, 8:11] @ Q

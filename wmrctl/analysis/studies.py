@@ -593,12 +593,15 @@ def perturbation_growth(scenario, controller, dt, engine="interconnect"):
         |e_perturbed − e_on_reference| at every sample [m, rad combined].
     statuses : tuple of str
     """
+    from ..engines.checks import shared_verdicts
     from ..engines.simulate import simulate
 
-    runs = [
-        simulate(_confirm_scenario(scenario, dt, off), controller, engine=engine)
-        for off in ((0.0, 0.0, 0.0), PERTURBATION)
-    ]
+    # The two runs are one loop from two initial poses: its stability check is computed once.
+    with shared_verdicts():
+        runs = [
+            simulate(_confirm_scenario(scenario, dt, off), controller, engine=engine)
+            for off in ((0.0, 0.0, 0.0), PERTURBATION)
+        ]
     e = [r.timeseries[["e_x", "e_y", "e_theta"]].to_numpy() for r in runs]
     sep = np.linalg.norm(e[1] - e[0], axis=1)
     t = runs[0].timeseries["time"].to_numpy()

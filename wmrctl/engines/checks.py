@@ -24,6 +24,9 @@ what was simulated) but are not ``ok``: the command line exits with code 3 and s
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import dataclasses
 import functools
 from dataclasses import dataclass
 
@@ -422,14 +425,72 @@ class StabilityVerdict:
     reason: str = ""
 
 
+#: The verdicts kept by :func:`shared_verdicts` (None outside it).
+_SHARED = contextvars.ContextVar("wmrctl_shared_verdicts", default=None)
+
+
+@contextlib.contextmanager
+def shared_verdicts():
+    """Within this block, :func:`stability_verdict` is computed once per loop that differs only
+    in its initial pose, and reused for the others.
+
+    The verdict does not depend on the initial pose (:func:`stability_verdict`), while it
+    costs one python-control linearisation of the closed loop per checked sample: a study that
+    simulates the same loop from several initial poses (e.g. the perturbation runs of
+    ``wmrctl linearize``) pays it once. Every verdict, and so every status and message, is
+    the one computed without the block (the same function on the same nominal loop); the
+    cache ends with the block.
+
+    Yields
+    ------
+    None
+    """
+    token = _SHARED.set({})
+    try:
+        yield
+    finally:
+        _SHARED.reset(token)
+
+
+def _verdict_key(scenario, controller, params):
+    """The key of a verdict in :func:`shared_verdicts`: the scenario with its initial pose
+    zeroed, the controller object and the overrides (None when one is not hashable)."""
+    from ..registry import get_controller
+
+    sim = scenario.simulation
+    start = dataclasses.replace(sim, initial_pose=(0.0, 0.0, 0.0))
+    try:
+        key = (
+            dataclasses.replace(scenario, simulation=start),
+            id(get_controller(controller)),
+            None if params is None else tuple(sorted(params.items())),
+        )
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
 def stability_verdict(scenario, controller, params=None) -> StabilityVerdict:
     """Run the sampled-stability check of ``controller`` on ``scenario`` (:func:`verify_run`'s).
 
     It depends on the nominal loop only (:func:`wmrctl.systems.stability.nominal`): the
     reference, dt, substeps, the controller's settings and gains and the actuator limits, not
     on Δ, the disturbance, the sensor noise or the initial pose; the batch engine runs it once
-    per class of runs that share those (:mod:`wmrctl.engines.batch_checks`).
+    per class of runs that share those (:mod:`wmrctl.engines.batch_checks`), and inside
+    :func:`shared_verdicts` it is reused for runs that differ only in their initial pose.
     """
+    shared = _SHARED.get()
+    key = None if shared is None else _verdict_key(scenario, controller, params)
+    if key is not None and key in shared:
+        return shared[key]
+    verdict = _stability_verdict(scenario, controller, params)
+    if key is not None:
+        shared[key] = verdict
+    return verdict
+
+
+def _stability_verdict(scenario, controller, params=None) -> StabilityVerdict:
     with np.errstate(all="ignore"):
         # Imported here: the stability check builds python-control systems, and preflight (the
         # check before any run, also used by `wmrctl scenario`) must not import python-control.

@@ -5,6 +5,10 @@
   (several times faster than python-control's Jacobi iteration, which dominates simulation time).
 * :func:`as_closed_loop` turns the system ``control.interconnect`` returns into a ClosedLoop by
   assigning ``__class__`` (``interconnect`` has no hook for a subclass).
+* :func:`jacobians` is ``control.linearize``'s finite-difference Jacobians (A, B, C, D) as
+  arrays, computed by the same calls in the same order, without building the two
+  ``StateSpace`` objects it returns (a tenth of its time), and with ``outputs=False`` without
+  the output evaluations that a caller of A and B alone does not need.
 
 ``tests/systems/test_compat.py`` checks that these private names still exist and behave as
 assumed, so that a python-control upgrade that changes them fails loudly there, not with wrong
@@ -18,10 +22,10 @@ import re
 import control as ct
 import numpy as np
 
-__all__ = ["ClosedLoop", "as_closed_loop", "system_name"]
+__all__ = ["ClosedLoop", "as_closed_loop", "jacobians", "system_name"]
 
 #: python-control (0.10) attributes this module uses.
-PRIVATE_API = ("_compute_static_io", "_update_params", "_out")
+PRIVATE_API = ("_compute_static_io", "_update_params", "_out", "_rhs")
 
 
 def as_closed_loop(loop):
@@ -30,6 +34,65 @@ def as_closed_loop(loop):
         raise TypeError(f"expected a control.InterconnectedSystem, got {type(loop).__name__}")
     loop.__class__ = ClosedLoop
     return loop
+
+
+def jacobians(sys, x0, u0=0, t=0.0, params=None, eps=1e-6, outputs=True):
+    """``control.linearize(sys, x0, u0, t=t, params=params, eps=eps)``'s matrices, as arrays.
+
+    The same forward differences as python-control's ``NonlinearIOSystem.linearize`` (0.10),
+    of the same ``_rhs`` / ``_out`` calls at the same points, so every entry is bit for bit
+    that of ``control.linearize`` (``tests/systems/test_compat.py``); the two ``StateSpace``
+    objects that ``control.linearize`` builds around them are not built. A system with its own
+    ``linearize`` (a linear one) is linearised by it.
+
+    Parameters
+    ----------
+    sys : control.NonlinearIOSystem
+    x0, u0 : array_like or scalar
+        Operating point (states, inputs), as ``control.linearize`` takes them.
+    t : float
+        Time [s] of the operating point.
+    params : dict, optional
+        Parameter overrides, as for ``control.linearize``.
+    eps : float
+        Finite-difference step (python-control's default).
+    outputs : bool
+        False: only A and B (C and D are None). The blocks are pure, so the state-update
+        differences do not depend on the output evaluations python-control makes between them.
+
+    Returns
+    -------
+    A, B, C, D : numpy.ndarray or None
+    """
+    from control.nlsys import _find_size, _process_vector_argument
+
+    if type(sys).linearize is not ct.NonlinearIOSystem.linearize:
+        lin = sys.linearize(x0, u0, t=t, params=params, eps=eps)
+        return lin.A, lin.B, (lin.C if outputs else None), (lin.D if outputs else None)
+    x0, nstates = _process_vector_argument(x0, "x0", sys.nstates)
+    u0, ninputs = _process_vector_argument(0 if u0 is None else u0, "u0", sys.ninputs)
+    sys._update_params(params)
+    if outputs:
+        noutputs = _find_size(sys.noutputs, sys._out(t, x0, u0), "outputs")
+    F0 = sys._rhs(t, x0, u0)
+    H0 = sys._out(t, x0, u0) if outputs else None
+    A = np.zeros((nstates, nstates))
+    B = np.zeros((nstates, ninputs))
+    C = np.zeros((noutputs, nstates)) if outputs else None
+    D = np.zeros((noutputs, ninputs)) if outputs else None
+    for i in range(nstates):
+        dx = np.zeros((nstates,))
+        dx[i] = eps
+        A[:, i] = (sys._rhs(t, x0 + dx, u0) - F0) / eps
+        if outputs:
+            C[:, i] = (sys._out(t, x0 + dx, u0) - H0) / eps
+    for i in range(ninputs):
+        du = np.zeros((ninputs,))
+        du[i] = eps
+        B[:, i] = (sys._rhs(t, x0, u0 + du) - F0) / eps
+        if outputs:
+            D[:, i] = (sys._out(t, x0, u0 + du) - H0) / eps
+    return A, B, C, D
 
 
 def system_name(text):

@@ -58,6 +58,7 @@ from ..core.exceptions import DivergedError
 from ..core.trajectory import make_reference
 from ..registry import get_controller
 from ..scenario import with_overrides
+from .compat import jacobians
 from .diagram import closed_loop
 
 #: ρ above 1 + this counts as unstable. Finite-difference Jacobians are accurate to ~1e-6; a loop
@@ -244,7 +245,8 @@ def sampled_error_map(scenario, controller, k=None, params=None, loop=None, refe
     overrides = dict(params or {})
     overrides["plant_uncertainty"] = 0.0
     try:
-        A = loop.linearize(x, [], t=t, params=overrides).A
+        # control.linearize's A bit for bit, without its StateSpace and output differences.
+        A = jacobians(loop, x, [], t=t, params=overrides, outputs=False)[0]
     except DivergedError:
         # One sample from perfect tracking already overflows (absurd gains).
         return np.full((loop.nstates, loop.nstates), np.inf)
