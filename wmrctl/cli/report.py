@@ -83,18 +83,11 @@ def cmd_report(sub):
         if args.quick:
             scenario = quick_scenario(scenario)
         say = common.progress(args.quiet)
-        results = common.run_controllers(scenario, names, args.engine, progress=say)
+        results, found = runs_and_studies(scenario, names, args.engine, args, say)
         runs = {r.controller: r for r in results}
         # Everything the report shows is computed here; the writer only draws and writes.
         provisional = provisional_reason(scenario) if args.quick else ""
         verdicts = judge(runs, provisional, bench=bench[1] if bench else None)
-        found = None
-        if args.linearization:
-            from ..analysis import studies
-
-            if say:
-                say("linearisation studies")
-            found = studies.run_all(scenario, quick=args.quick, progress=say)
         if say:
             say("kinematic vs MuJoCo plant")
         plants = compare_plants(list(runs.values()))
@@ -114,6 +107,59 @@ def cmd_report(sub):
         return common.finish(results)
 
     return run
+
+
+def _studies(scenario, quick):
+    """The task of the linearisation studies (module level: a worker unpickles it by name)."""
+    from ..analysis import studies
+
+    return studies.run_all(scenario, quick=quick)
+
+
+def runs_and_studies(scenario, names, engine, args, say=None):
+    """The runs of ``names`` and (``args.linearization``) the four linearisation studies.
+
+    The studies do not depend on the runs: with forked local workers (the default on Linux)
+    they are one more task beside the runs, started first (the costliest), so that one worker
+    computes them while the other takes the runs, instead of after all of them. Each task
+    computes what it computed in this process (nothing is shared between them), so every
+    number is the same; otherwise (spawned workers, which would import everything again, or
+    ``--no-linearization``) the runs go as :func:`common.run_controllers` sends them and the
+    studies follow in this process.
+
+    Returns
+    -------
+    results : list of SimulationResult
+        In the order of ``names``.
+    studies : wmrctl.analysis.studies.Studies or None
+    """
+    from ..engines import simulate as _engines  # noqa: F401  (before any worker is forked)
+    from ..engines.execution import Task, current_executor
+
+    executor = current_executor()
+    if not (args.linearization and common._forks(executor)):
+        results = common.run_controllers(scenario, names, engine, progress=say)
+        found = None
+        if args.linearization:
+            from ..analysis import studies
+
+            if say:
+                say("linearisation studies")
+            found = studies.run_all(scenario, quick=args.quick, progress=say)
+        return results, found
+    tasks = [Task(_studies, (scenario, args.quick), runs=1, label="linearisation studies",
+                  cost=1.0)]  # fmt: skip
+    tasks += [Task(common._simulate_one, (scenario, c, engine), runs=1, label=f"{c} run 0")
+              for c in names]  # fmt: skip
+    step = None
+    if say:
+        say(
+            f"simulating {', '.join(names)} ({engine} engine, "
+            f"{scenario.simulation.duration:g} s) and the linearisation studies"
+        )
+        step = say.counter("tasks", len(tasks))
+    found, *results = executor.run(tasks, progress=step, min_cost=0.0)
+    return results, found
 
 
 def cmd_animate(sub):
