@@ -10,7 +10,7 @@ system of the command and its worker processes) of each, ``uptime`` before each.
 The output folders of old and new are then compared file by file, byte for byte (PNG, GIF and
 CSV included).
 
-Prints Markdown; ``--write`` puts it into the ``h22-speed`` section of
+Prints Markdown; ``--write`` puts it into the ``h22-speed-table`` section of
 ``reports/benchmarks.md``.
 
 Run: ``python benchmarks/bench_h22_speed.py [--old main] [--new HEAD] [--repeat 5]
@@ -119,7 +119,7 @@ def measure(trees, work, repeat, skip):
 
 def markdown(rows, old_rev, new_rev, command, start, end):
     lines = [
-        "## Issue 22's command goals, before and after this round (h22-speed)",
+        "### Issue 22's command goals: the table of bench_h22_speed.py",
         "",
         f"Written by `{command}`: the package at `{old_rev}` (old) and at `{new_rev}` (new), "
         "each extracted with `git archive` and run as `python -m wmrctl ...` with the same "
@@ -177,7 +177,7 @@ def main(argv=None):
     text = markdown(rows, revs[args.old], revs[args.new], command.strip(), start, end)
     print(text)
     if args.write:
-        put_section(ROOT / "reports" / "benchmarks.md", "h22-speed", text)
+        put_section(ROOT / "reports" / "benchmarks.md", "h22-speed-table", text)
 
 
 if __name__ == "__main__":
