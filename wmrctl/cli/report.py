@@ -127,6 +127,18 @@ def runs_and_studies(scenario, names, engine, args, say=None):
     ``--no-linearization``) the runs go as :func:`common.run_controllers` sends them and the
     studies follow in this process.
 
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    names : sequence of str
+        The controllers to run.
+    engine : {"interconnect", "direct"}
+        Engine of the runs (the studies' confirmation runs keep their own default).
+    args : argparse.Namespace
+        The command's options: ``linearization`` and ``quick``.
+    say : Progress, optional
+        The command's progress lines (:func:`wmrctl.cli.common.progress`).
+
     Returns
     -------
     results : list of SimulationResult
