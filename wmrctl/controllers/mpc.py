@@ -32,11 +32,12 @@ Solver
 DAQP (D. Arnström, A. Bemporad, D. Axehill, "A dual active-set solver for embedded quadratic
 programming using recursive LDLᵀ updates", IEEE TAC 67(8), 2022), chosen by measurement
 (``benchmarks/bench_mpc_solvers.py``, ``reports/benchmarks.md``): an active-set method gives
-the optimum of its active set to rounding, so every engine gets the same command to 1e-12,
+the optimum of its active set to rounding, so every engine gets the same command to 1e-10,
 and it is warm-started by the previous solve's active set, shifted one step (kept per run in
 the setup: it changes the iterations, not the answer). A solve that DAQP does not report
 optimal (iteration limit, numerical failure) gives a NaN command and the signal
-``solve_failed = 1``: the run stops with the status ``solve_failed``, never a silent zero.
+``solve_failed`` = DAQP's exit flag (0 when optimal): the run stops with the status
+``solve_failed`` (:data:`wmrctl.engines.checks.SOLVE_FAILED`), never a silent zero command.
 
 Linearisation
 -------------
@@ -307,7 +308,8 @@ class MpcSetup:
         return {"solves": self.solves, "us_per_solve": per}
 
     def solve(self, t, v_r, w_r, error, du_prev, weights):
-        """The first move ``δu_0`` of every run, shape (R, 2), and whether each solve failed."""
+        """The first move ``δu_0`` of every run, shape (R, 2), and each solve's failure: 0 when
+        optimal, else DAQP's exit flag (:data:`DAQP_FLAGS`; the move is then NaN)."""
         clock = time.perf_counter()
         v_ahead, w_ahead = self.ahead(t, v_r, w_r)
         runs = error.shape[0]
@@ -316,7 +318,7 @@ class MpcSetup:
         if warm is None:
             warm = np.zeros((runs, 2 * self.n), dtype=np.int32)
         out = np.empty((runs, 2))
-        failed = np.zeros(runs, dtype=bool)
+        failed = np.zeros(runs)
         cache = {}
         for i in range(runs):
             wkey = tuple(weights[i])
@@ -332,7 +334,7 @@ class MpcSetup:
                 warm[i] = shifted(sense)
             else:
                 out[i] = np.nan
-                failed[i] = True
+                failed[i] = flag
                 warm[i] = 0
         self._warm[runs] = warm
         self.solves += runs

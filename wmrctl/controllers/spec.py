@@ -129,11 +129,16 @@ class Context:
         a law that looks ahead on the reference (pure pursuit).
     duration : float
         Length of the run [s].
+    v_max, w_max : float or None
+        The scenario's ``[robot]`` limits [m/s], [rad/s] (None: no limit), for a law that
+        plans within them (``mpc``); per-run overrides of ``limiter_v_max`` are not in it.
     """
 
     dt: float
     reference: Callable
     duration: float
+    v_max: float | None = None
+    w_max: float | None = None
 
 
 @dataclass(frozen=True)
@@ -582,7 +587,8 @@ class Controller:
         if reference is None:
             reference = make_reference(scenario.reference, sim.duration)
         config = scenario.controller_config(self)
-        context = Context(sim.dt, reference, sim.duration)
+        robot = scenario.robot
+        context = Context(sim.dt, reference, sim.duration, robot.v_max, robot.w_max)
         setup = self._run_setup(config, context)
         if not self.__dict__.get("_checked"):
             self._check_contract(config, setup, context)
@@ -648,7 +654,10 @@ class Controller:
         agree to 1e-6 (relative and absolute: rounding of the shifted coordinates is ~1e-13).
         """
         dx, dy = _SHIFT
-        shifted = Context(context.dt, _shifted_reference(context.reference), context.duration)
+        shifted = Context(
+            context.dt, _shifted_reference(context.reference), context.duration,
+            context.v_max, context.w_max,
+        )  # fmt: skip
         setup_s = self._run_setup(config, shifted)
         move = np.array([dx, dy, 0.0])
         z = call_initial_state(self, q, config)

@@ -74,6 +74,7 @@ from ..registry import check_controller, get_controller
 from ..registry import controllers as registered
 from ..scenario import ScenarioError, with_overrides
 from . import batch_checks
+from .checks import SOLVE_FAILED
 from .direct import divergence_bound, run_loop
 from .execution import DEFAULT_EXECUTION, Task
 from .memory import prefer_heap_memory
@@ -193,7 +194,8 @@ class BatchResult:
 
     @property
     def status(self) -> np.ndarray:
-        """``"ok"``, ``"unstable"``, ``"inaccurate"`` or ``"diverged"`` per run."""
+        """``"ok"``, ``"unstable"``, ``"inaccurate"``, ``"diverged"`` or ``"solve_failed"`` per
+        run."""
         return self.metrics["status"].to_numpy()
 
     def counts(self) -> dict:
@@ -461,7 +463,10 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         initial_pose=inputs.initial_pose,
         disturbance=source,
         progress=report,
-        record=tuple(_METRIC_SIGNALS) + tuple(record) + (batch_checks.SIGNALS if checks else ()),
+        record=tuple(_METRIC_SIGNALS)
+        + tuple(record)
+        + (batch_checks.SIGNALS if checks else ())
+        + _failure_signal(controller),
         bound=inputs.bound,
         sensor=noise,
     )
@@ -477,9 +482,14 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         values = tracking_metrics(data, t, m.band, m.steady_fraction, m.band_theta)
     diverged = np.isfinite(loop.diverged_at)
     metrics = {k: np.where(diverged, np.nan, np.asarray(v, dtype=float)) for k, v in values.items()}
+    failed = np.zeros(np.shape(loop.diverged_at), dtype=bool)
+    if _failure_signal(controller):
+        failed = np.any(np.nan_to_num(sig[SOLVE_FAILED]) != 0, axis=0)
+        metrics = {k: np.where(failed, np.nan, v) for k, v in metrics.items()}
     out = {
         "start": inputs.start,
         "metrics": metrics,
+        "failed": failed,
         "diverged_at": loop.diverged_at,
         "signals": {name: sig[name] for name in record},
     }
@@ -488,6 +498,11 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
             scenario, controller, inputs, sig, t, loop.diverged_at
         )
     return out
+
+
+def _failure_signal(controller):
+    """``("solve_failed",)`` for a controller that logs it (:data:`checks.SOLVE_FAILED`)."""
+    return (SOLVE_FAILED,) if SOLVE_FAILED in get_controller(controller).signals else ()
 
 
 def _check_record(controller, record):
@@ -621,6 +636,15 @@ def run_batches(
                 diverged_at, classes[c][1], own, error, at, scenario.simulation.substeps
             )
             verdict.index = table.index
+        failed = np.concatenate([p["failed"] for p in mine])
+        if failed.any():
+            status = np.where(failed, "solve_failed", status)
+            i = int(np.flatnonzero(failed)[0])
+            messages = {k: v for k, v in messages.items() if k in set(status.tolist())}
+            messages["solve_failed"] = (
+                f"run {i}: a QP solve of {c!r} failed (its command NaN from then on); raise "
+                "[mpc] iter_limit or check the weights"
+            )
         table.insert(0, "status", status)
         signals = {
             name: np.concatenate([p["signals"][name] for p in mine], axis=1) for name in records[c]

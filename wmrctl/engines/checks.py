@@ -45,7 +45,35 @@ INTEGRATION_TOLERANCE = 1e-5
 #: spread over the run.
 INTEGRATION_SAMPLES = 12
 
-STATUSES = ("ok", "unstable", "inaccurate", "diverged")
+STATUSES = ("ok", "unstable", "inaccurate", "diverged", "solve_failed")
+
+#: A controller that solves an optimisation at each sample (``mpc``) logs this signal: 0 where
+#: the solve succeeded, the solver's (non-zero) exit flag where it failed. Its command there is
+#: NaN (never a silent zero), so the run stops as a diverged one would, with the status
+#: ``solve_failed`` instead of ``diverged`` (:func:`solve_failure`).
+SOLVE_FAILED = "solve_failed"
+
+
+def solve_failure(signals, times, controller):
+    """``(k, message)`` of the first sample whose solve failed (``signals["solve_failed"]``
+    non-zero), or ``(None, "")``; ``signals`` of one run, shape (K,)."""
+    flags = signals.get(SOLVE_FAILED)
+    if flags is None:
+        return None, ""
+    bad = np.flatnonzero(np.nan_to_num(np.asarray(flags, dtype=float)) != 0)
+    if not bad.size:
+        return None, ""
+    from ..controllers.mpc import DAQP_FLAGS
+
+    k = int(bad[0])
+    flag = int(np.asarray(flags, dtype=float)[k])
+    what = DAQP_FLAGS.get(flag, "unknown")
+    return k, (
+        f"controller {controller!r}: the QP solve failed at t = {float(times[k]):.4g} s "
+        f"(DAQP exit flag {flag}: {what}); the run is stopped there (its command is NaN, never "
+        "a silent zero): raise [mpc] iter_limit or check the weights"
+    )
+
 
 _POSE_SIGNALS = ("x_ref", "y_ref", "theta_ref")
 

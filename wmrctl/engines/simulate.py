@@ -30,7 +30,7 @@ from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..core.metrics import tracking_metrics
 from ..registry import get_controller
 from ..systems.diagram import closed_loop, initial_state
-from .checks import preflight, quiet_fp, verify_run
+from .checks import preflight, quiet_fp, solve_failure, verify_run
 from .direct import divergence_bound, run_loop
 
 ENGINES = ("interconnect", "direct")
@@ -58,9 +58,10 @@ class SimulationResult:
         ``v_ff, w_ff, v_fb, w_fb``). Units: m, rad, s, m/s, rad/s.
     metrics : dict
         ``controller``, ``status`` and every column of :data:`wmrctl.core.metrics.COLUMNS`.
-    status : {"ok", "unstable", "inaccurate", "diverged"}
-        See :mod:`wmrctl.engines.checks` for ``unstable`` (dt too large for the gains) and
-        ``inaccurate`` (plant integration error per sample too large).
+    status : {"ok", "unstable", "inaccurate", "diverged", "solve_failed"}
+        See :mod:`wmrctl.engines.checks` for ``unstable`` (dt too large for the gains),
+        ``inaccurate`` (plant integration error per sample too large) and ``solve_failed`` (a
+        controller's optimisation failed: :data:`~wmrctl.engines.checks.SOLVE_FAILED`).
     message : str
         Empty when ok; why and when it diverged (or is not trustworthy) otherwise.
     checks : dict
@@ -201,8 +202,12 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
         status, message, verdict = verify_run(
             scenario, controller, timeseries, params, status, message
         )
+    # A failed solve stops the run (NaN command): its status names it, not "diverged".
+    failed_at, failure = solve_failure(signals, scenario.times, controller)
+    if failed_at is not None:
+        status, message = "solve_failed", failure
     metrics = {"controller": controller, "status": status}
-    if status != "diverged":
+    if status not in ("diverged", "solve_failed"):
         m = scenario.metrics
         values = tracking_metrics(
             timeseries, timeseries["time"].to_numpy(), m.band, m.steady_fraction, m.band_theta
