@@ -174,23 +174,24 @@ class MpcProblem:
         self.q = np.asarray(q, dtype=float)
         self.r = np.asarray(r, dtype=float)
         self.s = np.broadcast_to(np.asarray(r_rate, dtype=float), (2,))
+        n = self.n
+        self._qbar = np.tile(self.q, n)
+        # R̄ + Dᵀ S̄ D does not depend on the reference: once. D is the rate term's difference
+        # matrix (Δ = D U − d_0, d_0 = [δu_{−1}, 0, ...]).
+        D = np.eye(2 * n) - np.eye(2 * n, k=-2)
+        self._fixed = np.diag(np.tile(self.r, n)) + (D.T * np.tile(self.s, n)) @ D
+        # −2 Dᵀ S̄ d_0: only d_0's first block is non-zero.
+        self._G = np.zeros((2 * n, 2))
+        self._G[:2] = -2.0 * np.diag(self.s)
 
     def matrices(self, v_ref, w_ref):
         """``(H, F, G)`` with ``f = F e_0 + G δu_{−1}``, for the reference ahead (N,) each."""
-        n = self.n
         A, B = zoh(v_ref, w_ref, self.h)
         Phi, Gamma = prediction(A, B)
-        qbar = np.tile(self.q, n)
-        GtQ = Gamma.T * qbar
-        # The rate term's difference matrix D (Δ = D U − d_0, d_0 = [δu_{−1}, 0, ...]).
-        D = np.eye(2 * n) - np.eye(2 * n, k=-2)
-        sbar = np.tile(self.s, n)
-        H = 2.0 * (GtQ @ Gamma + np.diag(np.tile(self.r, n)) + (D.T * sbar) @ D)
+        GtQ = Gamma.T * self._qbar
+        H = 2.0 * (GtQ @ Gamma + self._fixed)
         H = 0.5 * (H + H.T)
-        F = 2.0 * GtQ @ Phi
-        G = np.zeros((2 * n, 2))
-        G[:2] = -2.0 * np.diag(self.s)  # −2 Dᵀ S̄ d_0: only d_0's first block is non-zero
-        return H, F, G
+        return H, 2.0 * GtQ @ Phi, self._G
 
     def qp(self, v_ref, w_ref, e0, du_prev, v_max, w_max, cos_e_theta):
         """The QP ``(H, f, lb, ub)`` of one run at error ``e0`` (3,).
