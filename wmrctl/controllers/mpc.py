@@ -112,7 +112,11 @@ class MpcConfig(Section):
         per_run=False,
     )
     tolerance: float = key(
-        1e-9, "", "DAQP primal feasibility tolerance", between(1e-14, 1e-3), per_run=False
+        1e-9,
+        "m/s, rad/s",
+        "DAQP primal feasibility tolerance (on the bounds of dv, dw)",
+        between(1e-14, 1e-3),
+        per_run=False,
     )
     warm_start: bool = key(
         True, "", "start each solve from the previous one's active set, shifted one sample",
