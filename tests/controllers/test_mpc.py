@@ -204,20 +204,26 @@ def test_a_failed_solve_is_the_status_solve_failed_never_a_zero_command(lab):
         ({"mpc.r_rate": [-1.0, 0.0]}, r"\[mpc\] r_rate"),
         ({"mpc.q": [1.0, 0.0, 1.0]}, r"\[mpc\] q"),
         ({"mpc.solver": "osqp"}, r"mpc"),
+        ({"mpc.sample": -0.1}, r"\[mpc\] sample"),
     ],
 )
 def test_bad_keys_are_refused_in_one_line(paper, override, match):
-    """A horizon below 1, a negative tolerance or rate weight, a zero state weight, an unknown
-    key: one line naming the key."""
+    """A horizon below 1, a negative tolerance, rate weight or sample, a zero state weight, an
+    unknown key: one line naming the key."""
     with pytest.raises(ScenarioError, match=match) as err:
         with_overrides(paper, override)
     assert "\n" not in str(err.value)
 
 
-def test_a_sample_that_is_not_a_multiple_of_dt_is_refused_in_one_line(paper):
-    """The increment is held for a whole number of simulation samples: sample = 0.015 s at
-    dt = 0.01 s is refused naming both."""
-    sc = with_overrides(paper, {"mpc.sample": 0.015, "simulation.duration": 0.5})
-    with pytest.raises(ValueError, match=r"\[mpc\] sample = 0.015 s must be a multiple") as err:
-        wmrctl.simulate(sc, "mpc", engine="direct")
-    assert "\n" not in str(err.value)
+def test_the_mpc_sample_is_a_whole_number_of_simulation_samples(paper):
+    """The increment is held for a whole number (>= 1) of simulation samples, the nearest to
+    ``sample``: 0.016 s at dt = 0.01 s is 2 samples, 0.001 s is 1, 0 is dt; the run solves
+    once per hold (the held increment repeats in between)."""
+    spec = get_controller("mpc")
+    for sample, hold in ((0.016, 2), (0.001, 1), (0.0, 1), (0.1, 10)):
+        sc = with_overrides(paper, {"mpc.sample": sample, "simulation.duration": 0.5})
+        setup = spec.make_setup(sc)
+        assert setup.hold == hold and abs(setup.h - hold * 0.01) < 1e-15
+    sc = with_overrides(paper, {"mpc.sample": 0.03, "simulation.duration": 0.5})
+    dv = wmrctl.simulate(sc, "mpc", engine="direct", checks=False).timeseries["dv"].to_numpy()
+    assert np.all(dv[1:3] == dv[0]) and dv[3] != dv[0]

@@ -24,8 +24,9 @@ default 0). With ``E = Φ e_0 + Γ U`` it is ``½ Uᵀ H U + fᵀ U`` + const wi
 ``[robot]`` limits on the command, ``|v_ff,j + δv_j| <= v_max``, ``|w_r,j + δw_j| <= w_max``
 (``v_ff,0 = v_r cos e_θ`` now, ``v_ff,j = v_r,j`` ahead): box constraints on U, never empty,
 so the optimiser, not the limiter, keeps the command feasible. Between solves the increment is
-held (``sample`` a multiple of the simulation dt) and the feed-forward follows the reference at
-every dt (a held *command* would leave a perfect tracker as soon as v_r changes).
+held (``sample`` rounded to a whole number of simulation samples, at least one) and the
+feed-forward follows the reference at every dt (a held *command* would leave a perfect tracker
+as soon as v_r changes).
 
 Solver
 ------
@@ -107,7 +108,8 @@ class MpcConfig(Section):
     sample: float = key(
         0.1,
         "s",
-        "MPC sample h, a multiple of [simulation] dt (0: dt); the increment is held between solves",
+        "MPC sample h, rounded to a whole number (>= 1) of [simulation] dt (0: dt); the increment "
+        "is held between solves",
         ge(0),
         per_run=False,
     )
@@ -269,13 +271,9 @@ class MpcSetup:
 
     def __init__(self, config, context):
         self.dt = float(context.dt)
-        sample = float(config.sample) or self.dt
-        hold = round(sample / self.dt)
-        if hold < 1 or abs(hold * self.dt - sample) > 1e-9 * sample:
-            raise ValueError(
-                f"[mpc] sample = {sample:g} s must be a multiple of [simulation] dt = "
-                f"{self.dt:g} s (or 0 for dt)"
-            )
+        # A whole number of simulation samples (at least one): the nearest to ``sample``, so
+        # that a study sweeping dt (the stability map) never meets an impossible hold.
+        hold = max(1, round((float(config.sample) or self.dt) / self.dt))
         self.hold = int(hold)
         self.h = hold * self.dt
         self.n = int(config.horizon)
