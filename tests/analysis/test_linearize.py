@@ -28,6 +28,11 @@ from wmrctl.scenario.schema import Section, key
 from wmrctl.systems import stability as S
 
 ANALYTIC = [n for n in controller_names() if get_controller(n).analysis.linearization is not None]
+#: Laws that plan over a horizon of the reference ahead (``mpc``): their analytic hook is the
+#: frozen-time model (the reference held over the horizon), exact on a line and a circle, while
+#: the block sees the lemniscate's reference change over the horizon (1.5 s), beyond these
+#: tests' 1e-4; their own tests check the hook on a circle (tests/controllers/test_mpc.py).
+FROZEN = [n for n in ANALYTIC if n != "mpc"]
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +83,7 @@ def test_controllability_rank_drops_exactly_where_the_reference_stands_still(pap
     assert (moving["rank"] == 3).all()
 
 
-@pytest.mark.parametrize("controller", ANALYTIC)
+@pytest.mark.parametrize("controller", FROZEN)
 def test_analytic_linearisation_equals_control_linearize_of_the_controller_block(paper, controller):
     """For every registered controller with an analytic linearisation: the sampled ZOH loop
     closed with it has the eigenvalues of the same loop closed with control.linearize of the
@@ -120,7 +125,7 @@ def test_expm_batch_matches_scipy():
     assert np.max(np.abs(L.expm_batch(M) - ref) / scale) < 1e-12
 
 
-@pytest.mark.parametrize("controller", ANALYTIC)
+@pytest.mark.parametrize("controller", FROZEN)
 def test_zoh_model_matches_the_one_sampled_loop_map(paper, controller):
     """ρ of the frozen-time ZOH error model equals ρ of the one linearisation of the sampled
     loop (ct.linearize of the python-control closed loop, error coordinates), both about perfect

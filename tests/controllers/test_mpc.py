@@ -131,6 +131,29 @@ def test_its_linearization_is_the_finite_horizon_lqr_gain(paper):
         assert np.max(np.abs(D[i] + K)) < 1e-10
 
 
+def test_on_a_circle_the_analytic_linearization_is_the_blocks(paper):
+    """On a circle the reference ahead is the held one, so the frozen-time hook is exact: the
+    sampled loop closed with it has the eigenvalues of the loop closed with control.linearize
+    of the controller's own block (to 1e-6), and the frozen-time ZOH model's ρ is the sampled
+    loop map's (to 1e-6). (On the lemniscate the block sees the reference change over its
+    1.5 s horizon, which no function of (v_r, w_r) alone can: tests/analysis/test_linearize.py
+    checks the other controllers there.)"""
+    from wmrctl.analysis import linearize as L
+    from wmrctl.systems import stability as S
+
+    circle = {"kind": "circle", "radius": 1.0, "period": 20.0}
+    sc = with_overrides(paper, {"reference": circle, "simulation.duration": 12.0})
+    t = np.array([0.0, 3.1, 11.0])
+    analytic = L.sampled_closed_loop(sc, "mpc", t, 0.01)
+    numeric = L.sampled_closed_loop(sc, "mpc", t, 0.01, numeric=True)
+    for a, n in zip(analytic, numeric, strict=True):
+        assert L.match_eigenvalues(a, n) < 1e-6
+    ref = make_reference(sc.reference, 12.0)
+    rho_loop = S.spectral_radius(S.sampled_error_map(sc, "mpc", 200))
+    rho_zoh = L.rho_along(sc, "mpc", [2.0], 0.01, 1.0, ref)[0]
+    assert abs(rho_loop - rho_zoh) < 1e-6 and rho_loop < 1.0
+
+
 @pytest.fixture(scope="module")
 def lab(paper):
     """The lab robot's limits, 0.7 m off the 1.0 m x 0.7 m lemniscate, 4 s (the limits active)."""
