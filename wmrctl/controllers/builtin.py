@@ -9,6 +9,7 @@ from . import (
     linear,
     lqi,
     lqr,
+    mpc,
     pure_pursuit,
 )
 
@@ -24,7 +25,7 @@ PAPER_PAIR = (fuzzy.CONTROLLER.name, backstepping.CONTROLLER.name)
 BUILTINS = tuple(
     m.CONTROLLER
     for m in (
-        fuzzy, backstepping, linear, pure_pursuit, lqr, integral_backstepping, lqi,
+        fuzzy, backstepping, linear, pure_pursuit, lqr, integral_backstepping, lqi, mpc,
         fuzzy_no_ff, backstepping_eq9,
     )
 )  # fmt: skip

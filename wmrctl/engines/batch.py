@@ -77,6 +77,7 @@ from ..registry import check_controller, get_controller
 from ..registry import controllers as registered
 from ..scenario import ScenarioError, with_overrides
 from . import batch_checks
+from .checks import SOLVE_FAILED
 from .direct import divergence_bound, run_loop
 from .execution import DEFAULT_EXECUTION, Task
 from .memory import prefer_heap_memory
@@ -200,7 +201,8 @@ class BatchResult:
 
     @property
     def status(self) -> np.ndarray:
-        """``"ok"``, ``"unstable"``, ``"inaccurate"`` or ``"diverged"`` per run."""
+        """``"ok"``, ``"unstable"``, ``"inaccurate"``, ``"diverged"`` or ``"solve_failed"`` per
+        run."""
         return self.metrics["status"].to_numpy()
 
     def counts(self) -> dict:
@@ -470,7 +472,8 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         progress=report,
         record=tuple(_METRIC_SIGNALS)
         + tuple(record)
-        + (batch_checks.check_signals(is_actuated(scenario)) if checks else ()),
+        + (batch_checks.check_signals(is_actuated(scenario)) if checks else ())
+        + _failure_signal(controller),
         bound=inputs.bound,
         sensor=noise,
     )
@@ -486,9 +489,14 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         values = tracking_metrics(data, t, m.band, m.steady_fraction, m.band_theta)
     diverged = np.isfinite(loop.diverged_at)
     metrics = {k: np.where(diverged, np.nan, np.asarray(v, dtype=float)) for k, v in values.items()}
+    failed = np.zeros(np.shape(loop.diverged_at), dtype=bool)
+    if _failure_signal(controller):
+        failed = np.any(np.nan_to_num(sig[SOLVE_FAILED]) != 0, axis=0)
+        metrics = {k: np.where(failed, np.nan, v) for k, v in metrics.items()}
     out = {
         "start": inputs.start,
         "metrics": metrics,
+        "failed": failed,
         "diverged_at": loop.diverged_at,
         "signals": {name: sig[name] for name in record},
     }
@@ -499,7 +507,8 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
     return out
 
 
-def _check_record(controller, record, actuated=False):
+        + (batch_checks.check_signals(is_actuated(scenario)) if checks else ())
+        + _failure_signal(controller),
     if record is None:
         return ()
     spec = get_controller(controller)
@@ -635,6 +644,15 @@ def run_batches(
                 diverged_at, classes[c][1], own, error, at, scenario.simulation.substeps
             )
             verdict.index = table.index
+        failed = np.concatenate([p["failed"] for p in mine])
+        if failed.any():
+            status = np.where(failed, "solve_failed", status)
+            i = int(np.flatnonzero(failed)[0])
+            messages = {k: v for k, v in messages.items() if k in set(status.tolist())}
+            messages["solve_failed"] = (
+                f"run {i}: a QP solve of {c!r} failed (its command NaN from then on); raise "
+                "[mpc] iter_limit or check the weights"
+            )
         table.insert(0, "status", status)
         signals = {
             name: np.concatenate([p["signals"][name] for p in mine], axis=1) for name in records[c]
