@@ -507,8 +507,12 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
     return out
 
 
-        + (batch_checks.check_signals(is_actuated(scenario)) if checks else ())
-        + _failure_signal(controller),
+def _failure_signal(controller):
+    """``("solve_failed",)`` for a controller that logs it (:data:`checks.SOLVE_FAILED`)."""
+    return (SOLVE_FAILED,) if SOLVE_FAILED in get_controller(controller).signals else ()
+
+
+def _check_record(controller, record, actuated=False):
     if record is None:
         return ()
     spec = get_controller(controller)
