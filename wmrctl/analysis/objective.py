@@ -74,6 +74,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from ..controllers.step import OWN_EXCESS_SIGNALS
 from ..core.metrics import trapezoid
 from ..core.posture import wrap_angle
 from ..core.trajectory import make_reference
@@ -211,9 +212,6 @@ COST_COLUMNS = (
 #: ``limit_time`` (L [-]) and ``rate`` (R [s]).
 COST_COLUMNS_V2 = COST_COLUMNS + ("heading", "own_excess", "limit_time", "rate")
 
-#: The logged signals of a law's own saturation (``own_excess_v`` [m/s], ``own_excess_w``
-#: [rad/s]); a controller that does not declare them has none.
-OWN_EXCESS_SIGNALS = ("own_excess_v", "own_excess_w")
 
 _RECORD = ("x", "y", "v_cmd", "w_cmd", "v", "w")
 
@@ -237,11 +235,13 @@ def record_signals(objective, controller) -> tuple:
     """The signals :func:`run_costs` needs of ``controller``'s runs under ``objective``.
 
     v1: ``x, y, v_cmd, w_cmd, v, w``; v2 adds ``theta`` and, where the controller declares
-    them (:attr:`wmrctl.controllers.Controller.signals`), :data:`OWN_EXCESS_SIGNALS`.
+    them (as signals or as diagnostics, :attr:`wmrctl.controllers.Controller.diagnostics`),
+    :data:`OWN_EXCESS_SIGNALS`.
     """
     if type(check_objective(objective)) is Objective:
         return _RECORD
-    declared = get_controller(controller).signals
+    spec = get_controller(controller)
+    declared = tuple(spec.signals) + tuple(spec.diagnostics)
     return _RECORD + ("theta",) + tuple(n for n in OWN_EXCESS_SIGNALS if n in declared)
 
 

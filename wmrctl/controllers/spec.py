@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 
 from ..controller_errors import PluginError, UserCodeError
+from ..core.actuator import ACTUATOR_SIGNALS
 from ..core.posture import posture_error
 from ..core.sensor import SENSOR_SIGNALS
 from .guarded import (
@@ -105,6 +106,10 @@ class Tunable:
         What it is and why the bounds are where they are.
     index : int or None
         Element of an array-valued key, else None.
+    by_default : bool
+        True (default): searched by ``wmrctl tune`` unless it is told which to search. False:
+        searched only when named (``tune(..., tunables=...)``), e.g. the gain of an opt-in
+        structural mode, so that the default search space (and every v1 number) is unchanged.
     """
 
     name: str
@@ -114,6 +119,7 @@ class Tunable:
     log: bool = True
     doc: str = ""
     index: int | None = None
+    by_default: bool = True
 
 
 @dataclass(frozen=True)
@@ -129,11 +135,16 @@ class Context:
         a law that looks ahead on the reference (pure pursuit).
     duration : float
         Length of the run [s].
+    v_max, w_max : float or None
+        The scenario's ``[robot]`` limits [m/s], [rad/s] (None: no limit), for a law that
+        plans within them (``mpc``); per-run overrides of ``limiter_v_max`` are not in it.
     """
 
     dt: float
     reference: Callable
     duration: float
+    v_max: float | None = None
+    w_max: float | None = None
 
 
 @dataclass(frozen=True)
@@ -328,7 +339,14 @@ class Controller:
     setup : callable, optional
         ``setup(config, context) -> object``, built once per run or batch chunk.
     signals : tuple of str, optional
-        Names of the signals the law logs.
+        Names of the signals the law logs (every engine records them: time-series columns).
+    diagnostics : tuple of str, optional
+        Names of further values the law returns in ``Command.logged`` beside its ``signals``
+        that the loops record only when asked (``record=`` of
+        :func:`wmrctl.engines.direct.run_loop` and :func:`wmrctl.engines.batch.run_batches`),
+        so that declaring one leaves every time series and its CSV file unchanged; the update
+        receives them in ``sent.logged`` like the signals. E.g. ``own_excess_v``,
+        ``own_excess_w`` (:data:`wmrctl.controllers.step.OWN_EXCESS_SIGNALS`).
     tunables : tuple of Tunable, optional
         The parameters ``wmrctl tune`` searches.
     section : str, optional
@@ -364,6 +382,7 @@ class Controller:
     update: Callable | None
     setup: Callable
     signals: tuple[str, ...]
+    diagnostics: tuple[str, ...]
     tunables: tuple[Tunable, ...]
     section: str
     prefix: str
@@ -384,6 +403,7 @@ class Controller:
         update: Callable | None = None,
         setup: Callable = _no_setup,
         signals: tuple[str, ...] = (),
+        diagnostics: tuple[str, ...] = (),
         tunables: tuple[Tunable, ...] = (),
         section: str = "",
         prefix: str = "",
@@ -408,7 +428,8 @@ class Controller:
             homes["presentation"] = dataclasses.replace(homes["presentation"], label=name)
         values = dict(
             name=name, config=config, law=law, states=states, initial_state=initial_state,
-            update=update, setup=setup, signals=signals, tunables=tunables, section=section,
+            update=update, setup=setup, signals=signals, diagnostics=diagnostics,
+            tunables=tunables, section=section,
             prefix=prefix, version=version, blocks=blocks,
             uses_world_position=bool(uses_world_position), **homes,
         )  # fmt: skip
@@ -499,11 +520,16 @@ class Controller:
         if self.update is None:
             object.__setattr__(self, "update", _keep_state)
         object.__setattr__(self, "signals", tuple(self.signals))
-        object.__setattr__(self, "_signal_set", frozenset(self.signals))
+        object.__setattr__(self, "diagnostics", tuple(self.diagnostics))
+        # What the law's logged must hold: its signals and its diagnostics.
+        object.__setattr__(self, "_signal_set", frozenset(self.signals + self.diagnostics))
         reserved = set(_RESERVED)
-        clash = sorted(reserved & set(self.signals))
+        clash = sorted(reserved & set(self.signals + self.diagnostics))
         if clash:
             raise bad(f"signals {clash} are names of the loop's common signals")
+        both = sorted(set(self.signals) & set(self.diagnostics))
+        if both or len(set(self.diagnostics)) != len(self.diagnostics):
+            raise bad(f"diagnostics {list(self.diagnostics)} repeat a name (or a signal's)")
         gains = gain_keys(self.config)
         object.__setattr__(self, "_gains", gains)
         keys = {f.name: f for f in dataclasses.fields(self.config)}
@@ -582,7 +608,8 @@ class Controller:
         if reference is None:
             reference = make_reference(scenario.reference, sim.duration)
         config = scenario.controller_config(self)
-        context = Context(sim.dt, reference, sim.duration)
+        robot = scenario.robot
+        context = Context(sim.dt, reference, sim.duration, robot.v_max, robot.w_max)
         setup = self._run_setup(config, context)
         if not self.__dict__.get("_checked"):
             self._check_contract(config, setup, context)
@@ -648,7 +675,10 @@ class Controller:
         agree to 1e-6 (relative and absolute: rounding of the shifted coordinates is ~1e-13).
         """
         dx, dy = _SHIFT
-        shifted = Context(context.dt, _shifted_reference(context.reference), context.duration)
+        shifted = Context(
+            context.dt, _shifted_reference(context.reference), context.duration,
+            context.v_max, context.w_max,
+        )  # fmt: skip
         setup_s = self._run_setup(config, shifted)
         move = np.array([dx, dy, 0.0])
         z = call_initial_state(self, q, config)
@@ -740,4 +770,4 @@ def _shifted_reference(reference):
 
 # Signals every loop logs (and the time-series columns derived from them); a controller's own
 # signals may not reuse them.
-_RESERVED = (*COMMON_SIGNALS, *SENSOR_SIGNALS, "time", "err_x", "err_y")
+_RESERVED = (*COMMON_SIGNALS, *SENSOR_SIGNALS, *ACTUATOR_SIGNALS, "time", "err_x", "err_y")

@@ -19,7 +19,10 @@ the key and the run).
 
 The keys that may vary per run are :func:`batch_keys`: the initial pose, the uncertainty Δ, the
 disturbance's amplitude, frequency and phase, the pose sensor's noise RMS and seed (each run
-its own noise stream: :mod:`wmrctl.core.sensor`), the actuator limits and every registered
+its own noise stream: :mod:`wmrctl.core.sensor`), the actuator limits (``robot.v_max``,
+``robot.w_max``), the actuator's time constants and rate limits (``actuator.time_constant``,
+``actuator.rate_limit``, pairs ``[v, w]`` per run: :mod:`wmrctl.core.actuator`; the base
+scenario's ``[actuator]`` must then be ``kind = "first_order"``) and every registered
 controller's gains (``section.key``). Structural keys (dt, duration, the reference, a
 controller's ``per_run=False`` settings such as σ of the FLCs or the eq. (9) mode) are the
 same for every run of a batch: vary them with one batch each.
@@ -64,7 +67,7 @@ import pandas as pd
 
 from ..controllers.binding import bind
 from ..controllers.params import scenario_params
-from ..controllers.step import loop_signals
+from ..controllers.step import is_actuated, loop_signals, recordable_signals
 from ..core.disturbance import make_disturbance
 from ..core.metrics import COLUMNS as METRIC_COLUMNS
 from ..core.metrics import tracking_metrics
@@ -74,6 +77,7 @@ from ..registry import check_controller, get_controller
 from ..registry import controllers as registered
 from ..scenario import ScenarioError, with_overrides
 from . import batch_checks
+from .checks import SOLVE_FAILED
 from .direct import divergence_bound, run_loop
 from .execution import DEFAULT_EXECUTION, Task
 from .memory import prefer_heap_memory
@@ -103,6 +107,8 @@ COMMON_BATCH_KEYS = (
     "sensor.seed",
     "robot.v_max",
     "robot.w_max",
+    "actuator.time_constant",
+    "actuator.rate_limit",
 )
 
 _COMMON_COMPONENTS = {
@@ -110,6 +116,8 @@ _COMMON_COMPONENTS = {
     "disturbance.amplitude": ("x", "y", "theta"),
     "disturbance.frequency": ("x", "y", "theta"),
     "disturbance.phase": ("x", "y", "theta"),
+    "actuator.time_constant": ("v", "w"),
+    "actuator.rate_limit": ("v", "w"),
 }
 
 
@@ -193,7 +201,8 @@ class BatchResult:
 
     @property
     def status(self) -> np.ndarray:
-        """``"ok"``, ``"unstable"``, ``"inaccurate"`` or ``"diverged"`` per run."""
+        """``"ok"``, ``"unstable"``, ``"inaccurate"``, ``"diverged"`` or ``"solve_failed"`` per
+        run."""
         return self.metrics["status"].to_numpy()
 
     def counts(self) -> dict:
@@ -461,7 +470,10 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         initial_pose=inputs.initial_pose,
         disturbance=source,
         progress=report,
-        record=tuple(_METRIC_SIGNALS) + tuple(record) + (batch_checks.SIGNALS if checks else ()),
+        record=tuple(_METRIC_SIGNALS)
+        + tuple(record)
+        + (batch_checks.check_signals(is_actuated(scenario)) if checks else ())
+        + _failure_signal(controller),
         bound=inputs.bound,
         sensor=noise,
     )
@@ -477,9 +489,14 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         values = tracking_metrics(data, t, m.band, m.steady_fraction, m.band_theta)
     diverged = np.isfinite(loop.diverged_at)
     metrics = {k: np.where(diverged, np.nan, np.asarray(v, dtype=float)) for k, v in values.items()}
+    failed = np.zeros(np.shape(loop.diverged_at), dtype=bool)
+    if _failure_signal(controller):
+        failed = np.any(np.nan_to_num(sig[SOLVE_FAILED]) != 0, axis=0)
+        metrics = {k: np.where(failed, np.nan, v) for k, v in metrics.items()}
     out = {
         "start": inputs.start,
         "metrics": metrics,
+        "failed": failed,
         "diverged_at": loop.diverged_at,
         "signals": {name: sig[name] for name in record},
     }
@@ -490,11 +507,19 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
     return out
 
 
-def _check_record(controller, record):
+def _failure_signal(controller):
+    """``("solve_failed",)`` for a controller that logs it (:data:`checks.SOLVE_FAILED`)."""
+    return (SOLVE_FAILED,) if SOLVE_FAILED in get_controller(controller).signals else ()
+
+
+def _check_record(controller, record, actuated=False):
     if record is None:
         return ()
-    names = loop_signals(get_controller(controller))
+    spec = get_controller(controller)
+    names = loop_signals(spec, actuated=actuated)
     record = tuple(names) if record == "all" else tuple(record)
+    # Diagnostics (Controller(diagnostics=)) are kept when named, not with "all".
+    names = recordable_signals(spec, actuated=actuated)
     unknown = sorted(set(record) - set(names))
     if unknown:
         raise ValueError(f"unknown signal(s) {unknown} for {controller!r}; known: {names}")
@@ -523,7 +548,9 @@ def run_batches(
     n_runs : int, optional
         Number of runs when ``cases`` is empty.
     record : iterable of str or "all", optional
-        Signals to keep in ``BatchResult.signals`` (memory: 8 bytes × samples × runs each).
+        Signals to keep in ``BatchResult.signals`` (memory: 8 bytes × samples × runs each);
+        ``"all"`` is :func:`~wmrctl.controllers.step.loop_signals`, a controller's
+        ``diagnostics`` (e.g. ``own_excess_v``) are kept when named.
     execution : wmrctl.engines.execution.Execution, optional
         Where and how the chunks run (workers, chunk size, the progress callback, which counts
         run-samples out of ``len(controllers) × n_runs × n_samples``, the ``prepare`` callback
@@ -559,7 +586,7 @@ def run_batches(
             section="plant",
             key="model",
         )
-    records = {c: _check_record(c, record) for c in controllers}
+    records = {c: _check_record(c, record, is_actuated(scenario)) for c in controllers}
     cases, n = normalise_cases(cases, n_runs)
     execution = DEFAULT_EXECUTION if execution is None else execution
     chunk_size = max(1, int(execution.chunk_size))
@@ -621,6 +648,15 @@ def run_batches(
                 diverged_at, classes[c][1], own, error, at, scenario.simulation.substeps
             )
             verdict.index = table.index
+        failed = np.concatenate([p["failed"] for p in mine])
+        if failed.any():
+            status = np.where(failed, "solve_failed", status)
+            i = int(np.flatnonzero(failed)[0])
+            messages = {k: v for k, v in messages.items() if k in set(status.tolist())}
+            messages["solve_failed"] = (
+                f"run {i}: a QP solve of {c!r} failed (its command NaN from then on); raise "
+                "[mpc] iter_limit or check the weights"
+            )
         table.insert(0, "status", status)
         signals = {
             name: np.concatenate([p["signals"][name] for p in mine], axis=1) for name in records[c]
