@@ -95,7 +95,7 @@ def early(plugins, tmp_path_factory):
 def test_format2_suite_has_tracks_seeds_plans_and_verdicts(tmp_path):
     """A format-2 suite loads as SuiteV2: two tracks, each with its own training family and
     held-out families (their scenarios the [base] tables, then the track's, then the family's:
-    pose noise on the realistic track only), the [tuning] seeds, the headline track, the
+    pose noise and actuator lag on the realistic track only), the [tuning] seeds, the headline track, the
     verdict thresholds, and a controller's structural key set in its section of every family
     of both tracks (so that it runs the same way everywhere)."""
     path = _write(tmp_path, _text("[controllers.linear]\nzeta = 0.9\n"))
@@ -109,6 +109,7 @@ def test_format2_suite_has_tracks_seeds_plans_and_verdicts(tmp_path):
         noisy = t.name == "realistic"
         for f in (t.training, *t.families):
             assert (f.scenario.sensor.kind == "noise") == noisy, (t.name, f.name)
+            assert (f.scenario.actuator.kind == "first_order") == noisy, (t.name, f.name)
             assert f.scenario.controller_config(get_controller("linear")).zeta == 0.9
     assert suite.plan("linear").structural == {"zeta": 0.9}
 
@@ -322,6 +323,9 @@ def test_v2_files_of_the_command_line(tmp_path, capsys):
     assert m["tracks"]["realistic"]["headline"] is True
     runs = pd.read_csv(outs[0] / "runs.csv")
     assert set(runs["track"]) == {"ideal", "realistic"} and set(runs["seed"]) == {0, 1}
+    # the realistic track's actuator time constants are drawn per case, in their ranges
+    tau = runs.loc[runs["track"] == "realistic", "actuator.time_constant[v]"]
+    assert tau.between(0.03, 0.08).all() and tau.nunique() > 1
     hist = pd.read_csv(outs[0] / "history" / "ideal" / "linear-seed0.csv")
     assert {"generation", "best", "median", "spread"} <= set(hist.columns)
 
