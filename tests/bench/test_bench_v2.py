@@ -95,9 +95,9 @@ def early(plugins, tmp_path_factory):
 def test_format2_suite_has_tracks_seeds_plans_and_verdicts(tmp_path):
     """A format-2 suite loads as SuiteV2: two tracks, each with its own training family and
     held-out families (their scenarios the [base] tables, then the track's, then the family's:
-    pose noise and actuator lag on the realistic track only), the [tuning] seeds, the headline track, the
-    verdict thresholds, and a controller's structural key set in its section of every family
-    of both tracks (so that it runs the same way everywhere)."""
+    pose noise and actuator lag on the realistic track only), the [tuning] seeds, the headline
+    track, the verdict thresholds, and a controller's structural key set in its section of
+    every family of both tracks (so that it runs the same way everywhere)."""
     path = _write(tmp_path, _text("[controllers.linear]\nzeta = 0.9\n"))
     suite = load_suite(path)
     assert isinstance(suite, SuiteV2)
