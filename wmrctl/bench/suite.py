@@ -44,6 +44,12 @@ __all__ = [
 #: The suite ``wmrctl bench`` runs without ``--suite``.
 DEFAULT_SUITE = "wmr-track-v1"
 
+#: The controllers of a format-1 suite's bench when ``--controllers`` is not given: the six that
+#: wmr-track-v1 was published with (``reports/bench-v1``). Not "every registered controller":
+#: each controller's overall score is relative to the best of each family, so a newly
+#: registered one would move every other controller's v1 numbers (format 2 lists its own).
+V1_CONTROLLERS = ("fuzzy", "backstepping", "linear", "pure_pursuit", "lqr", "integral_backstepping")
+
 SUITES_DIR = Path(__file__).resolve().parents[1] / "data" / "suites"
 
 _SUITE_KEYS = ("name", "version", "description")

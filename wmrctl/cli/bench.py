@@ -45,7 +45,9 @@ def cmd_bench(sub):
         "--suite", default=d["suite"], metavar="NAME|FILE",
         help=f"a shipped suite's name or a suite TOML file (default {d['suite']})",
     )  # fmt: skip
-    common.add_controllers(p, default="all, every registered controller")
+    common.add_controllers(
+        p, default="a format-2 suite's own list; a format-1 suite: the six of wmr-track-v1"
+    )
     p.add_argument(
         "--budget", default=None, metavar="N",
         help=f"candidate evaluations per controller, >= the population (default {d['budget']}; "
@@ -81,7 +83,6 @@ def cmd_bench(sub):
     common.add_workers(p, help="worker processes (default: one per core for a big bench)")
 
     def run(args):
-        from .. import registry
         from ..bench import SuiteError, load_suite
 
         try:
@@ -98,7 +99,9 @@ def cmd_bench(sub):
             raise common.CommandError("--out: required (the output folder)")
         args.population = str(d["population"]) if args.population is None else args.population
         args.budget = str(d["budget"]) if args.budget is None else args.budget
-        names = common.controllers(args, default=registry.controller_names)
+        from ..bench.suite import V1_CONTROLLERS
+
+        names = common.controllers(args, default=lambda: list(V1_CONTROLLERS))
         population = common.integer(
             "--population", args.population, HELP_DEFAULTS["min_population"]
         )
