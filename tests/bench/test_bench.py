@@ -377,3 +377,22 @@ def test_help_defaults_agree_with_the_library():
         "suite": DEFAULT_SUITE, "budget": DEFAULT_BUDGET, "bootstrap": DEFAULT_BOOTSTRAP,
         "population": DEFAULT_POPULATION, "min_population": MIN_POPULATION,
     }  # fmt: skip
+
+
+def test_a_format_1_suite_defaults_to_the_six_controllers_v1_was_published_with():
+    """The v1 result stays reproducible by its documented command as controllers are added:
+    without ``--controllers``, a format-1 suite benches ``V1_CONTROLLERS`` (the list the
+    committed v1 manifest records), not every registered controller (lqi, mpc and the ablations
+    are registered now; each would move every v1 ratio to the best of a family)."""
+    import tomllib
+    from pathlib import Path
+
+    from wmrctl import registry
+    from wmrctl.bench.suite import V1_CONTROLLERS
+
+    root = Path(__file__).parents[2]
+    folder = "bench-v1" if (root / "reports" / "bench-v1").is_dir() else "bench"
+    manifest = tomllib.loads((root / "reports" / folder / "bench.toml").read_text("utf-8"))
+    if manifest["bench"]["suite"] == "wmr-track-v1":
+        assert list(V1_CONTROLLERS) == manifest["bench"]["controllers"]
+    assert set(registry.controller_names()) > set(V1_CONTROLLERS)
