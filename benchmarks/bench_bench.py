@@ -9,7 +9,7 @@ process workers, one thread each, started and stopped by the command), compares 
 folders file by file (they must be byte-identical), and writes the section ``bench`` of
 ``reports/benchmarks.md`` with both wall times, the ratio, the 1-minute load average before and
 after each (the machine is shared), and whether the bytes agree. ``--keep DIR`` keeps the local
-result in DIR (e.g. ``reports/bench``, the committed result, which the byte comparison then
+result in DIR (e.g. ``reports/bench-v1``, the committed result, which the byte comparison then
 shows to be what the Dask backend gives too). ``--quick``: budget 20, for a check of the script.
 Nothing here is a timed test; every number in the section comes from this run.
 """
@@ -59,7 +59,7 @@ def differing(a: Path, b: Path) -> list[str]:
 def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--budget", type=int, default=400, help="candidates per controller (400)")
-    p.add_argument("--keep", help="keep the local result in this folder (e.g. reports/bench)")
+    p.add_argument("--keep", help="keep the local result in this folder (e.g. reports/bench-v1)")
     p.add_argument("--quick", action="store_true", help="budget 20: a check of the script")
     args = p.parse_args()
     if args.quick:
