@@ -101,6 +101,7 @@ def twin(spec: Controller) -> Controller:
         update=spec._update_v2,
         setup=spec.setup,
         signals=spec.signals,
+        diagnostics=spec.diagnostics,
         tunables=spec.tunables,
         section=PREFIX + spec.section,
         prefix=PREFIX + spec.prefix,

@@ -111,7 +111,7 @@ CONTROLLER = Controller(
     diagnostics=("v_e", "w_e"),
     prefix="bseq9",
     presentation=Presentation(
-        label="ablation: backstepping with eq. (9) feed-forward",
+        label="backstepping + eq. (9) (ablation)",
         style={"color": "tab:pink", "linewidth": 1.2, "linestyle": "--"},
         citation=(
             "wmrctl's ablation: Kanayama, Kimura, Miyazaki, Noguchi, ICRA 1990, with the "

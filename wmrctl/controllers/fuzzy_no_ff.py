@@ -85,7 +85,7 @@ CONTROLLER = Controller(
     diagnostics=OWN_EXCESS_SIGNALS,
     prefix="fznoff",
     presentation=Presentation(
-        label="ablation: fuzzy feedback without eq. (9) (gamma = 0)",
+        label="fuzzy, no eq. (9) (ablation)",
         style={"color": "tab:cyan", "linewidth": 1.2, "linestyle": "--"},
         citation=(
             "wmrctl's ablation of the proposed controller: eqs. (8), (10)-(13) with eq. (9) at "

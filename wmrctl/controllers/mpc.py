@@ -455,6 +455,16 @@ _WEIGHT_DOC = (
     "so r_v stays fixed and the others span 1e-2..1e4 on a log scale"
 )
 
+#: The studies' remark on the MPC's linearisation (``AnalysisHooks.notes``).
+_NOTES = {
+    "closed_loop": (
+        "The MPC's linearisation is the finite-horizon LQR gain of its weights (constraints "
+        "inactive, the reference held over the horizon); with `sample` > dt the hold between "
+        "solves is not in it."
+    ),
+}
+
+
 CONTROLLER = Controller(
     name="mpc",
     config=MpcConfig,
@@ -484,10 +494,6 @@ CONTROLLER = Controller(
     analysis=AnalysisHooks(
         linearization=linearization,
         tracking_state=None,
-        notes=(
-            "the MPC's linearisation is the finite-horizon LQR gain of its weights (constraints "
-            "inactive, the reference held over the horizon); with sample > dt the hold between "
-            "solves is not in it",
-        ),
+        notes=lambda g, s, v_ref, w_ref: _NOTES,
     ),
 )
