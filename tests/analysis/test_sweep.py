@@ -199,11 +199,11 @@ def test_summary_counts_diverged_runs(tiny):
 def test_maps_of_three_grids_and_six_controllers(tiny, tmp_path):
     """One figure per metric: a panel per controller and a row per value of the third grid,
     one colour bar, axes in the grids' units (log for a log grid); diverged cells exist."""
-    from wmrctl.registry import controllers
+    from wmrctl.controllers.builtin import BUILTINS
     from wmrctl.reporting.sweep import map_panels, write_sweep
 
-    # wmrctl's own six (plug-ins loaded by other tests are registered too).
-    own = [c.name for c in controllers() if c.config.__module__.startswith("wmrctl.")]
+    # Six of wmrctl's built-ins (the first six registered; lqi, mpc and the ablations follow).
+    own = [c.name for c in BUILTINS[:6]]
     sweep = run_sweep(
         tiny, ["simulation.dt=0.01,0.1", "backstepping.kx=log:1:500:3", "plant.uncertainty=0,0.2"],
         controllers=own, metrics=["rmse_ss_pos", "diverged"],

@@ -49,7 +49,7 @@ with ITAE, U, S, V, W and the divergence penalty of v1, and
 - ``L`` [-], the fraction of samples at which a channel is *at a limit*: the sent command at
   the robot's limit, ``|v| >= (1 − ε) v_max`` (or ``|w| >= (1 − ε) w_max``), or the law in
   its own saturation (``own_excess_v > 0`` or ``own_excess_w > 0``). ε
-  (:attr:`ObjectiveV2.limit_tolerance`, 1e-3) absorbs the rounding of a clipped command
+  (``ObjectiveV2.limit_tolerance``, 1e-3) absorbs the rounding of a clipped command
   without counting a command that merely comes close;
 - ``R = ∫ ((dv/dt) / A)² + ((dw/dt) / Α)² dt`` [s], the squared normalised rate of the sent
   command, with ``A = V / dt`` [m/s²] and ``Α = W / dt`` [rad/s²] (dt: ``[simulation] dt``,
@@ -235,7 +235,7 @@ def record_signals(objective, controller) -> tuple:
     """The signals :func:`run_costs` needs of ``controller``'s runs under ``objective``.
 
     v1: ``x, y, v_cmd, w_cmd, v, w``; v2 adds ``theta`` and, where the controller declares
-    them (as signals or as diagnostics, :attr:`wmrctl.controllers.Controller.diagnostics`),
+    them (as signals or as diagnostics, ``Controller.diagnostics``),
     :data:`OWN_EXCESS_SIGNALS`.
     """
     if type(check_objective(objective)) is Objective:

@@ -371,7 +371,7 @@ def parameter_cases(controller, values, scenario=None, *, params=None) -> dict:
         Gives the elements of an array-valued key that are not tuned (a controller may tune
         some elements of a key only); required then.
     params : sequence of Parameter, optional
-        The parameters ``values`` are for (e.g. :attr:`TuningResult.parameters` of a tuning
+        The parameters ``values`` are for (e.g. ``TuningResult.parameters`` of a tuning
         with ``tunables``); default: all of the controller's (:func:`parameters`). Keys of
         the others are not in the cases (they keep the scenario's values).
 
@@ -416,7 +416,7 @@ def tuned_scenario(scenario, controller, values, name=None, *, params=None):
     """``scenario`` with the controller's tuned parameters set to ``values`` (validated).
 
     ``params``: the parameters ``values`` are for, as for :func:`parameter_cases` (default all
-    of the controller's; pass :attr:`TuningResult.parameters` for a tuning with ``tunables``).
+    of the controller's; pass ``TuningResult.parameters`` for a tuning with ``tunables``).
     """
     cases = parameter_cases(check_controller(controller), values, scenario, params=params)
     overrides = {
@@ -767,7 +767,7 @@ def header(result) -> str:
     str
         Three ``#`` lines and a line end; for a tuning with an option of issue 20
         (:attr:`TuningResult.extended`) two more: whether the search converged before the
-        budget cap, and the parameters at a bound (:attr:`TuningResult.at_bound`, a comment:
+        budget cap, and the parameters at a bound (``TuningResult.at_bound``, a comment:
         a key would not be a valid scenario key).
     """
     s = result.settings

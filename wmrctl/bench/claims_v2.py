@@ -37,8 +37,8 @@ import pandas as pd
 
 from ..registry import paper_roles
 from .bootstrap import hierarchical_indices, hierarchical_means, interval
+from .claims import VERDICTS, BenchReportError, verdict
 from .scoring_v2 import cost_cube
-from .verdict import VERDICTS, BenchReportError, verdict
 
 __all__ = [
     "ABLATIONS",

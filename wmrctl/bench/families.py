@@ -68,6 +68,7 @@ def merge(base: Mapping, own: Mapping) -> dict:
 
 
 def family(suite_name, name, table, base, source) -> Family:
+    """The family ``name`` of a suite: its table merged into ``base``, validated as a scenario."""
     from ..engines.checks import preflight
 
     where = f"{source} [{'training' if name == 'training' else 'family.' + name}]"
@@ -93,6 +94,7 @@ def family(suite_name, name, table, base, source) -> Family:
 
 
 def string(table, key, where):
+    """``table[key]``, a non-empty string, or a one-line :class:`SuiteError` naming it."""
     value = table.get(key)
     if not isinstance(value, str) or not value.strip():
         raise SuiteError(f"{where} {key}: expected a non-empty string, got {value!r}")

@@ -186,7 +186,7 @@ def generation_table(history) -> pd.DataFrame:
 def make_objective(table):
     """The objective of a suite's ``[objective]`` table.
 
-    ``kind = "v1"``: :class:`wmrctl.analysis.tuning.Objective` with its weights;
+    ``kind = "v1"``: :class:`wmrctl.analysis.objective.Objective` with its weights;
     ``kind = "v2"``: ``ObjectiveV2`` of ``analysis.objective`` (objective v2, issue 20).
 
     Raises

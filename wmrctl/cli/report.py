@@ -124,7 +124,8 @@ def runs_and_studies(scenario, names, engine, args, say=None):
     computes them while the other takes the runs, instead of after all of them. Each task
     computes what it computed in this process (nothing is shared between them), so every
     number is the same; otherwise (spawned workers, which would import everything again, or
-    ``--no-linearization``) the runs go as :func:`common.run_controllers` sends them and the
+    ``--no-linearization``) the runs go as :func:`wmrctl.cli.common.run_controllers` sends them
+    and the
     studies follow in this process.
 
     Parameters

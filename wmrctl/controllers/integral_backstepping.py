@@ -150,7 +150,8 @@ class IbsSetup:
 
 
 def integral_gain(g, mode):
-    """k_ix [1/s²]: the gain ``kix`` (``"direct"``) or ``(k_x / (2 ζ_x))²`` (``"damping"``: the
+    """The integral gain k_ix [1/s²]: the gain ``kix`` (``"direct"``) or ``(k_x / (2 ζ_x))²``
+    (``"damping"``: the
     along-track loop s² + k_x s + k_ix then has damping ζ_x; module docstring)."""
     if mode == "damping":
         return (g["kx"] / (2.0 * g["zeta_x"])) ** 2

@@ -296,7 +296,7 @@ class LqrSetup:
 
     def schedule(self, weights):
         """K at every sample of the grid for one weight set (``(q_x, q_y, q_theta, r_v, r_w)``
-        for ``lqr``; the names of :attr:`model`)."""
+        for ``lqr``; the names of ``model``)."""
         weights = tuple(float(w) for w in weights)
         if weights not in self._schedules:
             self._schedules[weights] = self._solve(weights)

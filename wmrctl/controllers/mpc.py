@@ -167,7 +167,7 @@ class MpcProblem:
     horizon : int
         N, the number of MPC samples predicted.
     sample : float
-        h [s], the MPC sample.
+        The MPC sample h [s].
     q, r : sequence of float
         Diagonals of Q (3) and R (2).
     r_rate : float or sequence of float

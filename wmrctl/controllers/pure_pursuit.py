@@ -38,7 +38,7 @@ curvature, as in the time mode). The key's lower bound
 minimum; its upper bound 2 m is the size of the paper's lemniscate. The default mode stays
 ``"time"`` (v1's numbers); the v2 bench should use ``"distance"`` and tune
 ``lookahead_distance`` and ``kv`` (``lookahead_distance`` is a tunable searched only when
-named, :attr:`~wmrctl.controllers.Tunable.by_default`).
+named, ``Tunable.by_default``).
 
 The law
 -------

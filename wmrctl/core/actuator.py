@@ -46,7 +46,9 @@ import numpy as np
 from . import layout
 from .plant import stage_times, unicycle_step, unicycle_step_varying
 
-__all__ = ["ACTUATOR_SIGNALS", "Actuator", "actuated_step", "applied", "make_actuator"]
+__all__ = [
+    "ACTUATOR_SIGNALS", "Actuator", "actuated_step", "applied", "continuous", "make_actuator",
+]  # fmt: skip
 
 #: Signals a loop with an actuator logs besides ``v, w`` (the command sent): the command the
 #: plant receives at the sample times. Reserved: a controller may not log signals of these names.
@@ -185,13 +187,24 @@ def actuated_step(t, q, u_applied, u_sent, dt, actuator, uncertainty=0.0, distur
 
     Parameters
     ----------
-    t, q, dt, uncertainty, disturbance, substeps
-        As for :func:`wmrctl.core.plant.unicycle_step`.
+    t : float
+        Start of the sample [s].
+    q : array_like, shape (..., 3)
+        Pose at ``t``.
     u_applied : array_like, shape (..., 2)
         Applied command at ``t`` (the actuator's state).
     u_sent : array_like, shape (..., 2)
         Command sent at ``t``, held.
+    dt : float
+        Sample time [s].
     actuator : Actuator
+        The lag and rate limit.
+    uncertainty : float or array_like
+        Δ of eq. (1).
+    disturbance : callable, array_like or None
+        As for :func:`wmrctl.core.plant.unicycle_step`.
+    substeps : int
+        RK4 steps per sample.
 
     Returns
     -------

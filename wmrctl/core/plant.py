@@ -180,10 +180,20 @@ def unicycle_step_varying(t, q, u, dt, uncertainty=0.0, disturbance=None, subste
 
     Parameters
     ----------
-    t, q, dt, uncertainty, disturbance, substeps
-        As for :func:`unicycle_step`.
+    t : float
+        Start of the sample [s].
+    q : array_like, shape (..., 3)
+        Pose at ``t``.
     u : array_like, shape (2·substeps + 1, ..., 2)
         Command ``[v, w]`` at the stage times ``t + j·h/2``, j = 0..2·substeps.
+    dt : float
+        Sample time [s].
+    uncertainty : float or array_like
+        Δ of eq. (1).
+    disturbance : callable, array_like or None
+        As for :func:`unicycle_step`.
+    substeps : int
+        RK4 steps per sample.
 
     Returns
     -------

@@ -32,7 +32,7 @@ Actuator
 With an ``[actuator]`` in the scenario the step object also follows the modelled actuator
 (:mod:`wmrctl.core.actuator`): each step advances its applied command over the previous
 sample (from the reference's ``v_r, w_r`` at the first step) and logs it in
-:attr:`~SteppedController.signals` as ``v_applied, w_applied``, what the plant receives at
+``SteppedController.signals`` as ``v_applied, w_applied``, what the plant receives at
 this sample; :meth:`~SteppedController.step` still returns the command sent. A simulated
 loop built on it (the MuJoCo loop) gives that applied command to its plant; on a real robot,
 whose actuators are its own, it is the model's prediction.

@@ -1,4 +1,5 @@
-"""The files of a bench v2 result: :func:`write_bench_v2` writes into an (empty, staged) folder
+"""The files of a bench v2 result: :func:`wmrctl.reporting.bench_v2.write_bench_v2` writes into
+an (empty, staged) folder
 
 * ``leaderboard.md``: both tracks, the headline first
   (:mod:`wmrctl.reporting.bench_leaderboard_v2`);
@@ -15,7 +16,7 @@
   scored, headed by its provenance, convergence and bound flags;
 * ``ranking-<track>.png``: the heat map and overall scores of each track
   (:func:`wmrctl.reporting.bench_figure.ranking_figure`);
-* ``suite.toml`` (the suite as run) and ``bench.toml`` (:func:`wmrctl.bench.manifest.manifest_v2`).
+* ``suite.toml`` (the suite as run) and ``bench.toml`` (``wmrctl.bench.manifest.manifest_v2``).
 
 The same inputs give the same bytes on every backend (timings go to the terminal only).
 """
@@ -42,7 +43,7 @@ _HEAD = "# Manifest of a wmrctl bench v2 result (wmrctl/reporting/bench_v2.py)."
 
 
 def manifest_toml_v2(data) -> str:
-    """``bench.toml`` text of a :func:`wmrctl.bench.manifest.manifest_v2` dict."""
+    """``bench.toml`` text of a ``wmrctl.bench.manifest.manifest_v2`` dict."""
     lines = [_HEAD]
     for table in ("bench", "objective", "environment"):
         lines += ["", f"[{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in data[table].items()]

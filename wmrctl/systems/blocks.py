@@ -145,7 +145,8 @@ def actuator_block(params, dt, substeps=4, name="actuator"):
     The state is the applied command at the sample time; the output is the applied command
     just after it (the state on a channel with a lag or a rate limit, the sent command on a
     pass-through channel); the update is its value at the end of the sample, the last RK4 stage
-    value the plant's update computes from the same numbers (:meth:`Actuator.stages`).
+    value the plant's update computes from the same numbers
+    (:meth:`wmrctl.core.actuator.Actuator.stages`).
 
     Parameters
     ----------

@@ -64,7 +64,11 @@ def jacobians(sys, x0, u0=0, t=0.0, params=None, eps=1e-6, outputs=True):
     -------
     A, B, C, D : numpy.ndarray or None
     """
-    from control.nlsys import _find_size, _process_vector_argument
+    try:
+        from control.nlsys import _find_size, _process_vector_argument
+    except ImportError:  # python-control 0.10.0 has neither helper: its own linearize, whole
+        lin = ct.linearize(sys, x0, u0, t=t, params=params, eps=eps)
+        return lin.A, lin.B, (lin.C if outputs else None), (lin.D if outputs else None)
 
     if type(sys).linearize is not ct.NonlinearIOSystem.linearize:
         lin = sys.linearize(x0, u0, t=t, params=params, eps=eps)
