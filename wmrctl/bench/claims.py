@@ -29,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from ..registry import paper_roles
+from ._verdict import VERDICTS, BenchReportError, verdict
 from .bootstrap import draw_indices, interval
 from .manifest import IncomparableError, manifest, read_manifest
 from .suite import Suite, SuiteError, load_suite
@@ -45,30 +46,6 @@ __all__ = [
     "result_tables",
     "verdict",
 ]
-
-#: The verdicts of the proposed controller against the baseline.
-VERDICTS = ("better", "worse", "not distinguishable")
-
-
-class BenchReportError(ValueError):
-    """A ``--bench`` folder that is not a usable bench result (one line saying why)."""
-
-
-def verdict(lo, hi) -> str:
-    """The verdict of a ratio proposed / baseline with the interval ``[lo, hi]``.
-
-    Returns
-    -------
-    str
-        ``better`` when the whole interval lies below 1, ``worse`` when it lies above 1,
-        ``not distinguishable`` otherwise.
-    """
-    if hi < 1.0:
-        return "better"
-    if lo > 1.0:
-        return "worse"
-    return "not distinguishable"
-
 
 #: Files of a bench result the claims read.
 NEEDED = ("bench.toml", "suite.toml", "leaderboard.csv", "pairs.csv", "runs.csv")

@@ -36,8 +36,8 @@ import numpy as np
 import pandas as pd
 
 from ..registry import paper_roles
+from ._verdict import VERDICTS, BenchReportError, verdict
 from .bootstrap import hierarchical_indices, hierarchical_means, interval
-from .claims import VERDICTS, BenchReportError, verdict
 from .scoring_v2 import cost_cube
 
 __all__ = [
