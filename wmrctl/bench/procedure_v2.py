@@ -151,16 +151,10 @@ def at_bound(params, values, fraction=AT_BOUND_FRACTION) -> dict:
     dict
         ``{name: "lower" | "upper"}``.
     """
-    out = {}
-    for p, v in zip(params, values, strict=True):
-        lo, hi = p.search_bounds
-        z = float(p.to_search(v))
-        width = fraction * (hi - lo)
-        if z - lo <= width:
-            out[p.name] = "lower"
-        elif hi - z <= width:
-            out[p.name] = "upper"
-    return out
+    from ..analysis.tuning_convergence import bound_flags
+
+    # The tuning's own rule (one definition of "at a bound").
+    return bound_flags(params, values, fraction)
 
 
 def generation_table(history) -> pd.DataFrame:
