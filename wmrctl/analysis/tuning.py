@@ -453,10 +453,10 @@ class TuningResult:
         ``tunables`` (the names given, or None) and ``bounds`` (the overrides, or None).
     training_cases : dict
         The training set (batch cases).
-    status_counts : dict
+    status_counts : dict or None
         ``{status: runs}`` of the tuned gains on the training set, for the statuses other
-        than ``ok`` (:mod:`wmrctl.engines.batch_checks`).
-    messages : dict
+        than ``ok`` (:mod:`wmrctl.engines.batch_checks`); None if not checked (``check``).
+    messages : dict or None
         ``{status: why}`` for them.
     generations : pandas.DataFrame
         One row per generation, generation 0 the initial population
@@ -553,6 +553,8 @@ def tune(
     convergence=None,
     tunables=None,
     bounds=None,
+    check=True,
+    _evaluate=None,
 ):
     """Tune one controller's parameters by differential evolution (see the module docstring).
 
@@ -589,6 +591,13 @@ def tune(
         Search only these of the controller's tunables; the others keep the scenario's values.
     bounds : mapping of str -> (float, float), optional
         Other search bounds ``{name: (lower, upper)}`` (validated, see :func:`parameters`).
+    check : bool, optional
+        Run the tuned gains on the training set with the checks of ``wmrctl simulate``
+        (``status_counts``, ``messages``; ~1 s per training case for a scheduled law's
+        stability check). False (the bench, whose scoring checks every run): both None.
+    _evaluate : callable, optional
+        Internal: ``cases -> costs`` (:func:`evaluate_cases`'s table) in place of simulating
+        the generation here; :mod:`wmrctl.analysis.tuning_lockstep` batches several seeds.
 
     Returns
     -------
@@ -663,9 +672,12 @@ def tune(
         per_piece = execution.with_progress(report)
         # The candidates are not checked (a stability check per candidate would cost more than
         # its runs); the tuned values are, below.
-        _, costs = evaluate_cases(
-            scenario, controller, cases, objective, execution=per_piece, checks=False,
-        )  # fmt: skip
+        if _evaluate is None:
+            _, costs = evaluate_cases(
+                scenario, controller, cases, objective, execution=per_piece, checks=False,
+            )  # fmt: skip
+        else:  # lock-step (tuning_lockstep): simulated with other seeds' candidates
+            costs = _evaluate(cases)
         per = {
             k: costs[k].to_numpy().reshape(s, m)
             for k in ("cost", "itae", "effort", "excess", "penalty")
@@ -730,7 +742,9 @@ def tune(
                            params=params)  # fmt: skip
     # The tuned gains on the training set, with the checks of `wmrctl simulate`: a search may
     # prefer gains whose sampled loop is unstable but stays bounded over the training runs.
-    checked = run_batch(tuned, controller, train, execution=execution.with_progress(None))
+    checked = None
+    if check:
+        checked = run_batch(tuned, controller, train, execution=execution.with_progress(None))
     settings = {
         "budget": budget,
         "population": population,
@@ -746,7 +760,8 @@ def tune(
     }
     return TuningResult(
         tuned, scenario, controller, params, start, best, history, settings, train,
-        checked.counts(), checked.messages, log.table, converged,
+        checked.counts() if checked else None, checked.messages if checked else None,
+        log.table, converged,
         "converged" if converged else "budget", bound_flags(params, best),
     )  # fmt: skip
 

@@ -19,7 +19,7 @@ from .tuning import tune
 __all__ = ["SeedSpread", "seed_spread", "tune_seeds"]
 
 
-def tune_seeds(scenario, controller, budget, seeds, **options):
+def tune_seeds(scenario, controller, budget, seeds, *, lockstep=False, **options):
     """Tune ``controller`` once per optimiser seed, on one training set.
 
     Parameters
@@ -33,6 +33,10 @@ def tune_seeds(scenario, controller, budget, seeds, **options):
         Every keyword of :func:`wmrctl.analysis.tuning.tune` (``population``,
         ``convergence``, ``tunables``, ``bounds``, ``training_runs``, ``training_seed``,
         ``objective``, ``execution``, ``progress``), the same for every seed.
+    lockstep : bool, optional
+        Simulate every seed's generation in one batch
+        (:func:`wmrctl.analysis.tuning_lockstep.tune_lockstep`: 3-4x faster at the bench's
+        sizes; the same searches to round-off, not byte for byte). Not with ``progress``.
 
     Returns
     -------
@@ -45,6 +49,10 @@ def tune_seeds(scenario, controller, budget, seeds, **options):
         For no seeds, a repeated or negative seed, or a bad option of ``tune``.
     """
     seeds = _seeds(seeds)
+    if lockstep:
+        from .tuning_lockstep import tune_lockstep
+
+        return tune_lockstep(scenario, controller, budget, seeds, **options)
     return tuple(tune(scenario, controller, budget, s, **options) for s in seeds)
 
 

@@ -41,6 +41,7 @@ from ..analysis.tuning import (
     parameters,
     tune,
 )
+from ..analysis.tuning_lockstep import tune_lockstep
 from ..engines.execution import DEFAULT_EXECUTION, LocalExecutor, Task, use_executor
 from ..registry import check_controller
 from ..scenario import with_overrides
@@ -114,6 +115,9 @@ class TunedV2:
         ``{tunable: "lower" | "upper"}`` (:func:`at_bound`).
     header : str
         TOML comment lines (provenance, convergence and the bound flags).
+    seconds : float
+        Wall time of the tuning task (every seed of the track and controller together, in
+        lock-step); for the terminal only, never written to a file.
     """
 
     track: str
@@ -132,6 +136,7 @@ class TunedV2:
     generations: pd.DataFrame = field(default_factory=pd.DataFrame)
     at_bound: dict = field(default_factory=dict)
     header: str = ""
+    seconds: float = 0.0
 
 
 def at_bound(params, values, fraction=AT_BOUND_FRACTION) -> dict:
@@ -263,34 +268,40 @@ def _provenance(result, converged, reason, flags) -> str:
     return lines
 
 
-def _tune_task(track, scenario, controller, budget, seed, population, objective, options):
-    """One tuning, in this process (a task of the execution layer)."""
+def _tune_task(track, scenario, controller, budget, seeds, population, objective, options):
+    """Every optimiser seed's tuning of one controller on one track, in this process (a task
+    of the execution layer): in lock-step (:mod:`wmrctl.analysis.tuning_lockstep`), each
+    generation of every seed simulated as one batch."""
     mc = scenario.montecarlo
+    start = time.perf_counter()
     with use_executor(LocalExecutor(1)):
-        result = tune(
-            scenario, controller, budget, seed, population=population, training_runs=mc.runs,
-            training_seed=mc.seed, objective=objective, **options,
-        )  # fmt: skip
-    try:  # the header states the objective the tuning used (tune records v1's weights only)
-        from ..analysis.objective import objective_settings
+        results = tune_lockstep(
+            scenario, controller, budget, seeds, population=population,
+            training_runs=mc.runs, training_seed=mc.seed, objective=objective, check=False,
+            **options,
+        )  # fmt: skip  # no training check: the scoring checks every scored run
+    seconds = time.perf_counter() - start
+    return tuple(
+        dataclasses.replace(_tuned_v2(track, controller, seed, budget, objective, result),
+                            seconds=seconds)  # fmt: skip
+        for seed, result in zip(seeds, results, strict=True)
+    )
 
-        result.settings.update(objective_settings(objective))
-    except ImportError:
-        pass
-    searched = tuple(result.parameters)
-    flags = getattr(result, "at_bound", None)
-    if flags is None:
-        flags = at_bound(searched, result.best)
-    converged = bool(getattr(result, "converged", False))
-    reason = str(getattr(result, "stop_reason", "") or "ran to the budget cap")
-    gens = getattr(result, "generations", None)
-    if not isinstance(gens, pd.DataFrame):
-        gens = generation_table(result.history)
+
+def _tuned_v2(track, controller, seed, budget, objective, result) -> TunedV2:
+    """One seed's :class:`~wmrctl.analysis.tuning.TuningResult` as the bench keeps it."""
+    from ..analysis.objective import objective_settings
+
+    # The header states the objective the tuning used (tune records v1's weights only).
+    result.settings.update(objective_settings(objective))
+    flags = dict(result.at_bound)
+    converged = bool(result.converged)
+    reason = str(result.stop_reason or "ran to the budget cap")
     return TunedV2(
-        track, controller, int(seed), searched, np.asarray(result.best, float), True,
-        result.scenario,
-        result.start_objective, result.best_objective, int(len(result.history)), int(budget),
-        converged, reason, gens, dict(flags), _provenance(result, converged, reason, flags),
+        track, controller, int(seed), tuple(result.parameters), np.asarray(result.best, float),
+        True, result.scenario, result.start_objective, result.best_objective,
+        int(len(result.history)), int(budget), converged, reason, result.generations, flags,
+        _provenance(result, converged, reason, flags),
     )  # fmt: skip
 
 
@@ -469,28 +480,28 @@ def run_bench_v2(
     executor, progress = execution.resolve(), execution.progress
     scored, skipped = _families(suite)
 
-    # 1. Tuning: one task per track x controller x seed.
+    # 1. Tuning: one task per track x controller (its seeds in lock-step).
     tuned, tasks = {}, []
     for t in suite.tracks:
         train = t.training.scenario
         for c in names:
-            for s in seeds:
-                if not tune_gains:
-                    why = "not tuned (--no-tune): the scenario's gains as given"
+            if not tune_gains or not parameters(c):
+                why = ("not tuned (--no-tune): the scenario's gains as given" if not tune_gains
+                       else "not tuned: the controller declares no tunables")  # fmt: skip
+                for s in seeds:
                     tuned[(t.name, c, s)] = _untuned(t.name, train, c, s, why)
-                elif not parameters(c):
-                    why = "not tuned: the controller declares no tunables"
-                    tuned[(t.name, c, s)] = _untuned(t.name, train, c, s, why)
-                else:
-                    b = _budget(suite, c, budget)
-                    cost = b * train.montecarlo.runs * train.n_samples
-                    tasks.append(Task(
-                        _tune_task, (t.name, train, c, b, s, pop, objective, options[c]),
-                        runs=cost, label=f"tuning {t.name} {c} seed {s}", cost=cost,
-                    ))  # fmt: skip
+                continue
+            # One task per track x controller: its seeds in lock-step (one batch a generation).
+            b = _budget(suite, c, budget)
+            cost = len(seeds) * b * train.montecarlo.runs * train.n_samples
+            tasks.append(Task(
+                _tune_task, (t.name, train, c, b, seeds, pop, objective, options[c]),
+                runs=cost, label=f"tuning {t.name} {c} seeds {list(seeds)}", cost=cost,
+            ))  # fmt: skip
     results = executor.run(tasks, progress=progress, min_cost=_PARALLEL_MIN_RUN_SAMPLES)
-    for task, result in zip(tasks, results, strict=True):
-        tuned[(task.args[0], task.args[2], task.args[4])] = result
+    for result in results:
+        for tk in result:
+            tuned[(tk.track, tk.controller, tk.seed)] = tk
     tuning_time = time.perf_counter() - start
 
     # 2. Scoring: per track x family x controller, every seed's gains on the same cases.

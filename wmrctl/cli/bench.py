@@ -263,6 +263,11 @@ def _run_v2(args, suite):
             print("not distinguishable: " + "; ".join(f"{a} ~ {b}" for a, b, _, _ in same))
     print(f"wall time {wall:.1f} s (tuning {result.timings['tuning']:.1f} s, scoring "
           f"{result.timings['scoring']:.1f} s)")  # fmt: skip
+    spent = {(t, c): tk.seconds for (t, c, _), tk in result.tuned.items() if tk.seconds}
+    if spent:  # where the tuning time goes (each task: every seed of one track and controller)
+        print("tuning time per track and controller (s, every seed): " + ", ".join(
+            f"{t}/{c} {x:.0f}" for (t, c), x in sorted(spent.items(), key=lambda kv: -kv[1])
+        ))  # fmt: skip
     print(f"wrote {args.out}/ (leaderboard.md, leaderboard.csv, families.csv, pairs.csv, "
           "seeds.csv, runs.csv, tuning.csv, history/, tuned/, ranking-TRACK.png, suite.toml, "
           "bench.toml)")  # fmt: skip

@@ -90,7 +90,8 @@ def augmented_zoh(v_ref, w_ref, dt):
 
 
 #: The design model of ``lqi`` for the ``lqr`` schedule (:class:`~wmrctl.controllers.lqr.LqrSetup`).
-LQI_MODEL = lqr.DesignModel("lqi", WEIGHTS, augmented_zoh)
+# "doubling": no anchors (the schedule of a far-off weight set costs 2-3x less than anchored).
+LQI_MODEL = lqr.DesignModel("lqi", WEIGHTS, augmented_zoh, schedule="doubling")
 
 
 @dataclass(frozen=True)

@@ -93,11 +93,23 @@ class DesignModel:
     discretise : callable
         ``discretise(v_design, w_ref, dt) -> (A_d, B_d)``, broadcasting over the speeds:
         shapes (..., n, n) and (..., n, 2).
+    schedule : {"anchored", "doubling"}
+        How :class:`LqrSetup` solves a weight set's schedule: ``"anchored"`` (``lqr``'s, kept
+        so that its published numbers stay byte-identical) starts Hewer's iteration from
+        ``control.dlqr`` at anchors :data:`ANCHOR_SPACING` apart; ``"doubling"`` is
+        :func:`batch_gains` (a doubling start at every sample, no anchors: 2-3x faster for
+        weights far from the defaults, where anchored starts fail and fall back to
+        ``control.dlqr``). Both give the gain ``control.dlqr`` gives, to ~1e-11 relative.
     """
 
     name: str
     weights: tuple[str, ...]
     discretise: Callable
+    schedule: str = "anchored"
+
+    def __post_init__(self):
+        if self.schedule not in ("anchored", "doubling"):
+            raise ValueError(f"schedule: must be 'anchored' or 'doubling', got {self.schedule!r}")
 
     @property
     def n_states(self) -> int:
@@ -243,12 +255,17 @@ def _check_weights(weights, model=LQR_MODEL):
     return weights
 
 
-def hewer(Ad, Bd, Q, R, K):
+def hewer(Ad, Bd, Q, R, K, per_point=False):
     """Hewer's iteration on the discrete Riccati equation, vectorised over a leading axis.
 
     Each step solves the Lyapunov equation ``P = A_clᵀ P A_cl + Q + Kᵀ R K`` of the gain ``K``
     (``A_cl = A_d − B_d K``) and improves ``K = (R + B_dᵀ P B_d)⁻¹ B_dᵀ P A_d``; from a
     stabilising start it converges to the stabilising solution, quadratically near it.
+
+    ``per_point`` (the ``"doubling"`` schedule): a point stops iterating once its own gain has
+    converged (the default iterates every point until all have: ``lqr``'s published numbers).
+    A point that never reaches the tolerance (weights six decades apart) then costs its own
+    iterations only, not the whole stack's.
 
     Returns
     -------
@@ -259,6 +276,8 @@ def hewer(Ad, Bd, Q, R, K):
     n, nx = Ad.shape[0], Ad.shape[-1]
     acl = Ad - Bd @ K
     ok = np.max(np.abs(np.linalg.eigvals(acl)), axis=-1) < 1.0
+    if per_point:
+        return _hewer_per_point(Ad, Bd, Q, R, K, ok)
     eye = np.eye(nx * nx)
     done = np.zeros(n, dtype=bool)
     for _ in range(_MAX_ITERATIONS):
@@ -276,6 +295,36 @@ def hewer(Ad, Bd, Q, R, K):
         done = change <= _TOLERANCE * np.max(np.abs(K), axis=(-2, -1))
         if done.all():
             break
+    return K, ok & done & np.isfinite(K).all(axis=(-2, -1))
+
+
+def _newton_step(Ad, Bd, Q, R, K):
+    """One step of Hewer's iteration at every point of a stack (see :func:`hewer`)."""
+    n, nx = Ad.shape[0], Ad.shape[-1]
+    acl = Ad - Bd @ K
+    xt = np.swapaxes(acl, -1, -2)
+    # Row-major vec: vec(X P Xᵀ) = (X ⊗ X) vec(P) with X = A_clᵀ.
+    lyap = np.eye(nx * nx) - np.einsum("nij,nkl->nikjl", xt, xt).reshape(n, nx * nx, nx * nx)
+    rhs = (Q + np.swapaxes(K, -1, -2) @ R @ K).reshape(n, nx * nx, 1)
+    P = np.linalg.solve(lyap, rhs).reshape(n, nx, nx)
+    P = 0.5 * (P + np.swapaxes(P, -1, -2))
+    bt_p = np.swapaxes(Bd, -1, -2) @ P
+    return np.linalg.solve(R + bt_p @ Bd, bt_p @ Ad)
+
+
+def _hewer_per_point(Ad, Bd, Q, R, K, ok):
+    K = np.array(K, dtype=float)
+    done = np.zeros(K.shape[0], dtype=bool)
+    active = np.flatnonzero(ok)  # a start that does not stabilise is rejected anyway
+    for _ in range(_MAX_ITERATIONS):
+        if active.size == 0:
+            break
+        K_new = _newton_step(Ad[active], Bd[active], Q, R, K[active])
+        change = np.max(np.abs(K_new - K[active]), axis=(-2, -1))
+        K[active] = K_new
+        conv = change <= _TOLERANCE * np.max(np.abs(K_new), axis=(-2, -1))
+        done[active[conv]] = True
+        active = active[~conv & np.isfinite(K_new).all(axis=(-2, -1))]
     return K, ok & done & np.isfinite(K).all(axis=(-2, -1))
 
 
@@ -304,6 +353,8 @@ class LqrSetup:
 
     def _solve(self, weights):
         w = _check_weights(weights, self.model)
+        if self.model.schedule == "doubling":
+            return batch_gains(self.v_ref, self.w_ref, w, self.dt, self.v_min, self.model)
         nx = self.model.n_states
         Q, R = np.diag(w[:nx]), np.diag(w[nx:])
         v_d = design_speed(self.v_ref, self.v_min)
@@ -399,7 +450,7 @@ def law(step):
 _DOUBLING_STEPS = 60
 
 
-def _doubling(Ad, Bd, Q, R):
+def _doubling(Ad, Bd, Q, R, per_point=False):
     """A stabilising start for Hewer's iteration at every point of a stack: the structure-
     preserving doubling algorithm (SDA) on the discrete Riccati equation, vectorised.
 
@@ -421,6 +472,11 @@ def _doubling(Ad, Bd, Q, R):
     A = Ad.copy()
     G = np.broadcast_to(Bd @ np.linalg.solve(R, np.swapaxes(Bd, -1, -2)), (n, nx, nx)).copy()
     H = np.broadcast_to(Q, (n, nx, nx)).copy()
+    if per_point:
+        H = _doubling_per_point(A, G, H)
+        bt_p = np.swapaxes(Bd, -1, -2) @ H
+        with np.errstate(all="ignore"):
+            return _solve_or_nan(R + bt_p @ Bd, bt_p @ Ad)
     with np.errstate(all="ignore"):
         for _ in range(_DOUBLING_STEPS):
             W = eye + G @ H
@@ -444,6 +500,36 @@ def _doubling(Ad, Bd, Q, R):
             return np.linalg.solve(R + bt_p @ Bd, bt_p @ Ad)
         except np.linalg.LinAlgError:
             return np.full((n, Bd.shape[-1], nx), np.nan)
+
+
+def _doubling_per_point(A, G, H):
+    """:func:`_doubling`'s iteration, each point stopping at its own convergence; returns H
+    (NaN where a step's solve failed)."""
+    nx = A.shape[-1]
+    eye = np.eye(nx)
+    active = np.arange(A.shape[0])
+    with np.errstate(all="ignore"):
+        for _ in range(_DOUBLING_STEPS):
+            if active.size == 0:
+                break
+            a, g, h = A[active], G[active], H[active]
+            W = eye + g @ h
+            try:
+                X = np.linalg.solve(W, np.concatenate([a, g], axis=-1))
+            except np.linalg.LinAlgError:
+                X = np.stack([_solve_or_nan(w, np.concatenate([ai, gi], axis=-1))
+                              for w, ai, gi in zip(W, a, g, strict=True)])  # fmt: skip
+            WA, WG = X[..., :nx], X[..., nx:]
+            at = np.swapaxes(a, -1, -2)
+            h_new = h + at @ h @ WA
+            G[active] = g + a @ WG @ at
+            A[active] = a @ WA
+            change = np.max(np.abs(h_new - h), axis=(-2, -1))
+            h_new = 0.5 * (h_new + np.swapaxes(h_new, -1, -2))
+            H[active] = h_new
+            conv = change <= 1e-14 * np.max(np.abs(h_new), axis=(-2, -1))
+            active = active[~conv & np.isfinite(h_new).all(axis=(-2, -1))]
+    return H
 
 
 def _solve_or_nan(a, b):
@@ -484,7 +570,8 @@ def batch_gains(v_ref, w_ref, weights, dt, v_min, model=LQR_MODEL):
     inverse = inverse.reshape(-1)
     Q, R = np.diag(weights[:nx]), np.diag(weights[nx:])
     Ad, Bd = model.discretise(points[:, 0], points[:, 1], dt)
-    K = _doubling(Ad, Bd, Q, R)
+    per_point = model.schedule == "doubling"
+    K = _doubling(Ad, Bd, Q, R, per_point)
     # Hewer's iteration only from a start that is finite and stabilising (from any other its
     # Lyapunov equations may be singular); the rest go to control.dlqr.
     start = np.isfinite(K).all(axis=(-2, -1))
@@ -493,7 +580,7 @@ def batch_gains(v_ref, w_ref, weights, dt, v_min, model=LQR_MODEL):
     if start.any():
         try:
             with np.errstate(all="ignore"):
-                K[start], ok[start] = hewer(Ad[start], Bd[start], Q, R, K[start])
+                K[start], ok[start] = hewer(Ad[start], Bd[start], Q, R, K[start], per_point)
         except np.linalg.LinAlgError:
             ok[:] = False
     for i in np.flatnonzero(~ok):
