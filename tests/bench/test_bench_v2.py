@@ -331,11 +331,17 @@ def test_v2_files_of_the_command_line(tmp_path, capsys):
 
 
 def test_estimate_prints_the_cost_and_runs_nothing(tmp_path, capsys):
-    """`--estimate` prints the run-steps (tuning at its caps, scoring), the memory and the
-    estimated wall time, exits 0 and writes nothing (no --out needed)."""
+    """`--estimate` prints the run-steps (tuning at its caps, scoring), the CPU time by part
+    (the stability checks counted: one per seed and class of a family's runs), the memory and
+    the estimated wall time, exits 0 and writes nothing (no --out needed)."""
+    from wmrctl.bench.procedure_v2 import STABILITY_SECONDS, time_model_v2
+
     assert main(["bench", "--suite", str(TINY_V2), "--estimate"]) == 0
     out = capsys.readouterr().out
     assert "run-steps: tuning 1.6e+04" in out and "estimated wall time" in out
+    model = time_model_v2(load_suite(TINY_V2))
+    assert model["checks"] > 0 and model["stability"] == model["checks"] * STABILITY_SECONDS
+    assert f"({model['checks']} checks)" in out and "CPU time: tuning" in out
     assert not list(tmp_path.iterdir())
 
 

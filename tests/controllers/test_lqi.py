@@ -171,3 +171,31 @@ def test_a_non_positive_integral_weight_is_a_one_line_error(paper):
     the scenario is refused naming the key."""
     with pytest.raises(Exception, match=r"\[lqi\] qi"):
         with_overrides(paper, {"lqi.qi": [0.0, 1.0]})
+
+
+def test_the_per_point_schedule_matches_dlqr_for_far_off_weights(paper):
+    """lqi's "doubling" schedule stops each sample's iteration at its own convergence (lqr's
+    iterates every sample until all have, for its published numbers): for weight sets up to
+    six decades apart, where some samples converge slowly, every sample's gain is still
+    control.dlqr's of the augmented model (1e-9 relative), and equals the all-samples
+    iteration of the same start to 1e-11."""
+    from wmrctl.controllers import lqr
+
+    sc = with_overrides(paper, {"simulation.duration": 3.0})
+    ref = make_reference(sc.reference, 3.0)
+    ks = np.array([1, 57, 150, 299])
+    rows = np.array([ref(sc.times[k]).stacked() for k in ks])
+    every = lqr.DesignModel("lqi", WEIGHTS, LQI_MODEL.discretise)  # schedule "anchored"
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        w = 10.0 ** rng.uniform(-2, 4, len(WEIGHTS))
+        w[WEIGHTS.index("r_v")] = 1.0
+        g = dict(zip(WEIGHTS, w, strict=True))
+        K = batch_gains(rows[:, 3], rows[:, 4], w, DT, 0.05, LQI_MODEL)
+        K_every = batch_gains(rows[:, 3], rows[:, 4], w, DT, 0.05, every)
+        for i, r in enumerate(rows):
+            _, _, K_ref = hand_dlqi(r[3], r[4], DT, g)
+            np.testing.assert_allclose(K[i], K_ref, rtol=0, atol=1e-9 * np.abs(K_ref).max())
+        np.testing.assert_allclose(K, K_every, rtol=0, atol=1e-11 * np.abs(K_every).max())
+    with pytest.raises(ValueError, match="schedule"):
+        lqr.DesignModel("lqi", WEIGHTS, LQI_MODEL.discretise, schedule="bilinear")

@@ -65,9 +65,9 @@ __all__ = [
     "at_bound",
     "estimate_v2",
     "gain_cases",
-    "generation_table",
     "make_objective",
     "run_bench_v2",
+    "time_model_v2",
     "total_run_samples_v2",
 ]
 
@@ -110,7 +110,9 @@ class TunedV2:
         Converged before the cap (False for a tuning that ran to the cap).
     stop_reason : str
     generations : pandas.DataFrame
-        Per generation: ``generation``, ``best``, ``median``, ``spread``, ``best_so_far``.
+        The tuning's ``TuningResult.generations``: per generation the candidates evaluated
+        so far, the population's best and median objective, its spread, the best's relative
+        improvement over the convergence window, the parameters' spread and ``converged``.
     at_bound : dict
         ``{tunable: "lower" | "upper"}`` (:func:`at_bound`).
     header : str
@@ -160,26 +162,6 @@ def at_bound(params, values, fraction=AT_BOUND_FRACTION) -> dict:
 
     # The tuning's own rule (one definition of "at a bound").
     return bound_flags(params, values, fraction)
-
-
-def generation_table(history) -> pd.DataFrame:
-    """Per generation of a tuning's ``history``: best, median, spread and best so far.
-
-    ``spread`` is the population's interquartile range of the objective (robust to a
-    diverged candidate's penalty).
-    """
-    if history is None or len(history) == 0:
-        return pd.DataFrame(columns=["generation", "best", "median", "spread", "best_so_far"])
-    g = history.groupby("generation")["objective"]
-    out = pd.DataFrame(
-        {
-            "best": g.min(),
-            "median": g.median(),
-            "spread": g.quantile(0.75) - g.quantile(0.25),
-        }
-    ).reset_index()
-    out["best_so_far"] = out["best"].cummin()
-    return out
 
 
 def make_objective(table):
@@ -614,6 +596,67 @@ def total_run_samples_v2(suite, controllers=None, seeds=None, budget=None, tune_
                 continue
             scoring += len(names) * len(seeds) * f.runs * f.scenario.n_samples
     return tuning, scoring, mujoco
+
+
+#: CPU microseconds per training run-step of a lock-step tuning (5 seeds' generation in one
+#: batch, objective v2), per built-in controller, measured on this project's 2-core machine
+#: (docs/bench.md, "Where the time goes"): the LQ laws solve a Riccati schedule per
+#: candidate, mpc a QP per sample and run, pure pursuit's distance mode searches a window of
+#: the path at every step. A plug-in is charged :data:`DEFAULT_TUNING_US`.
+TUNING_US = {
+    "fuzzy": 3.6, "backstepping": 2.0, "linear": 2.3, "pure_pursuit": 12.7, "lqr": 33.0,
+    "lqi": 45.0, "integral_backstepping": 2.7, "fuzzy_no_ff": 2.9, "backstepping_eq9": 2.5,
+    "mpc": 55.0,
+}  # fmt: skip
+DEFAULT_TUNING_US = 5.0
+#: CPU microseconds per scored run-step (a family's runs of every seed in one batch).
+SCORING_US = 3.0
+#: CPU seconds of one sampled-stability check (one class of scored runs: a seed's gains, and on
+#: the realistic track each case's own actuator lag), python-control's linearisation at ~21
+#: samples.
+STABILITY_SECONDS = 0.25
+#: CPU seconds of one MuJoCo step (the robot of ``plant.model = "mujoco"``, one run a task).
+MUJOCO_STEP_SECONDS = 9e-4
+
+
+def time_model_v2(suite, controllers=None, seeds=None, budget=None, tune_gains=True) -> dict:
+    """CPU seconds of :func:`run_bench_v2` by part, from the measured unit costs above.
+
+    Returns
+    -------
+    dict
+        ``tuning`` (``{(track, controller): seconds}`` at the caps: an upper bound, a tuning
+        that converges stops before its cap), ``scoring`` (batch-engine simulation),
+        ``stability`` (the checks: their number times :data:`STABILITY_SECONDS`), ``checks``
+        (their number) and ``mujoco``.
+    """
+    from ..engines.batch_checks import stability_classes
+    from .procedure import family_cases
+
+    names = tuple(controllers or suite.controllers)
+    seeds = tuple(seeds if seeds is not None else suite.tuning.seeds)
+    if not tune_gains:
+        seeds = seeds[:1]
+    tuning, scoring, checks, mujoco = {}, 0.0, 0, 0.0
+    for t in suite.tracks:
+        train = t.training.scenario
+        for c in names:
+            if tune_gains and parameters(c):
+                steps = len(seeds) * _budget(suite, c, budget) * train.montecarlo.runs
+                steps *= train.n_samples
+                tuning[(t.name, c)] = steps * TUNING_US.get(c, DEFAULT_TUNING_US) * 1e-6
+        for f in t.families:
+            n_steps = len(seeds) * f.runs * f.scenario.n_samples
+            if f.needs_mujoco:
+                if mujoco_available():
+                    mujoco += len(names) * n_steps * MUJOCO_STEP_SECONDS
+                continue
+            scoring += len(names) * n_steps * SCORING_US * 1e-6
+            cases = family_cases(f)
+            for c in names:
+                checks += len(seeds) * len(stability_classes(cases, f.runs, c)[0])
+    return {"tuning": tuning, "scoring": scoring, "stability": checks * STABILITY_SECONDS,
+            "checks": checks, "mujoco": mujoco}  # fmt: skip
 
 
 def estimate_v2(suite, controllers=None, seeds=None, budget=None, bootstrap=1000,

@@ -159,13 +159,6 @@ def cmd_bench(sub):
     return run
 
 
-#: Run-steps per CPU second of one worker in a v2 tuning, measured on this project's 2-core
-#: machine (tune with population "auto", objective v2 and the convergence rule on the ideal
-#: training family, 3 cases of 15-20 s at dt = 0.01 s: backstepping 0.183 M, fuzzy 0.171 M;
-#: the scoring's larger batches run faster, 0.24-0.40 M): ``--estimate``'s basis.
-RUN_STEPS_PER_SECOND = 1.75e5
-
-
 def _seeds(text):
     try:
         seeds = [int(x) for x in text.split(",") if x.strip()]
@@ -185,10 +178,10 @@ def _run_v2(args, suite):
     from tqdm import tqdm
 
     from ..bench.procedure_v2 import (
-        MUJOCO_STEP_COST,
         BenchNeedsError,
         estimate_v2,
         run_bench_v2,
+        time_model_v2,
         total_run_samples_v2,
     )
 
@@ -217,14 +210,22 @@ def _run_v2(args, suite):
         import os
 
         cores = max(1, min(workers, os.cpu_count() or 1))
-        seconds = est.run_steps / (RUN_STEPS_PER_SECOND * cores)
+        model = time_model_v2(suite, names, seeds, budget, not args.no_tune)
+        tune_s = sum(model["tuning"].values())
+        cpu = tune_s + model["scoring"] + model["stability"] + model["mujoco"]
+        # The tunings are the largest tasks: the wall time is at least the longest of them.
+        longest = max(model["tuning"].values(), default=0.0)
+        seconds = max(cpu / cores, longest)
         print(f"{est.what}")
         print(f"run-steps: tuning {tuning:.3g} (at the caps), scoring {scoring:.3g}, MuJoCo "
-              f"{mujoco:.3g} (x {MUJOCO_STEP_COST}); total {est.run_steps:.3g}")  # fmt: skip
+              f"{mujoco:.3g}")  # fmt: skip
+        print(f"CPU time: tuning {tune_s / 60:.1f} min (at the caps), scoring "
+              f"{model['scoring'] / 60:.1f} min, stability checks {model['stability'] / 60:.1f} "
+              f"min ({model['checks']} checks), MuJoCo {model['mujoco'] / 60:.1f} min")  # fmt: skip
         print(f"memory: {format_bytes(est.bytes)}")
-        print(f"estimated wall time: {seconds / 60:.1f} min on {cores} worker(s) at "
-              f"{RUN_STEPS_PER_SECOND:.3g} run-steps/s per worker (an upper bound: a tuning "
-              "that converges stops before its cap)")  # fmt: skip
+        print(f"estimated wall time: {seconds / 60:.1f} min on {cores} worker(s) (measured unit "
+              "costs, wmrctl.bench.procedure_v2; an upper bound: a tuning that converges "
+              "stops before its cap)")  # fmt: skip
         return 0
     if args.out is None:
         raise common.CommandError("--out: required (the output folder)")
