@@ -256,16 +256,19 @@ def _tune_task(track, scenario, controller, budget, seeds, population, objective
     generation of every seed simulated as one batch."""
     mc = scenario.montecarlo
     start = time.perf_counter()
+    # No check of the tuned gains on the training set (check=False): the scoring checks every
+    # scored run, and the bench keeps no training statuses.
     with use_executor(LocalExecutor(1)):
         results = tune_lockstep(
             scenario, controller, budget, seeds, population=population,
             training_runs=mc.runs, training_seed=mc.seed, objective=objective, check=False,
             **options,
-        )  # fmt: skip  # no training check: the scoring checks every scored run
+        )  # fmt: skip
     seconds = time.perf_counter() - start
     return tuple(
-        dataclasses.replace(_tuned_v2(track, controller, seed, budget, objective, result),
-                            seconds=seconds)  # fmt: skip
+        dataclasses.replace(
+            _tuned_v2(track, controller, seed, budget, objective, result), seconds=seconds
+        )
         for seed, result in zip(seeds, results, strict=True)
     )
 
