@@ -167,11 +167,13 @@ def _score_mujoco_case(scenario, controller, cases, i, objective):
 
     sc = case_scenario(scenario, cases, i)
     binding = bind(sc, controller)  # one reference for the run and its bound
-    loop = run_loop(sc, controller, binding=binding)
+    names = record_signals(objective, controller)
+    # Objective v2 charges a law's own saturation: its diagnostics, logged when asked.
+    wanted = bool(set(names) & set(binding.spec.diagnostics))
+    loop = run_loop(sc, controller, binding=binding, diagnostics=wanted)
     t = loop.time
     ref = binding.reference(t)
     bound = divergence_bound(sc, {"x_ref": ref.x, "y_ref": ref.y})
-    names = record_signals(objective, controller)
     sig = {n: np.asarray(loop.signals[n], dtype=float).copy() for n in names}
     with np.errstate(invalid="ignore"):
         err = np.hypot(ref.x - sig["x"], ref.y - sig["y"])

@@ -458,9 +458,8 @@ def run_bench_v2(
     objective = make_objective(suite.objective)
     pop = _population(suite, population)
     options = {c: _tune_options(suite, suite.plan(c)) if tune_gains else {} for c in names}
-    if pop == "auto":
-        for c in names:
-            options[c].pop("population", None)
+    for c in names:  # the population is `pop` (the suite's, or the caller's override)
+        options[c].pop("population", None)
     execution = DEFAULT_EXECUTION if execution is None else execution
     executor, progress = execution.resolve(), execution.progress
     scored, skipped = _families(suite)

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..controllers.step import is_actuated, loop_signals
+from ..controllers.step import is_actuated, loop_signals, recordable_signals
 from ..core.actuator import Actuator
 from ..core.disturbance import make_disturbance
 from ..core.exceptions import DivergedError
@@ -48,7 +48,9 @@ class MujocoLoopResult(LoopResult):
     message: str = ""
 
 
-def run_loop(scenario, controller, params=None, *, binding=None) -> MujocoLoopResult:
+def run_loop(
+    scenario, controller, params=None, *, binding=None, diagnostics=False
+) -> MujocoLoopResult:
     """Simulate ``controller`` on the MuJoCo plant of ``scenario``, one run, as a plain loop.
 
     Parameters
@@ -61,11 +63,15 @@ def run_loop(scenario, controller, params=None, *, binding=None) -> MujocoLoopRe
         Block-parameter overrides (scalars: one run).
     binding : wmrctl.controllers.binding.Binding, optional
         ``bind(scenario, controller, params)`` when the caller has built it.
+    diagnostics : bool, optional
+        Also log the law's diagnostics (``Controller(diagnostics=)``, e.g. ``own_excess_v``
+        for the objective v2's own-saturation term).
 
     Returns
     -------
     MujocoLoopResult
-        Signals of shape (K,) named by :func:`wmrctl.controllers.step.loop_signals`; after a
+        Signals of shape (K,) named by :func:`wmrctl.controllers.step.loop_signals` (and
+        the diagnostics, when asked); after a
         divergence the remaining samples are NaN and ``message`` says when and why.
 
     Raises
@@ -75,13 +81,15 @@ def run_loop(scenario, controller, params=None, *, binding=None) -> MujocoLoopRe
     wmrctl.core.mujoco_robot.MujocoNotInstalledError
         Without the optional ``mujoco`` package.
     """
-    ctrl = SteppedController(scenario, controller, params, binding=binding)
+    ctrl = SteppedController(scenario, controller, params, binding=binding,
+                             diagnostics=diagnostics)  # fmt: skip
     plant = MujocoPlant(scenario)
     uncertainty = ctrl.params["plant_uncertainty"]
     source = make_disturbance(scenario.disturbance)
     noise = make_sensor(scenario.sensor, scenario.simulation.dt)
     times = scenario.times
-    out = {n: np.full(times.size, np.nan) for n in loop_signals(ctrl.spec, is_actuated(scenario))}
+    names = (recordable_signals if diagnostics else loop_signals)(ctrl.spec, is_actuated(scenario))
+    out = {n: np.full(times.size, np.nan) for n in names}
     x = plant.initial_state(scenario.simulation.initial_pose)
     actuator = Actuator.from_params(ctrl.params)
     diverged = None

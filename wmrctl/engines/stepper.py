@@ -50,7 +50,7 @@ import numpy as np
 
 from ..controllers.binding import bind
 from ..controllers.guarded import call_initial_state
-from ..controllers.step import control_step, is_actuated, loop_signals
+from ..controllers.step import control_step, is_actuated, loop_signals, recordable_signals
 from ..core.actuator import Actuator
 from ..core.exceptions import DivergedError
 
@@ -88,7 +88,7 @@ class SteppedController:
         for logging; empty after :meth:`reset`.
     """
 
-    def __init__(self, scenario, name, params=None, *, binding=None):
+    def __init__(self, scenario, name, params=None, *, binding=None, diagnostics=False):
         b = bind(scenario, name, params) if binding is None else binding
         for k, v in b.params.items():
             if np.ndim(v) != 0:
@@ -102,7 +102,9 @@ class SteppedController:
         self._reference = b.reference
         self._setup = b.setup
         self._config = b.config
-        self._order = loop_signals(self.spec, actuated=is_actuated(scenario))
+        # A law's diagnostics (Controller(diagnostics=), e.g. own_excess_v) when asked only.
+        order = recordable_signals if diagnostics else loop_signals
+        self._order = order(self.spec, actuated=is_actuated(scenario))
         self._actuator = Actuator.from_params(self.params)
         self._substeps = scenario.simulation.substeps
         self.reset()
