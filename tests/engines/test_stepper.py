@@ -134,3 +134,33 @@ def test_old_name_controller_warns_once_and_gives_the_same_commands(paper):
         wmrctl.controller(paper, "backstepping")  # once only
     new = wmrctl.stepped_controller(paper, "backstepping")
     assert old.step(0.0, (0.1, -0.2, 0.3)) == new.step(0.0, (0.1, -0.2, 0.3))
+
+
+def test_a_laws_diagnostics_are_logged_when_asked_as_the_direct_engine_logs_them(paper):
+    """``diagnostics=True`` adds the law's diagnostics (the fuzzy controller's ``own_excess_v/w``,
+    what objective v2 charges for its own saturation) to the step's signals, with the values
+    the direct engine records for the same run; without it the signals are those of before. The
+    MuJoCo loop logs them when asked (the bench's MuJoCo scoring under objective v2 needs them)."""
+    from wmrctl.engines.direct import run_loop
+
+    sc = with_overrides(paper, {"simulation.duration": 2.0, "fuzzy.kv": 0.05})
+    direct = run_loop(sc, "fuzzy", record=("x", "y", "theta", "own_excess_v", "own_excess_w"))
+    plain = SteppedController(sc, "fuzzy")
+    asked = SteppedController(sc, "fuzzy", diagnostics=True)
+    excess = []
+    for k, t in enumerate(sc.times):
+        pose = tuple(float(direct.signals[n][k]) for n in ("x", "y", "theta"))
+        plain.step(t, pose)
+        asked.step(t, pose)
+        assert "own_excess_v" not in plain.signals
+        excess.append((asked.signals["own_excess_v"], asked.signals["own_excess_w"]))
+    excess = np.array(excess)
+    recorded = np.stack([direct.signals["own_excess_v"], direct.signals["own_excess_w"]], -1)
+    np.testing.assert_allclose(excess, recorded.reshape(excess.shape), rtol=1e-12, atol=1e-15)
+    assert excess[:, 0].max() > 0  # kv = 0.05 m/s: the FLC saturates at the start
+    pytest.importorskip("mujoco")
+    from wmrctl.engines.mujoco import run_loop as mujoco_loop
+
+    mj = with_overrides(sc, {"plant.model": "mujoco", "simulation.duration": 0.5})
+    assert "own_excess_v" in mujoco_loop(mj, "fuzzy", diagnostics=True).signals
+    assert "own_excess_v" not in mujoco_loop(mj, "fuzzy").signals
