@@ -278,18 +278,9 @@ def hewer(Ad, Bd, Q, R, K, per_point=False):
     ok = np.max(np.abs(np.linalg.eigvals(acl)), axis=-1) < 1.0
     if per_point:
         return _hewer_per_point(Ad, Bd, Q, R, K, ok)
-    eye = np.eye(nx * nx)
     done = np.zeros(n, dtype=bool)
     for _ in range(_MAX_ITERATIONS):
-        acl = Ad - Bd @ K
-        xt = np.swapaxes(acl, -1, -2)
-        # Row-major vec: vec(X P Xᵀ) = (X ⊗ X) vec(P) with X = A_clᵀ.
-        lyap = eye - np.einsum("nij,nkl->nikjl", xt, xt).reshape(n, nx * nx, nx * nx)
-        rhs = (Q + np.swapaxes(K, -1, -2) @ R @ K).reshape(n, nx * nx, 1)
-        P = np.linalg.solve(lyap, rhs).reshape(n, nx, nx)
-        P = 0.5 * (P + np.swapaxes(P, -1, -2))
-        bt_p = np.swapaxes(Bd, -1, -2) @ P
-        K_new = np.linalg.solve(R + bt_p @ Bd, bt_p @ Ad)
+        K_new = _newton_step(Ad, Bd, Q, R, K)
         change = np.max(np.abs(K_new - K), axis=(-2, -1))
         K = K_new
         done = change <= _TOLERANCE * np.max(np.abs(K), axis=(-2, -1))
@@ -479,20 +470,7 @@ def _doubling(Ad, Bd, Q, R, per_point=False):
             return _solve_or_nan(R + bt_p @ Bd, bt_p @ Ad)
     with np.errstate(all="ignore"):
         for _ in range(_DOUBLING_STEPS):
-            W = eye + G @ H
-            # W⁻¹ A and W⁻¹ G in one solve; ragged failures become NaN, rejected below.
-            try:
-                X = np.linalg.solve(W, np.concatenate([A, G], axis=-1))
-            except np.linalg.LinAlgError:
-                X = np.stack([_solve_or_nan(w, np.concatenate([a, g], axis=-1))
-                              for w, a, g in zip(W, A, G, strict=True)])  # fmt: skip
-            WA, WG = X[..., :nx], X[..., nx:]
-            At = np.swapaxes(A, -1, -2)
-            H_new = H + At @ H @ WA
-            G = G + A @ WG @ At
-            A = A @ WA
-            change = np.max(np.abs(H_new - H), axis=(-2, -1))
-            H = 0.5 * (H_new + np.swapaxes(H_new, -1, -2))
+            A, G, H, change = _doubling_step(A, G, H, eye)
             if np.all(change <= 1e-14 * np.max(np.abs(H), axis=(-2, -1))):
                 break
         bt_p = np.swapaxes(Bd, -1, -2) @ H
@@ -502,33 +480,39 @@ def _doubling(Ad, Bd, Q, R, per_point=False):
             return np.full((n, Bd.shape[-1], nx), np.nan)
 
 
+def _doubling_step(A, G, H, eye):
+    """One doubling step at every point of a stack: ``(A, G, H, change)``, H symmetrised and
+    ``change`` its largest change per point."""
+    nx = A.shape[-1]
+    W = eye + G @ H
+    # W⁻¹ A and W⁻¹ G in one solve; ragged failures become NaN, rejected by the callers.
+    try:
+        X = np.linalg.solve(W, np.concatenate([A, G], axis=-1))
+    except np.linalg.LinAlgError:
+        X = np.stack([_solve_or_nan(w, np.concatenate([a, g], axis=-1))
+                      for w, a, g in zip(W, A, G, strict=True)])  # fmt: skip
+    WA, WG = X[..., :nx], X[..., nx:]
+    At = np.swapaxes(A, -1, -2)
+    H_new = H + At @ H @ WA
+    G = G + A @ WG @ At
+    A = A @ WA
+    change = np.max(np.abs(H_new - H), axis=(-2, -1))
+    return A, G, 0.5 * (H_new + np.swapaxes(H_new, -1, -2)), change
+
+
 def _doubling_per_point(A, G, H):
     """:func:`_doubling`'s iteration, each point stopping at its own convergence; returns H
     (NaN where a step's solve failed)."""
-    nx = A.shape[-1]
-    eye = np.eye(nx)
+    eye = np.eye(A.shape[-1])
     active = np.arange(A.shape[0])
     with np.errstate(all="ignore"):
         for _ in range(_DOUBLING_STEPS):
             if active.size == 0:
                 break
-            a, g, h = A[active], G[active], H[active]
-            W = eye + g @ h
-            try:
-                X = np.linalg.solve(W, np.concatenate([a, g], axis=-1))
-            except np.linalg.LinAlgError:
-                X = np.stack([_solve_or_nan(w, np.concatenate([ai, gi], axis=-1))
-                              for w, ai, gi in zip(W, a, g, strict=True)])  # fmt: skip
-            WA, WG = X[..., :nx], X[..., nx:]
-            at = np.swapaxes(a, -1, -2)
-            h_new = h + at @ h @ WA
-            G[active] = g + a @ WG @ at
-            A[active] = a @ WA
-            change = np.max(np.abs(h_new - h), axis=(-2, -1))
-            h_new = 0.5 * (h_new + np.swapaxes(h_new, -1, -2))
-            H[active] = h_new
-            conv = change <= 1e-14 * np.max(np.abs(h_new), axis=(-2, -1))
-            active = active[~conv & np.isfinite(h_new).all(axis=(-2, -1))]
+            a, g, h, change = _doubling_step(A[active], G[active], H[active], eye)
+            A[active], G[active], H[active] = a, g, h
+            conv = change <= 1e-14 * np.max(np.abs(h), axis=(-2, -1))
+            active = active[~conv & np.isfinite(h).all(axis=(-2, -1))]
     return H
 
 
