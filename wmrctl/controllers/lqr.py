@@ -273,7 +273,7 @@ def hewer(Ad, Bd, Q, R, K, per_point=False):
     ok : numpy.ndarray of bool, shape (N,)
         Whether the start was stabilising and the gain converged.
     """
-    n, nx = Ad.shape[0], Ad.shape[-1]
+    n = Ad.shape[0]
     acl = Ad - Bd @ K
     ok = np.max(np.abs(np.linalg.eigvals(acl)), axis=-1) < 1.0
     if per_point:
