@@ -127,7 +127,8 @@ def attribution_markdown(table, source) -> str:
         "| --- | --- | --- | " + " | ".join("---:" for _ in parts) + " |",
     ]
     for _, r in table.iterrows():
-        for who, name in (("fuzzy", "fuzzy"), ("best", r["best"])):
+        pair = (("fuzzy", "fuzzy"), ("best", r["best"]))
+        for who, name in pair if r["best"] != PROPOSED else pair[:1]:
             lines.append(
                 f"| {r['track']} | {r['family']} | {name} | "
                 + " | ".join(_pct(r[f"{who} {p}"]) for p in parts)

@@ -21,7 +21,9 @@ def ranking_title(result, n_controllers, n_families) -> str:
     """The ranking figure's title. The suite's version is spelled out: a suite name may end in
     a version of its own (``wmr-track-v1``), and "wmr-track-v1 v1" read as a stutter."""
     s = result.settings
-    how = f"tuned with budget {s.budget} each" if s.tune else "not tuned (--no-tune)"
+    # A v2 result states each controller's own cap (str); v1 one budget for all (int).
+    each = s.budget if isinstance(s.budget, str) else f"budget {s.budget} each"
+    how = f"tuned with {each}" if s.tune else "not tuned (--no-tune)"
     return (
         f"wmrctl bench: suite {result.suite.name} (version {result.suite.version}), "
         f"{n_controllers} controllers {how}, {n_families} held-out families"

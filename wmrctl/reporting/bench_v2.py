@@ -80,6 +80,15 @@ def tuning_table(result) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def _caps_text(settings):
+    """The caps of a v2 result's tunings, for a figure's title (one per controller)."""
+    caps = sorted(set(settings["budgets"].values()))
+    if len(caps) == 1:
+        return f"budget {caps[0]} each"
+    seeds = len(settings["seeds"])
+    return f"caps of {caps[0]}-{caps[-1]} candidates (tuning.csv), {seeds} seeds each"
+
+
 def _track_view(result, track):
     """What :func:`ranking_figure` reads, for one track."""
     fam = result.scores.families
@@ -88,7 +97,7 @@ def _track_view(result, track):
             overall=result.scores.board(track), families=fam[fam["track"] == track]
         ),
         families=result.families[track],
-        settings=SimpleNamespace(budget=result.settings["budget"], tune=result.settings["tune"]),
+        settings=SimpleNamespace(budget=_caps_text(result.settings), tune=result.settings["tune"]),
         suite=SimpleNamespace(
             name=f"{result.suite.name}, track {track}", version=result.suite.version
         ),
