@@ -29,14 +29,14 @@ def tune_seeds(scenario, controller, budget, seeds, *, lockstep=False, **options
     budget : int
     seeds : sequence of int
         Optimiser seeds (at least one, no repeats).
-    **options
-        Every keyword of :func:`wmrctl.analysis.tuning.tune` (``population``,
-        ``convergence``, ``tunables``, ``bounds``, ``training_runs``, ``training_seed``,
-        ``objective``, ``execution``, ``progress``), the same for every seed.
     lockstep : bool, optional
         Simulate every seed's generation in one batch
         (:func:`wmrctl.analysis.tuning_lockstep.tune_lockstep`: 3-4x faster at the bench's
         sizes; the same searches to round-off, not byte for byte). Not with ``progress``.
+    **options
+        Every keyword of :func:`wmrctl.analysis.tuning.tune` (``population``,
+        ``convergence``, ``tunables``, ``bounds``, ``training_runs``, ``training_seed``,
+        ``objective``, ``execution``, ``progress``), the same for every seed.
 
     Returns
     -------
