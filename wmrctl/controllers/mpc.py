@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scenario.schema import Pair, Section, Triple, between, ge, key
+from ..scenario.schema import Pair, Section, Triple, between, ge, key, le
 from .lqr import zoh
 from .signals import Command
 from .spec import AnalysisHooks, Controller, Linearization, Presentation, Tunable
@@ -111,6 +111,9 @@ class MpcConfig(Section):
         "MPC sample h, rounded to a whole number (>= 1) of [simulation] dt (0: dt); the increment "
         "is held between solves",
         ge(0),
+        # At most 60 s: a longer sample is no tracking controller, and its ZOH model overflows
+        # (1e300 s raised OverflowError instead of a one-line error).
+        le(60.0),
         per_run=False,
     )
     tolerance: float = key(
