@@ -193,3 +193,26 @@ def test_a_non_positive_weight_is_a_one_line_error(short):
     with pytest.raises(ValueError, match="lqr_q_y") as err:
         simulate(sc, NAME, engine="direct", params={"lqr_q_y": -1.0})
     assert "\n" not in str(err.value)
+
+
+def test_a_schedule_is_designed_once_per_reference_dt_and_weights(paper, spec, monkeypatch):
+    """Two setups of the same reference, dt and weights (the stability checks of a bench
+    family's runs, which differ in their actuator lag or noise) share one design: the second
+    gets the same read-only array without solving a Riccati equation; other weights or
+    another dt are designed anew."""
+    from wmrctl.controllers import lqr
+
+    monkeypatch.setattr(lqr, "_SCHEDULES", lqr._Recent(4))
+    solves = []
+    solve = lqr.LqrSetup._solve
+    monkeypatch.setattr(lqr.LqrSetup, "_solve", lambda self, w: solves.append(w) or solve(self, w))
+    sc = with_overrides(paper, {"simulation.duration": 3.0})
+    lag = {"kind": "first_order", "time_constant": [0.05, 0.05]}
+    lagged = with_overrides(sc, {"actuator": lag})
+    weights = (1.0, 10.0, 1.0, 1.0, 1.0)
+    K1 = spec.make_setup(sc).schedule(weights)
+    K2 = spec.make_setup(lagged).schedule(weights)
+    assert K2 is K1 and not K1.flags.writeable and len(solves) == 1
+    spec.make_setup(sc).schedule((1.0, 20.0, 1.0, 1.0, 1.0))
+    spec.make_setup(with_overrides(sc, {"simulation.dt": 0.02})).schedule(weights)
+    assert len(solves) == 3

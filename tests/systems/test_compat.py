@@ -6,6 +6,7 @@ simulation silently falling back to the slow path or giving other numbers.
 
 import control as ct
 import numpy as np
+import pytest
 
 from wmrctl.systems import compat
 from wmrctl.systems.diagram import closed_loop, initial_state
@@ -127,3 +128,62 @@ def test_jacobians_are_control_linearize_bit_for_bit(short):
         got = compat.jacobians(sys, xs, us, t=1.25)
         for ours, theirs in zip(got, (lin.A, lin.B, lin.C, lin.D), strict=True):
             assert ours.tobytes() == np.asarray(theirs, float).tobytes()
+
+
+def _checked_loop(scenario, controller):
+    """The nominal closed loop the stability check linearises, and a state off perfect tracking."""
+    from wmrctl.systems.stability import nominal
+
+    loop = closed_loop(nominal(scenario), controller)
+    x0 = initial_state(nominal(scenario), controller, loop) + 0.01 * np.arange(loop.nstates)
+    return loop, x0
+
+
+def test_the_column_jacobian_is_control_linearizes_for_every_builtin(short):
+    """state_jacobian (all perturbed states in one solve) gives control.linearize's A to rounding
+    (1e-8: a last-bit difference in an update, divided by eps = 1e-6) for every built-in
+    controller, with and without a first-order actuator, and does so on the column path
+    (the loop remembers that its blocks take columns), not by falling back to the plain one."""
+    from wmrctl.registry import controllers
+    from wmrctl.scenario import with_overrides
+
+    lagged = with_overrides(short, {"actuator": {"kind": "first_order",
+                                                 "time_constant": [0.05, 0.07]}})  # fmt: skip
+    params = {"plant_uncertainty": 0.0}
+    for scenario in (short, lagged):
+        for spec in controllers():
+            loop, x0 = _checked_loop(scenario, spec)
+            for t in (0.5, 3.0):
+                A = compat.jacobians(loop, x0, [], t=t, params=params, outputs=False)[0]
+                A_columns = compat.state_jacobian(loop, x0, t=t, params=params)
+                np.testing.assert_allclose(A_columns, A, rtol=0, atol=1e-8, err_msg=spec.name)
+            assert loop._columns_checked is True, spec.name
+
+
+@pytest.mark.parametrize("failure", ["raises", "wrong_numbers", "wrong_shape", "not_finite"])
+def test_a_loop_whose_blocks_fail_on_columns_gets_the_plain_jacobian(short, monkeypatch, failure):
+    """When the column solve raises, returns numbers that differ from the plain update (a block
+    that mixes columns), another shape, or a non-finite column, state_jacobian returns
+    control.linearize's A bit for bit and the loop does not try columns again. (A registered
+    controller's law is checked to treat runs independently, docs/adding-a-controller.md, so
+    this is the safety net, not the rule.)"""
+    solve = compat.ClosedLoop.columns_update
+
+    def broken(self, t, columns):
+        if failure == "raises":
+            raise ValueError("a block refuses columns")
+        F = solve(self, t, columns)
+        if failure == "wrong_numbers":
+            return F + 1e-9
+        if failure == "wrong_shape":
+            return F[:, :-1]
+        F[0, -1] = np.nan
+        return F
+
+    monkeypatch.setattr(compat.ClosedLoop, "columns_update", broken)
+    loop, x0 = _checked_loop(short, "fuzzy")
+    params = {"plant_uncertainty": 0.0}
+    for t in (0.5, 1.0):
+        A = compat.jacobians(loop, x0, [], t=t, params=params, outputs=False)[0]
+        assert compat.state_jacobian(loop, x0, t=t, params=params).tobytes() == A.tobytes()
+    assert loop._columns_checked is False

@@ -572,6 +572,7 @@ def fig3_blocks(spec, params, s, dt):
     import control as ct
 
     from ..core.cache import LastValue
+    from ..systems.blocks import rows
 
     own = spec.param_names
 
@@ -579,31 +580,34 @@ def fig3_blocks(spec, params, s, dt):
         g = spec.gains(p)
         alpha = lowpass_alpha(g["velocity_filter"], s.dt)
         terms = feedforward_terms(
-            x, u[3:6], u[2], u[0], u[1], g["gamma_v"], g["gamma_w"], s.dt, s.mode, alpha
-        )
-        return np.array(terms, dtype=float)
+            x, u[..., 3:6], u[..., 2], u[..., 0], u[..., 1], g["gamma_v"], g["gamma_w"], s.dt,
+            s.mode, alpha,
+        )  # fmt: skip
+        return rows(terms)
 
     ff_terms = LastValue(ff_terms, own, n_used=6)
 
     def ff_out(t, x, u, p):
-        return ff_terms(t, x, u, p)[0:2]
+        return ff_terms(t, x, u, p)[..., 0:2]
 
     def ff_update(t, x, u, p):
         terms = ff_terms(t, x, u, p)
-        return feedforward_update(u[3:6], u[6:8], terms[0:2], terms[2:4])
+        return feedforward_update(u[..., 3:6], u[..., 6:8], terms[..., 0:2], terms[..., 2:4])
 
     def fb_out(t, x, u, p):
         g = spec.gains(p)
-        v_fb, w_fb = fuzzy_feedback(u, x[0], s.flc_v, s.flc_w, g["kv"], g["kw"], input_scale(g))
-        return np.array([v_fb, w_fb])
+        v_fb, w_fb = fuzzy_feedback(
+            u, x[..., 0], s.flc_v, s.flc_w, g["kv"], g["kw"], input_scale(g)
+        )
+        return rows([v_fb, w_fb])
 
     def fb_update(t, x, u, p):
         g = spec.gains(p)
         limit = g["integral_limit"] * g["input_scale_iex"]
-        return np.atleast_1d(integral_update(x[0], u[0], s.dt, limit))
+        return np.asarray(integral_update(x[..., 0], u[..., 0], s.dt, limit))[..., None]
 
     def sum_out(t, x, u, p):
-        return np.array([u[0] + u[1], u[2] + u[3]])
+        return rows([u[..., 0] + u[..., 1], u[..., 2] + u[..., 3]])
 
     return [
         ct.nlsys(

@@ -56,6 +56,8 @@ uses the real v_r, and at a stopped reference only e_x and e_θ are steered back
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -319,6 +321,34 @@ def _hewer_per_point(Ad, Bd, Q, R, K, ok):
     return K, ok & done & np.isfinite(K).all(axis=(-2, -1))
 
 
+class _Recent:
+    """A small thread-safe cache of the most recently used values (least recent dropped)."""
+
+    def __init__(self, size):
+        self.size = size
+        self._items = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key):
+        with self._lock:
+            value = self._items.get(key)
+            if value is not None:
+                self._items.move_to_end(key)
+            return value
+
+    def put(self, key, value):
+        with self._lock:
+            self._items[key] = value
+            self._items.move_to_end(key)
+            while len(self._items) > self.size:
+                self._items.popitem(last=False)
+
+
+#: Gain schedules by (model, dt, v_min, reference on the grid, weights): 64 of them, ~0.3 MB
+#: each for a 60 s run at dt = 0.01 s. Each costs 0.5-1.5 s of Riccati solves.
+_SCHEDULES = _Recent(64)
+
+
 class LqrSetup:
     """The reference on the sample grid, and the gain schedule of each weight set asked for."""
 
@@ -336,10 +366,24 @@ class LqrSetup:
 
     def schedule(self, weights):
         """K at every sample of the grid for one weight set (``(q_x, q_y, q_theta, r_v, r_w)``
-        for ``lqr``; the names of ``model``)."""
+        for ``lqr``; the names of ``model``).
+
+        Also kept beyond this setup (:data:`_SCHEDULES`): a loop built again for the same
+        reference, dt and weights (the stability check of every run of a bench family, which
+        differ in their actuator lag, noise or Δ only) gets the same array without a new design.
+        """
         weights = tuple(float(w) for w in weights)
         if weights not in self._schedules:
-            self._schedules[weights] = self._solve(weights)
+            key = (
+                self.model, self.dt, self.v_min,
+                self.v_ref.tobytes(), self.w_ref.tobytes(), weights,
+            )  # fmt: skip
+            K = _SCHEDULES.get(key)
+            if K is None:
+                K = self._solve(weights)
+                K.setflags(write=False)
+                _SCHEDULES.put(key, K)
+            self._schedules[weights] = K
         return self._schedules[weights]
 
     def _solve(self, weights):

@@ -21,7 +21,7 @@ class LastValue:
         self.value = None
 
     def __call__(self, t, x, u, params):
-        key = (t, x.tobytes(), u[: self.n_used].tobytes(), self._params(params))
+        key = (t, x.shape, x.tobytes(), u[..., : self.n_used].tobytes(), self._params(params))
         if key != self.key:
             self.value = self.fn(t, x, u, params)
             self.key = key

@@ -588,7 +588,9 @@ def _stability_verdict(scenario, controller, params=None) -> StabilityVerdict:
         # check before any run, also used by `wmrctl scenario`) must not import python-control.
         from ..systems.stability import sampled_stability
 
-        stability = sampled_stability(scenario, controller, params)
+        # One column solve per checked sample (compat.state_jacobian): the same map to
+        # rounding, ~10x cheaper than python-control's one evaluation per state.
+        stability = sampled_stability(scenario, controller, params, columns=True)
     if stability is None:
         return StabilityVerdict()
     t, rho = stability.worst

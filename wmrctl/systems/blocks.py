@@ -44,6 +44,26 @@ def _finite_or_raise(t, values, what):
     return values
 
 
+def rows(values):
+    """Stack a block's output values on the last axis: ``(n,)`` for one state, ``(k, n)`` for
+    k columns (:meth:`wmrctl.systems.compat.ClosedLoop.columns_update`); the same numbers
+    as ``np.array(values, dtype=float)`` for scalars."""
+    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values))
+    return np.stack(arrays, axis=-1)
+
+
+def _reference_row(r):
+    """The reference sample (5,) of a controller block's inputs, one row for k columns (the
+    reference has no state: every column of a column solve reads the same sample)."""
+    if r.ndim == 1:
+        return r
+    if not (r == r[:1]).all():
+        from .compat import ColumnsUnsupported
+
+        raise ColumnsUnsupported("the columns of one solve read different reference samples")
+    return r[0]
+
+
 def reference_block(reference, dt, name="reference", times=None):
     """Reference generator: no inputs; outputs ``x_ref, y_ref, theta_ref, v_ref, w_ref``.
 
@@ -119,7 +139,7 @@ def plant_block(params, disturbance, dt, substeps=4, name="plant", actuated=Fals
     def actuated_update(t, x, u, p):
         act = Actuator.from_params(p)
         q, _ = actuated_step(
-            t, x, u[0:2], u[2:4], dt, act, p["plant_uncertainty"], disturbance, substeps
+            t, x, u[..., 0:2], u[..., 2:4], dt, act, p["plant_uncertainty"], disturbance, substeps
         )
         return _finite_or_raise(t + dt, q, "robot pose")
 
@@ -206,7 +226,7 @@ def error_block(dt, name="error", pose=("x", "y", "theta"), outputs=ERROR_SIGNAL
     """
 
     def out(t, x, u, params):
-        return posture_error(u[0:3], u[3:6])
+        return posture_error(u[..., 0:3], u[..., 3:6])
 
     return ct.nlsys(
         None,
@@ -271,21 +291,23 @@ def controller_block(spec, params, setup, dt, name=None):
 
     def out(t, x, u, p):
         g = read_only_gains(spec.gains(p))
-        step = make_step(spec, t, dt, u[0:3], u[3:8], u[8:11], x, g, setup)
+        step = make_step(spec, t, dt, u[..., 0:3], _reference_row(u[..., 3:8]), u[..., 8:11], x, g,
+                         setup)  # fmt: skip
         v_cmd, w_cmd, logged = call_law(spec, step)
         last["diagnostics"] = {s: logged[s] for s in spec.diagnostics}
-        return np.array([v_cmd, w_cmd, *(logged[s] for s in spec.signals)], dtype=float)
+        return rows([v_cmd, w_cmd, *(logged[s] for s in spec.signals)])
 
     out = LastValue(out, spec.param_names, n_used=n_in)
 
     def update(t, x, u, p):
         y = out(t, x, u, p)
-        logged = dict(zip(spec.signals, y[2:], strict=True))
+        logged = {s: y[..., 2 + i] for i, s in enumerate(spec.signals)}
         logged.update(last["diagnostics"])
         g = read_only_gains(spec.gains(p))
-        step = make_step(spec, t, dt, u[0:3], u[3:8], u[8:11], x, g, setup)
-        z = call_update(spec, step, Command(u[11], u[12], logged))
-        return np.asarray(z, dtype=float).reshape(-1)
+        step = make_step(spec, t, dt, u[..., 0:3], _reference_row(u[..., 3:8]), u[..., 8:11], x, g,
+                         setup)  # fmt: skip
+        z = call_update(spec, step, Command(u[..., 11], u[..., 12], logged))
+        return np.asarray(z, dtype=float).reshape(*u.shape[:-1], -1)
 
     states = list(spec.states) if dt else []
     return ct.nlsys(
@@ -304,8 +326,8 @@ def limiter_block(params, dt, name="limiter"):
     """Command saturation to the robot's limits: inputs ``v_cmd, w_cmd``; outputs ``v, w``."""
 
     def out(t, x, u, p):
-        v, w = saturate(u[0], u[1], p["limiter_v_max"], p["limiter_w_max"])
-        return _finite_or_raise(t, np.array([v, w]), "command")
+        v, w = saturate(u[..., 0], u[..., 1], p["limiter_v_max"], p["limiter_w_max"])
+        return _finite_or_raise(t, rows([v, w]), "command")
 
     return ct.nlsys(
         None,

@@ -9,6 +9,10 @@
   arrays, computed by the same calls in the same order, without building the two
   ``StateSpace`` objects it returns (a tenth of its time), and with ``outputs=False`` without
   the output evaluations that a caller of A and B alone does not need.
+* :func:`state_jacobian` is the same A with every perturbed state evaluated in one solve of
+  the interconnection (:meth:`ClosedLoop.columns_update`: each block called once per pass on
+  all columns), for loops whose blocks accept a trailing axis of columns, as the batch
+  engine's do; other loops get :func:`jacobians`.
 
 ``tests/systems/test_compat.py`` checks that these private names still exist and behave as
 assumed, so that a python-control upgrade that changes them fails loudly there, not with wrong
@@ -22,10 +26,10 @@ import re
 import control as ct
 import numpy as np
 
-__all__ = ["ClosedLoop", "as_closed_loop", "jacobians", "system_name"]
+__all__ = ["ClosedLoop", "as_closed_loop", "jacobians", "state_jacobian", "system_name"]
 
 #: python-control (0.10) attributes this module uses.
-PRIVATE_API = ("_compute_static_io", "_update_params", "_out", "_rhs")
+PRIVATE_API = ("_compute_static_io", "_update_params", "_out", "_rhs", "_current_params")
 
 
 def as_closed_loop(loop):
@@ -97,6 +101,91 @@ def jacobians(sys, x0, u0=0, t=0.0, params=None, eps=1e-6, outputs=True):
         if outputs:
             D[:, i] = (sys._out(t, x0, u0 + du) - H0) / eps
     return A, B, C, D
+
+
+#: Largest relative difference allowed between a column solve's base column and the plain
+#: solve (:func:`state_jacobian`'s check that the blocks really work column by column).
+COLUMNS_TOLERANCE = 1e-12
+
+
+class ColumnsUnsupported(Exception):
+    """A block of the loop does not evaluate a trailing axis of columns correctly."""
+
+
+def state_jacobian(loop, x0, t=0.0, params=None, eps=1e-6):
+    """``jacobians(loop, x0, [], t, params, eps, outputs=False)[0]``, all columns at once.
+
+    The same forward differences at the same points: the state ``x0`` and ``x0 + eps e_i``
+    for every i, stacked as the columns of one (n, n + 1) array and passed through the
+    interconnection in one Gauss-Seidel solve and one state update
+    (:meth:`ClosedLoop.columns_update`), instead of n + 1 solves of one state each. Every
+    block is called once per pass on all columns, which is what makes it an order of
+    magnitude faster for the sampled-stability check (a 15-state loop: 16 solves per
+    sample in one).
+
+    The blocks must treat a leading axis as independent columns, as they treat runs in the
+    batch engine. That is checked, not assumed: on a loop's first call the base column must
+    equal the plain one-state update (:data:`COLUMNS_TOLERANCE`, relative), and the loop
+    remembers the outcome. When it does not, when a block raises or returns another shape,
+    when a column is not finite, or when the loop cannot be solved by columns (a block that
+    is not a ``NonlinearIOSystem``, a user plug-in written for one run), the result is
+    :func:`jacobians`' own A, so that :class:`~wmrctl.core.exceptions.DivergedError` is raised
+    only where the plain path raises it.
+
+    The entries equal :func:`jacobians`' to rounding: NumPy's vectorised transcendental
+    functions and BLAS sums may differ in the last bit of an update from the one-state call,
+    i.e. ~1e-10 in an entry of A after the division by ``eps``
+    (``tests/systems/test_compat.py``).
+
+    Parameters
+    ----------
+    loop : ClosedLoop
+    x0 : array_like
+        The loop's state (n,) at the operating point (no external inputs).
+    t : float
+        Time [s].
+    params : dict, optional
+        Parameter overrides, as for ``control.linearize``.
+    eps : float
+        Finite-difference step (python-control's default).
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, n)
+    """
+    x0 = np.asarray(x0, dtype=float).reshape(-1)
+    n = x0.size
+    if not isinstance(loop, ClosedLoop) or loop.ninputs:
+        return jacobians(loop, x0, [], t=t, params=params, eps=eps, outputs=False)[0]
+    loop._update_params(params)
+    columns = x0[:, None] + np.hstack([np.zeros((n, 1)), np.diag(np.full(n, eps))])
+    checked = loop._columns_checked
+    try:
+        with np.errstate(all="ignore"):
+            F = None if checked is False else loop.columns_update(t, columns)
+    except Exception:  # noqa: BLE001 - any failure on columns: the plain path decides
+        F = None
+    if F is not None and F.shape == (n, n + 1) and np.isfinite(F).all():
+        if checked:
+            return (F[:, 1:] - F[:, :1]) / eps
+        F0 = loop._rhs(t, x0, np.zeros(0))
+        if np.all(np.abs(F[:, 0] - F0) <= COLUMNS_TOLERANCE * (1.0 + np.abs(F0))):
+            loop._columns_checked = True
+            return (F[:, 1:] - F[:, :1]) / eps
+    if checked is None:
+        loop._columns_checked = False  # this loop's blocks do not take columns: do not retry
+    return jacobians(loop, x0, [], t=t, params=params, eps=eps, outputs=False)[0]
+
+
+def _columns(values, rows, k):
+    """A block's outputs as (k, rows); a column-free (rows,) result is broadcast."""
+    values = np.asarray(values, dtype=float)
+    if values.shape == (k, rows):
+        return values
+    if values.shape == (rows,):
+        # Only a block that does not depend on x and u answers so (the reference).
+        return np.broadcast_to(values, (k, rows))
+    raise ColumnsUnsupported(f"block output of shape {values.shape}, expected ({k}, {rows})")
 
 
 def system_name(text):
@@ -185,7 +274,56 @@ class ClosedLoop(ct.InterconnectedSystem):
                 return ulist, ylist
         raise RuntimeError("algebraic loop detected")
 
+    def columns_update(self, t, columns):
+        """The state update ``_rhs(t, x, [])`` of every column x of ``columns`` (n, k) at once.
+
+        Plain Gauss-Seidel passes (as :meth:`_gauss_seidel`, without its skipping, which
+        changes no value) over the blocks' own update and output functions, each called once
+        per pass with states and inputs of shape (k, rows): the columns on the leading axis,
+        as the batch engine puts its runs. For :func:`state_jacobian`, which checks the
+        result; raises :class:`ColumnsUnsupported` for a block it cannot call so.
+        """
+        layout = self._layout
+        if layout is None or layout.syslist is not self.syslist:
+            layout = self._layout = _block_layout(self)
+        for sys, _, _, _ in layout.blocks:
+            if not isinstance(sys, ct.NonlinearIOSystem) or isinstance(
+                sys, ct.InterconnectedSystem
+            ):
+                raise ColumnsUnsupported(f"block {sys.name!r} is not a NonlinearIOSystem")
+        states = np.ascontiguousarray(np.asarray(columns, dtype=float).T)
+        k = states.shape[0]
+        to_inputs = np.ascontiguousarray(self.connect_map.T)
+        ylist = np.zeros((k, layout.noutputs))
+        # No external inputs; added as _gauss_seidel adds them (0.0 + -0.0 is 0.0).
+        external = np.zeros((k, layout.ninputs))
+        ulist = external.copy()
+        for _ in range(len(layout.blocks) + 1):
+            start = ulist.copy()
+            for sys, xs, us, ys in layout.blocks:
+                if ys is None:
+                    continue
+                x, u = states[:, xs], ulist[:, us]
+                if sys.outfcn is None:
+                    y = x[:, : sys.noutputs]
+                else:
+                    y = sys.outfcn(t, x, u, sys._current_params)
+                ylist[:, ys] = _columns(y, sys.noutputs, k)
+                ulist = ylist @ to_inputs + external
+            if (ulist == start).all():
+                break
+        else:
+            raise RuntimeError("algebraic loop detected")
+        update = np.empty_like(states)
+        for sys, xs, us, _ in layout.blocks:
+            if sys.nstates:
+                value = sys.updfcn(t, states[:, xs], ulist[:, us], sys._current_params)
+                update[:, xs] = _columns(value, sys.nstates, k)
+        return update.T
+
     _layout = None
+    #: :func:`state_jacobian`'s verdict on this loop: None (not tried), True, False.
+    _columns_checked = None
 
 
 class _Layout:

@@ -58,7 +58,7 @@ from ..core.exceptions import DivergedError
 from ..core.trajectory import make_reference
 from ..registry import get_controller
 from ..scenario import with_overrides
-from .compat import jacobians
+from .compat import jacobians, state_jacobian
 from .diagram import closed_loop
 
 #: ρ above 1 + this counts as unstable. Finite-difference Jacobians are accurate to ~1e-6; a loop
@@ -186,7 +186,7 @@ class SampledStability:
 
 
 def sampled_error_map(scenario, controller, k=None, params=None, loop=None, reference=None,
-                      t=None):  # fmt: skip
+                      t=None, columns=False):  # fmt: skip
     """The linearised one-sample map of the nominal loop's error state at sample ``k``.
 
     The one linearisation of the sampled loop (module docstring): ``control.linearize`` of the
@@ -212,6 +212,12 @@ def sampled_error_map(scenario, controller, k=None, params=None, loop=None, refe
         Instead of ``k``: the sample instant [s], on the grid or not (the loop is time-varying
         only through its reference, which is defined at any time); for studies that hold the
         points along the reference fixed while dt changes.
+    columns : bool
+        Evaluate the finite differences in one column solve
+        (:func:`wmrctl.systems.compat.state_jacobian`, an order of magnitude faster) instead
+        of one ``control.linearize`` evaluation per state (bit for bit python-control's). The
+        same map to rounding (~1e-10 in an entry); the run checks use it, the studies, whose
+        tables are compared digit by digit, do not.
 
     Returns
     -------
@@ -251,7 +257,10 @@ def sampled_error_map(scenario, controller, k=None, params=None, loop=None, refe
     overrides["plant_uncertainty"] = 0.0
     try:
         # control.linearize's A bit for bit, without its StateSpace and output differences.
-        A = jacobians(loop, x, [], t=t, params=overrides, outputs=False)[0]
+        if columns:
+            A = state_jacobian(loop, x, t=t, params=overrides)
+        else:
+            A = jacobians(loop, x, [], t=t, params=overrides, outputs=False)[0]
     except DivergedError:
         # One sample from perfect tracking already overflows (absurd gains).
         return np.full((loop.nstates, loop.nstates), np.inf)
@@ -286,7 +295,8 @@ def check_samples(scenario, n_points=16):
     return np.unique(np.concatenate([spread, extremes])) + 1
 
 
-def sampled_stability(scenario, controller, params=None, samples=None, n_points=16):
+def sampled_stability(scenario, controller, params=None, samples=None, n_points=16,
+                      columns=False):  # fmt: skip
     """Frozen-time local stability of the nominal sampled loop along the scenario's reference.
 
     Parameters
@@ -299,6 +309,8 @@ def sampled_stability(scenario, controller, params=None, samples=None, n_points=
     samples : array_like of int, optional
         Sample indices to check; default :func:`check_samples` (``n_points`` spread over the run
         plus the samples of extreme v_r, |w_r|).
+    columns : bool
+        As for :func:`sampled_error_map` (the run checks pass True).
 
     Returns
     -------
@@ -316,7 +328,9 @@ def sampled_stability(scenario, controller, params=None, samples=None, n_points=
     reference = make_reference(scenario.reference, scenario.simulation.duration)
     rho = np.array(
         [
-            spectral_radius(sampled_error_map(scenario, spec, k, params, loop, reference))
+            spectral_radius(
+                sampled_error_map(scenario, spec, k, params, loop, reference, columns=columns)
+            )
             for k in samples
         ]
     )
