@@ -117,8 +117,8 @@ def _fake(controller, err_x, err_y, settle):
 
 def test_claim_rules():
     """A proposed run that decays faster, without overshoot, to zero: all three claims hold;
-    swapping the two runs turns "holds" into "does not hold"; a residual error below the band
-    holds only approximately."""
+    swapping the two runs turns "holds" into "does not hold"; a residual error inside the band
+    but above 1 mm does not hold either (it is not zero: no "approximately")."""
     t = np.linspace(0.0, 10.0, 1001)
     fast = 0.5 * np.exp(-2.0 * t)
     slow = 0.5 * np.exp(-0.5 * t) * np.cos(1.5 * t)
@@ -130,7 +130,14 @@ def test_claim_rules():
                dataclasses.replace(good, controller=baseline)]  # fmt: skip
     verdicts = [c.verdict for c in judged.assess_claims(swapped)]
     assert verdicts[:2] == ["does not hold", "does not hold"]
-    assert verdicts[2].startswith("holds approximately")
+    assert verdicts[2] == "does not hold"
+    residual = 0.5 * np.exp(-2.0 * t) + 0.01  # 10 mm left, inside the 5 cm band
+    small = [_fake(proposed, residual, residual, 2.0), bad]
+    assert (
+        max(judged.claim_numbers(small[0])[k] for k in ("steady_max_err_x", "steady_max_err_y"))
+        < 0.05
+    )
+    assert [c.verdict for c in judged.assess_claims(small)][2] == "does not hold"
 
 
 def test_animate_writes_a_gif_and_refuses_bad_output(tmp_path, capsys):

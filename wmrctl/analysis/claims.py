@@ -11,10 +11,11 @@ errors of Fig. 7 (``err_x = x_r − x``, ``err_y = y_r − y``):
 2. *Convergence*: the settling time into the ``[metrics] band`` (the first time after which
    |err| stays within the band); same rule over err_x and err_y.
 3. *Zero steady-state error*: the largest |err| over the final ``[metrics] steady_fraction``
-   of the run; it holds if below :data:`ZERO_TOLERANCE_M` (zero to the millimetre), holds
-   approximately if below the band, and does not hold otherwise. A persistent disturbance
-   d(t) makes an exactly zero error impossible for any controller, so the baseline's value
-   is printed beside it.
+   of the run; it holds if below :data:`ZERO_TOLERANCE_M` (zero to the millimetre) and does
+   not hold otherwise. There is no "approximately": an error that stays centimetres off the
+   reference is not zero, even inside the settling band (issue 20: 25.6 mm was once called
+   "holds approximately"). A persistent disturbance d(t) makes an exactly zero error
+   impossible for any controller, so the baseline's value is printed beside it.
 
 The claims are about two *roles* (:func:`wmrctl.registry.paper_roles`): the paper's proposed
 controller and its baseline. :func:`judge` also judges the proposed controller, by the same
@@ -67,7 +68,7 @@ class Claim:
     ----------
     claim : str
     outcome : str
-        ``"holds"``, ``"holds partly"``, ``"holds approximately (...)"``, ``"does not hold"``
+        ``"holds"``, ``"holds partly"``, ``"does not hold"``
         or ``"cannot be assessed"``.
     evidence : str
         The numbers that decide it (proposed vs baseline).
@@ -248,12 +249,7 @@ def assess_claims(results, provisional="", baseline=None):
     ss_p = (np_["steady_max_err_x"], np_["steady_max_err_y"])
     ss_b = (nb["steady_max_err_x"], nb["steady_max_err_y"])
     worst = max(ss_p)
-    if worst < ZERO_TOLERANCE_M:
-        outcome = "holds"
-    elif worst < band:
-        outcome = f"holds approximately (within ±{band:g} m, not zero)"
-    else:
-        outcome = "does not hold"
+    outcome = "holds" if worst < ZERO_TOLERANCE_M else "does not hold"
     frac = pr.scenario.metrics.steady_fraction
     evidence = (
         f"largest |error| over the final {frac:.0%} of the run, x: {number_text(ss_p[0], 'm')}, "

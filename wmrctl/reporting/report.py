@@ -497,8 +497,9 @@ def readme_text(scenario, results, verdicts, figure_files, animation, linearizat
         "Rules (from `wmrctl/reporting/report.py`): transient = IAE and overshoot of x_r − x and "
         "y_r − y (better on all four: holds; on none: does not hold; else partly); convergence "
         "= settling time of both into the `[metrics] band`; zero steady-state error = largest "
-        f"|error| over the final `steady_fraction` below {ZERO_TOLERANCE_M * 1e3:g} mm "
-        "(approximately: below the band). Every controller uses the scenario's gains; none was "
+        f"|error| over the final `steady_fraction` below {ZERO_TOLERANCE_M * 1e3:g} mm (an "
+        "error inside the settling band but above that is not zero). Every controller uses the "
+        "scenario's gains; none was "
         "tuned by a common procedure, so this is a check of the paper's figures on this "
         "scenario, not a ranking of the designs.",
         "",
