@@ -615,7 +615,7 @@ DEFAULT_TUNING_US = 5.0
 SCORING_US = 3.0
 #: CPU seconds of one sampled-stability check (one class of scored runs: a seed's gains, and on
 #: the realistic track each case's own actuator lag): the error map at ~21 samples, each one
-#: column solve of the loop (``benchmarks/bench_stability_check.py``: 5.7x faster than the
+#: column solve of the loop (``benchmarks/bench_stability_check.py``: 5.5x faster than the
 #: 0.25 s of python-control's per-state linearisation that the committed run paid).
 STABILITY_SECONDS = 0.045
 #: CPU seconds of one MuJoCo step (the robot of ``plant.model = "mujoco"``, one run a task).
