@@ -572,7 +572,7 @@ def fig3_blocks(spec, params, s, dt):
     import control as ct
 
     from ..core.cache import LastValue
-    from ..systems.blocks import rows
+    from ..core.columns import rows
 
     own = spec.param_names
 

@@ -24,6 +24,7 @@ from ..controllers.signals import Command
 from ..controllers.step import saturate
 from ..core.actuator import ACTUATOR_SIGNALS, Actuator, actuated_step
 from ..core.cache import LastValue
+from ..core.columns import rows
 from ..core.disturbance import SIGNALS as DISTURBANCE_SIGNALS
 from ..core.exceptions import DivergedError
 from ..core.plant import unicycle_rhs, unicycle_step
@@ -42,14 +43,6 @@ def _finite_or_raise(t, values, what):
     if not np.all(np.isfinite(values)):
         raise DivergedError(t, f"non-finite {what}")
     return values
-
-
-def rows(values):
-    """Stack a block's output values on the last axis: ``(n,)`` for one state, ``(k, n)`` for
-    k columns (:meth:`wmrctl.systems.compat.ClosedLoop.columns_update`); the same numbers
-    as ``np.array(values, dtype=float)`` for scalars."""
-    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values))
-    return np.stack(arrays, axis=-1)
 
 
 def _reference_row(r):
