@@ -45,7 +45,8 @@ def compare_results(first, second):
     ranks : pandas.DataFrame
         track, controller, rank/overall/lo/hi of each (suffixes ``_1``, ``_2``).
     pairs : pandas.DataFrame
-        track, a, b, both intervals and classes, ``changed`` and ``flipped``.
+        track, a, b (each pair once, a ranked above b in the first result), both intervals
+        and classes, ``changed`` and ``flipped``.
     """
     from wmrctl.bench.claims_v2 import verdict_flips
 
@@ -58,6 +59,13 @@ def compare_results(first, second):
     pairs = p1.merge(p2, on=["track", "a", "b"], suffixes=("_1", "_2"))
     pairs["class_1"] = side(pairs["ratio_lo_1"].to_numpy(), pairs["ratio_hi_1"].to_numpy())
     pairs["class_2"] = side(pairs["ratio_lo_2"].to_numpy(), pairs["ratio_hi_2"].to_numpy())
+    # pairs.csv has both orders of every pair: keep a ranked above b in the first result.
+    rank = {(t, c): k for t, c, k in zip(l1["track"], l1["controller"], l1["rank"], strict=True)}
+    above = [
+        rank[(t, a)] < rank[(t, b)]
+        for t, a, b in zip(pairs["track"], pairs["a"], pairs["b"], strict=True)
+    ]
+    pairs = pairs[np.array(above, dtype=bool)].reset_index(drop=True)
     pairs["changed"] = pairs["class_1"] != pairs["class_2"]
     flips = verdict_flips(p1, p2)
     key = set(zip(flips["track"], flips["a"], flips["b"], strict=True))
@@ -65,6 +73,32 @@ def compare_results(first, second):
         (t, a, b) in key for t, a, b in zip(pairs["track"], pairs["a"], pairs["b"], strict=True)
     ]
     return ranks, pairs
+
+
+#: The comparisons docs/paper-notes.md draws conclusions from: the proposed controller against
+#: its baseline and the leader, and the two ablations.
+HEADLINE_PAIRS = (
+    ("fuzzy", "backstepping"),
+    ("fuzzy", "mpc"),
+    ("fuzzy", "fuzzy_no_ff"),
+    ("fuzzy", "backstepping_eq9"),
+    ("backstepping_eq9", "backstepping"),
+)
+
+
+def _pair(pairs, track, a, b):
+    """The row of (a, b) on ``track``, oriented as asked (ratio a / b), or None."""
+    for x, y, flip in ((a, b, False), (b, a, True)):
+        hit = pairs[(pairs["track"] == track) & (pairs["a"] == x) & (pairs["b"] == y)]
+        if not hit.empty:
+            row = hit.iloc[0].copy()
+            if flip:
+                for k in (1, 2):
+                    lo, hi = row[f"ratio_lo_{k}"], row[f"ratio_hi_{k}"]
+                    row[f"ratio_{k}"] = 1.0 / row[f"ratio_{k}"]
+                    row[f"ratio_lo_{k}"], row[f"ratio_hi_{k}"] = 1.0 / hi, 1.0 / lo
+            return row
+    return None
 
 
 def _interval(row, k):
@@ -84,10 +118,28 @@ def markdown(ranks, pairs, first, second, seeds_1, seeds_2) -> str:
         "interval of a / b is below 1, *b better* above 1, else *not distinguishable*; a "
         "*flip* is a pair better in one result and worse in the other.",
         "",
-        f"**{n_flip} flips** among {len(pairs)} pairs (both tracks); {n_changed} pairs change "
-        "class (better ↔ not distinguishable).",
+        f"**{n_flip} flips** among the {len(pairs)} pairs of both tracks; {n_changed} pairs "
+        "change class (better ↔ not distinguishable).",
         "",
     ]
+    lines += [
+        "## The pairs the attribution rests on",
+        "",
+        '(docs/paper-notes.md, "What bench v2 measures, and what each result is due to")',
+        "",
+        f"| track | a | b | a / b, seeds {seeds_1} | a / b, seeds {seeds_2} | same class |",
+        "|---|---|---|---|---|---|",
+    ]
+    for track in dict.fromkeys(ranks["track"]):
+        for a, b in HEADLINE_PAIRS:
+            row = _pair(pairs, track, a, b)
+            if row is None:
+                continue
+            lines.append(
+                f"| {track} | {a} | {b} | {_interval(row, 1)} | {_interval(row, 2)} | "
+                f"{'yes' if row['class_1'] == row['class_2'] else 'no'} |"
+            )
+    lines.append("")
     for track in dict.fromkeys(ranks["track"]):
         r = ranks[ranks["track"] == track].sort_values("rank_1")
         lines += [
