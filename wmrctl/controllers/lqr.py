@@ -56,8 +56,8 @@ uses the real v_r, and at a stopped reference only e_x and e_θ are steered back
 
 from __future__ import annotations
 
+import collections
 import threading
-from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -326,7 +326,7 @@ class _Recent:
 
     def __init__(self, size):
         self.size = size
-        self._items = OrderedDict()
+        self._items = collections.OrderedDict()
         self._lock = threading.Lock()
 
     def get(self, key):

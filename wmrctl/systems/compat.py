@@ -26,7 +26,15 @@ import re
 import control as ct
 import numpy as np
 
-__all__ = ["ClosedLoop", "as_closed_loop", "jacobians", "state_jacobian", "system_name"]
+__all__ = [
+    "COLUMNS_TOLERANCE",
+    "ClosedLoop",
+    "ColumnsUnsupported",
+    "as_closed_loop",
+    "jacobians",
+    "state_jacobian",
+    "system_name",
+]
 
 #: python-control (0.10) attributes this module uses.
 PRIVATE_API = ("_compute_static_io", "_update_params", "_out", "_rhs", "_current_params")
