@@ -16,5 +16,8 @@ def rows(values):
 
     For scalars the same numbers as ``np.array(values, dtype=float)``.
     """
-    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in values))
-    return np.stack(arrays, axis=-1)
+    arrays = [np.asarray(v, dtype=float) for v in values]
+    if all(a.ndim == 0 for a in arrays):
+        # One state (the interconnect engine, every sample): skip the broadcast and stack.
+        return np.array(arrays, dtype=float)
+    return np.stack(np.broadcast_arrays(*arrays), axis=-1)
