@@ -89,6 +89,17 @@ def pytest_collection_finish(session):
         )
 
 
+@pytest.fixture
+def numpy_loop(monkeypatch):
+    """The direct engine's NumPy loop even where numba is installed (``WMRCTL_KERNEL=numpy``).
+
+    For a test of a bit-for-bit identity between two runs of which only one has a compiled
+    form (wmrctl.compiled): the compiled loop equals the NumPy one to 1e-9, not to the bit
+    (tests/engines/test_compiled.py).
+    """
+    monkeypatch.setenv("WMRCTL_KERNEL", "numpy")
+
+
 @pytest.fixture(autouse=True, scope="module")
 def restored_registry():
     """Every test module: the controller registry as the module found it, restored after its

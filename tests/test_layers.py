@@ -173,6 +173,7 @@ LAYERS = (
     ("core", ("wmrctl.core", "wmrctl.output", "wmrctl._version")),
     ("scenario", ("wmrctl.scenario",)),
     ("controllers", ("wmrctl.controllers", "wmrctl.registry", "wmrctl.controller_errors")),
+    ("compiled", ("wmrctl.compiled",)),
     ("systems", ("wmrctl.systems",)),
     ("engines", ("wmrctl.engines",)),
     ("analysis", ("wmrctl.analysis",)),

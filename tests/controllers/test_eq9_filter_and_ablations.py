@@ -234,6 +234,7 @@ def test_fuzzy_no_ff_has_no_gamma_to_tune():
     }
 
 
+@pytest.mark.usefixtures("numpy_loop")
 def test_backstepping_eq9_with_gamma_zero_is_backstepping(brief):
     """With γ = 0 eq. (9)'s feed-forward is Kanayama's (v_r cos e_θ, w_r): the same run bit
     for bit."""

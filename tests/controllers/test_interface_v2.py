@@ -78,6 +78,7 @@ def test_a_law_gets_every_field_of_the_step_by_name():
         step.state["c"]
 
 
+@pytest.mark.usefixtures("numpy_loop")
 def test_a_v1_plugin_runs_with_one_warning_and_the_same_numbers():
     """A v1 law and v1 keywords: one FutureWarning naming each change, and the run equals the
     built-in backstepping (the same law in v2) to the last bit."""

@@ -217,6 +217,7 @@ def test_batch_of_sensor_seeds_equals_the_runs_one_by_one(short_noisy):
     assert np.abs(res.signals["v"][:, 0] - res.signals["v"][:, 1]).max() > 1e-4
 
 
+@pytest.mark.usefixtures("numpy_loop")
 def test_zero_rms_is_no_sensor_bit_for_bit(short_noisy):
     """A noise of zero RMS gives exactly the run without a sensor, on both engines."""
     zero = noisy(short_noisy, position_rms=0.0, heading_rms=0.0)

@@ -39,6 +39,7 @@ def lagged():
     return with_overrides(wmrctl.load_scenario(), {"simulation.duration": 3.0, **LAG})
 
 
+@pytest.mark.usefixtures("numpy_loop")
 @pytest.mark.parametrize("controller", ["fuzzy", "backstepping"])
 def test_no_lag_no_limit_is_kind_none_exactly(short, controller):
     """``first_order`` with tau = 0 on both channels and no rate limit gives the numbers of

@@ -201,6 +201,7 @@ def run_study(
     controllers=None,
     execution=None,
     checks=True,
+    kernel="numpy",
 ):
     """Sample the cases and run every controller on them.
 
@@ -217,6 +218,9 @@ def run_study(
         run-samples, out of ``len(controllers) × runs × n_samples``, ``execution.prepare`` the
         runs validated before the first is stepped, out of ``runs``; ``checks`` gives every
         run the status ``wmrctl.simulate`` gives it (``unstable``, ``inaccurate``).
+    kernel : {"numpy", "auto", "numba"}, optional
+        The loop of the runs, as for :func:`wmrctl.engines.batch.run_batches` (default NumPy:
+        the study's numbers do not depend on whether numba is installed).
 
     Returns
     -------
@@ -232,7 +236,7 @@ def run_study(
     cases = sample_cases(scenario)
     start = time.perf_counter()
     results = run_batches(
-        scenario, controllers, cases, execution=execution, checks=checks,
+        scenario, controllers, cases, execution=execution, checks=checks, kernel=kernel,
     )  # fmt: skip
     wall = time.perf_counter() - start
     table = pd.concat([r.frame() for r in results.values()], ignore_index=True)

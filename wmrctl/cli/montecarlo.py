@@ -32,6 +32,12 @@ def cmd_montecarlo(sub):
     common.add_out(p)
     common.add_force(p)
     common.add_workers(p)
+    p.add_argument(
+        "--kernel", choices=("numpy", "auto", "numba"), default="numpy",
+        help="the runs' loop: numpy (default: the same numbers with or without numba), auto "
+        "(compiled where numba is installed and it applies) or numba (compiled, or an error "
+        "saying why not); the compiled loop gives the same numbers to 1e-9",
+    )  # fmt: skip
 
     def run(args):
         execution = common.execution(args)
@@ -67,7 +73,7 @@ def cmd_montecarlo(sub):
                     bar.reset()  # its clock (rate, time left) starts with the first step
 
             study = mc.run_study(
-                scenario, controllers=names,
+                scenario, controllers=names, kernel=args.kernel,
                 execution=execution.with_progress(bar.update, prepare=prepared),
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:

@@ -69,6 +69,11 @@ class Sinusoid:
         object.__setattr__(self, "_a_sin", first(a * np.sin(phase)))
         object.__setattr__(self, "_omega", first(omega))
 
+    def coefficients(self):
+        """``(a·cos φ, a·sin φ, ω)``, channels last (shape ``(..., 3)``): the source is
+        ``d(t) = (a·cos φ)·sin ωt + (a·sin φ)·cos ωt``, ω = 2π f [rad/s]."""
+        return tuple(np.moveaxis(c, 0, -1) for c in (self._a_cos, self._a_sin, self._omega))
+
     def __call__(self, t) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         wt = self._omega * t.reshape(t.shape + (1,) * self._omega.ndim)

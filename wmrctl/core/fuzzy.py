@@ -228,6 +228,17 @@ class FLC:
         ):
             object.__setattr__(self, name, value)
 
+    def constants(self):
+        """The precomputed constants of eq. (12), for a compiled evaluation of the same FLC.
+
+        Returns
+        -------
+        centres, U, q, loga : numpy.ndarray
+            Term centres x̄ (7,), output singletons U (7, 7), Gaussian exponent factors
+            q = −1/(2σ²) (7,) and log heights log a (7,): μ_k(x) = exp(q_k (x − x̄_k)² + log a_k).
+        """
+        return CENTRES, self.U, self._q, self._loga
+
     def membership(self, x):
         """Membership degrees of ``x`` in the seven input terms (eq. 13), without clipping.
 

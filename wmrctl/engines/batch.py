@@ -449,7 +449,9 @@ def _engine_inputs(scenario, runs, controller, bound=None) -> _Inputs:
     return _Inputs(0, params, poses, dist, bound, sensor)
 
 
-def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, checks=False):
+def _run_chunk(
+    scenario, controller, inputs: _Inputs, record, progress=None, checks=False, kernel="numpy"
+):
     """Run one chunk of a batch; return its metrics, divergence times and recorded signals
     (and with ``checks`` each run's integration error, :mod:`wmrctl.engines.batch_checks`)."""
     source = make_disturbance(SimpleNamespace(**inputs.disturbance))
@@ -476,6 +478,7 @@ def _run_chunk(scenario, controller, inputs: _Inputs, record, progress=None, che
         + _failure_signal(controller),
         bound=inputs.bound,
         sensor=noise,
+        kernel=kernel,
     )
     sig, t = loop.signals, loop.time
     ref = binding.reference(t)
@@ -535,6 +538,7 @@ def run_batches(
     record=None,
     execution=None,
     checks=True,
+    kernel="numpy",
 ):
     """Run the same cases with several controllers; chunks of all of them share one executor.
 
@@ -561,6 +565,12 @@ def run_batches(
         Give every run the status :func:`wmrctl.simulate` gives it (``unstable``,
         ``inaccurate``: :mod:`wmrctl.engines.batch_checks`); default True. False leaves
         ``ok`` and ``diverged`` only (a tuning's candidates, checked once tuned).
+    kernel : {"numpy", "auto", "numba"}
+        The loop of each chunk (:func:`wmrctl.engines.direct.run_loop`). Default ``"numpy"``:
+        a batch's numbers are then the same bit for bit whether numba is installed or not
+        (tunings and the bench rank candidates and controllers on them, and a copy of a
+        controller must tie with it exactly); ``"auto"`` or ``"numba"`` take the compiled loop
+        (:mod:`wmrctl.compiled.loop`), the same numbers to 1e-9.
 
     Returns
     -------
@@ -579,6 +589,10 @@ def run_batches(
     controllers = [check_controller(c) for c in controllers]
     if len(set(controllers)) != len(controllers):
         raise ValueError(f"controller listed twice in {controllers}")
+    from ..compiled.loop import KERNELS, why_not_scenario
+
+    if kernel not in KERNELS:
+        raise ValueError(f"unknown kernel {kernel!r} (expected one of: {', '.join(KERNELS)})")
     if scenario.plant.model != "kinematic":
         raise ScenarioError(
             f"the batch engine simulates the kinematic plant of eq. (1) only, got "
@@ -587,6 +601,15 @@ def run_batches(
             key="model",
         )
     records = {c: _check_record(c, record, is_actuated(scenario)) for c in controllers}
+    if kernel == "numba":
+        # Refused before any run starts, in one line, rather than by every chunk.
+        for c in controllers:
+            names = tuple(_METRIC_SIGNALS) + records[c] + _failure_signal(c)
+            if checks:
+                names += batch_checks.check_signals(is_actuated(scenario))
+            reason = why_not_scenario(get_controller(c), scenario, names)
+            if reason is not None:
+                raise ValueError(f"kernel 'numba' does not apply to {c!r}: {reason}")
     cases, n = normalise_cases(cases, n_runs)
     execution = DEFAULT_EXECUTION if execution is None else execution
     chunk_size = max(1, int(execution.chunk_size))
@@ -605,7 +628,7 @@ def run_batches(
     tasks = [
         Task(
             _run_chunk,
-            (scenario, c, chunk, records[c], None, checks),
+            (scenario, c, chunk, records[c], None, checks, kernel),
             runs=chunk.n,
             label=f"{c} runs {chunk.start}-{chunk.start + chunk.n - 1}",
             cost=chunk.n * k * _cost_factor(c),

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..compiled import loop as compiled_loop
 from ..controllers.binding import bind
 from ..controllers.guarded import call_initial_state
 from ..controllers.step import control_step, loop_signals, recordable_signals
@@ -61,11 +62,14 @@ class LoopResult:
         Every logged signal (the outputs of :func:`wmrctl.closed_loop`), R runs on the last axis.
     diverged_at : numpy.ndarray, shape () or (R,)
         Time [s] at which each run's state first became non-finite, NaN where it did not.
+    kernel : {"numpy", "numba"}
+        The loop that ran (:mod:`wmrctl.compiled.loop`).
     """
 
     time: np.ndarray
     signals: dict
     diverged_at: np.ndarray
+    kernel: str = "numpy"
 
 
 def run_loop(
@@ -80,6 +84,7 @@ def run_loop(
     bound=None,
     sensor=None,
     binding=None,
+    kernel="auto",
 ):
     """Simulate the sampled loop of ``controller`` on ``scenario`` with a plain NumPy loop.
 
@@ -113,6 +118,10 @@ def run_loop(
     binding : wmrctl.controllers.binding.Binding, optional
         ``bind(scenario, controller, params)`` when the caller has built it (its reference and
         setup are then not built again); ``params`` is then not read.
+    kernel : {"auto", "numpy", "numba"}
+        The loop that runs (:mod:`wmrctl.compiled.loop`): ``"auto"`` the compiled one where numba
+        is installed and it applies, else NumPy; ``"numpy"`` this module's loop; ``"numba"`` the
+        compiled one or a ValueError saying why not. Both give the same numbers to 1e-9.
 
     Returns
     -------
@@ -156,6 +165,9 @@ def run_loop(
         if unknown:
             raise ValueError(f"unknown signal(s) {unknown} for {spec.name!r}; known: {names}")
         names = [n for n in names if n in set(record)]
+    chosen = compiled_loop.resolve(
+        kernel, spec, source=source, sensor=noise, actuator=actuator, names=names
+    )
     out = {n: np.empty((times.size,) + run_shape) for n in names}
     ref_columns = {"x_ref": ref.x, "y_ref": ref.y, "theta_ref": ref.theta}
     ref_columns.update(v_ref=ref.v, w_ref=ref.w)
@@ -167,6 +179,16 @@ def run_loop(
     z0 = call_initial_state(spec, q if noise is None else q + noise.at(0), b.config)
     z = layout.empty(run_shape, len(spec.states))
     z[...] = z0
+    if chosen == "numba":
+        signals, diverged_at = compiled_loop.run(
+            b, q, z, source, bound_sq, run_shape, times, ref_rows, names
+        )
+        for name, arr in out.items():
+            if name in signals:
+                arr[...] = signals[name]
+        if progress is not None:
+            progress(times.size - 1)
+        return _blank_diverged(LoopResult(times, out, diverged_at, kernel="numba"))
     v_max, w_max = b.v_max, b.w_max
     diverged_at = np.full(run_shape, np.nan)
     alive = np.ones(run_shape, dtype=bool)
@@ -250,9 +272,14 @@ def run_loop(
                 progress(k)
     if progress is not None:
         progress(times.size - 1)
-    # A diverged run's samples from its divergence on are not results: blank them.
-    if not all_alive:
-        after = times.reshape((-1,) + (1,) * len(run_shape)) >= diverged_at
-        for arr in out.values():
-            arr[after] = np.nan
-    return LoopResult(times, out, diverged_at)
+    result = LoopResult(times, out, diverged_at)
+    return result if all_alive else _blank_diverged(result)
+
+
+def _blank_diverged(result):
+    """A diverged run's samples from its divergence on are not results: blank them."""
+    times, diverged_at = result.time, result.diverged_at
+    after = times.reshape((-1,) + (1,) * np.ndim(diverged_at)) >= diverged_at
+    for arr in result.signals.values():
+        arr[after] = np.nan
+    return result

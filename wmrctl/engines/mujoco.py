@@ -125,4 +125,4 @@ def run_loop(
             break
     if diverged is None:
         return MujocoLoopResult(times, out, np.asarray(math.nan))
-    return MujocoLoopResult(times, out, np.asarray(diverged.time), str(diverged))
+    return MujocoLoopResult(times, out, np.asarray(diverged.time), message=str(diverged))

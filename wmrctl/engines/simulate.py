@@ -131,7 +131,9 @@ def simulate(scenario, controller="fuzzy", *, engine="interconnect", params=None
     engine : {"interconnect", "direct"}
         ``"interconnect"`` runs :func:`wmrctl.closed_loop` with
         ``control.input_output_response``; ``"direct"`` runs :func:`wmrctl.engines.direct.run_loop`
-        (:func:`wmrctl.engines.mujoco.run_loop` for ``[plant] model = "mujoco"``).
+        (:func:`wmrctl.engines.mujoco.run_loop` for ``[plant] model = "mujoco"``), compiled
+        where numba is installed and the run is one the compiled loop covers
+        (:mod:`wmrctl.compiled.loop`; ``WMRCTL_KERNEL=numpy`` keeps it on NumPy).
     params : dict, optional
         Block-parameter overrides (see :mod:`wmrctl.controllers.params`).
     checks : bool

@@ -1,0 +1,232 @@
+"""The compiled direct loop (wmrctl.compiled, numba) against the NumPy loop, side by side.
+
+Issue 22's goals that the compiled loop serves: one 60 s run of a built-in controller through
+``wmrctl.simulate(..., engine="direct")`` ≤ 50 ms (checks included or their cost stated
+separately), Monte Carlo batches ≤ 0.5 µs per run-step, a fresh ``compare`` ≤ 3 s (the compile
+counts). Every figure of one table comes from one run of this script: the NumPy and the numba
+timings alternate repeat by repeat in one process (``WMRCTL_KERNEL`` switches the loop), so the
+load of the shared machine falls on both alike; the first-call rows are fresh processes, with
+the package's on-disk numba cache warm and with an empty cache (``NUMBA_CACHE_DIR`` pointed at
+an empty folder); the commands are run as a user runs them.
+
+Prints Markdown; ``--write`` puts it into the ``compiled-loop`` section of
+``reports/benchmarks.md``. Needs numba (``pip install -e ".[fast]"``).
+
+Run: ``python benchmarks/bench_compiled.py [--repeat 5] [--runs 200] [--write]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _sections import put_section  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PAIR = ("fuzzy", "backstepping")
+
+FIRST_CALL = r"""
+import time
+t0 = time.perf_counter()
+import wmrctl
+sc = wmrctl.load_scenario()
+for c in ("fuzzy", "backstepping"):
+    wmrctl.simulate(sc, c, engine="direct", checks=False)
+print(time.perf_counter() - t0)
+"""
+
+
+def uptime() -> str:
+    return subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
+
+
+def load() -> float:
+    return os.getloadavg()[0]
+
+
+def timed(fn, repeat):
+    """Median and range [s] of ``repeat`` calls (wall), and their median CPU time."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        c0, t0 = time.process_time(), time.perf_counter()
+        fn()
+        walls.append(time.perf_counter() - t0)
+        cpus.append(time.process_time() - c0)
+    return statistics.median(walls), min(walls), max(walls), statistics.median(cpus)
+
+
+def with_kernel(kernel, fn):
+    def call():
+        old = os.environ.get("WMRCTL_KERNEL")
+        os.environ["WMRCTL_KERNEL"] = kernel
+        try:
+            return fn()
+        finally:
+            if old is None:
+                del os.environ["WMRCTL_KERNEL"]
+            else:
+                os.environ["WMRCTL_KERNEL"] = old
+
+    return call
+
+
+def one_runs(repeat):
+    import wmrctl
+
+    sc = wmrctl.load_scenario()
+    rows = {}
+    for c in PAIR:
+        for checks in (False, True):
+            fn = lambda c=c, checks=checks: wmrctl.simulate(  # noqa: E731
+                sc, c, engine="direct", checks=checks
+            )
+            # One of each first, not timed: imports, the first design, the compiled code's load.
+            with_kernel("numba", fn)()
+            with_kernel("numpy", fn)()
+            times = {"numpy": [], "numba": []}
+            for _ in range(repeat):
+                for kernel in ("numpy", "numba"):
+                    times[kernel].append(timed(with_kernel(kernel, fn), 1))
+            rows[(c, checks)] = {
+                k: (statistics.median(v[0] for v in t), min(v[1] for v in t),
+                    max(v[2] for v in t), statistics.median(v[3] for v in t))
+                for k, t in times.items()
+            }  # fmt: skip
+    return rows, sc.times.size
+
+
+def batches(runs, repeat):
+    import wmrctl
+    from wmrctl.analysis.montecarlo import sample_cases
+    from wmrctl.engines.batch import run_batch
+
+    sc = wmrctl.load_scenario()
+    cases = sample_cases(sc, runs=runs, seed=0)
+    steps = runs * (sc.times.size - 1)
+    out = {}
+    for c in PAIR:
+        fn = lambda c=c: run_batch(sc, c, cases, checks=False)  # noqa: E731
+        with_kernel("numba", lambda c=c: run_batch(sc, c, n_runs=2, checks=False))()
+        times = {"numpy": [], "numba": []}
+        for _ in range(repeat):
+            for kernel in ("numpy", "numba"):
+                times[kernel].append(timed(with_kernel(kernel, fn), 1)[0])
+        out[c] = {k: 1e6 * statistics.median(v) / steps for k, v in times.items()}
+    return out
+
+
+def first_calls(repeat):
+    out = {}
+    for label, env in (("warm", {}), ("cold", None)):
+        walls = []
+        for _ in range(repeat):
+            e = dict(os.environ, WMRCTL_KERNEL="auto")
+            with tempfile.TemporaryDirectory() as cache:
+                if env is None:
+                    e["NUMBA_CACHE_DIR"] = cache
+                run = subprocess.run([sys.executable, "-c", FIRST_CALL], env=e, cwd=ROOT,
+                                     capture_output=True, text=True, check=True)  # fmt: skip
+            walls.append(float(run.stdout.split()[-1]))
+        out[label] = (statistics.median(walls), min(walls), max(walls))
+    return out
+
+
+def commands(repeat):
+    out = {}
+    exe = [sys.executable, "-m", "wmrctl", "compare", "--force", "--quiet"]
+    for label, extra, kernel in (
+        ("compare (interconnect, default)", [], "auto"),
+        ("compare --engine direct, NumPy loop", ["--engine", "direct"], "numpy"),
+        ("compare --engine direct, compiled loop", ["--engine", "direct"], "auto"),
+    ):
+        walls = []
+        for _ in range(repeat):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                subprocess.run(exe + ["--out", tmp] + extra, cwd=ROOT, check=True,
+                               env=dict(os.environ, WMRCTL_KERNEL=kernel),
+                               capture_output=True)  # fmt: skip
+                walls.append(time.perf_counter() - t0)
+        out[label] = (statistics.median(walls), min(walls), max(walls))
+    return out
+
+
+def ms(x):
+    return f"{1e3 * x:.1f} ms" if x < 1 else f"{x:.2f} s"
+
+
+def markdown(args, start, end, ones, n_samples, batch, first, cmds, loads):
+    lines = [
+        "## The compiled direct loop (issue 22)",
+        "",
+        f"Generated by `python benchmarks/bench_compiled.py --repeat {args.repeat} --runs "
+        f'{args.runs}` (numba installed: `pip install -e ".[fast]"`). Load at the start: '
+        f"`{start}`; at the end: `{end}`; 1-minute load during the groups: "
+        + ", ".join(f"{k} {v:.1f}" for k, v in loads.items())
+        + ". NumPy and numba alternate repeat by repeat in one process; medians of "
+        f"{args.repeat} (range in brackets). A 60 s run is {n_samples:,} samples.",
+        "",
+        "| measurement | NumPy loop | compiled loop (numba) | ratio | goal |",
+        "| --- | ---: | ---: | ---: | --- |",
+    ]
+    for (c, checks), r in ones.items():
+        a, b = r["numpy"], r["numba"]
+        what = "checks included" if checks else "checks=False"
+        lines.append(
+            f'| `wmrctl.simulate(sc, "{c}", engine="direct")`, {what} | {ms(a[0])} '
+            f"({ms(a[1])}–{ms(a[2])}) | {ms(b[0])} ({ms(b[1])}–{ms(b[2])}) | "
+            f"{a[0] / b[0]:.0f}× | ≤ 50 ms |"
+        )
+    for c in PAIR:
+        on, off = ones[(c, True)]["numba"][0], ones[(c, False)]["numba"][0]
+        lines.append(
+            f"| the checks' cost (compiled, {c}: with minus without) | | {ms(on - off)} | | "
+            "stated |"
+        )
+    for c, r in batch.items():
+        lines.append(
+            f"| Monte Carlo, {c}: µs per run-step ({args.runs} cases, `run_batch`, "
+            f"checks=False, default workers) | {r['numpy']:.2f} | {r['numba']:.2f} | "
+            f"{r['numpy'] / r['numba']:.1f}× | ≤ 0.5 µs |"
+        )
+    for label, (med, lo, hi) in first.items():
+        lines.append(
+            f"| first call in a fresh process (import + both runs), numba cache {label} | | "
+            f"{ms(med)} ({ms(lo)}–{ms(hi)}) | | counts in a fresh `compare` |"
+        )
+    for label, (med, lo, hi) in cmds.items():
+        lines.append(f"| `wmrctl {label}` (wall) | {ms(med)} ({ms(lo)}–{ms(hi)}) | | | ≤ 3 s |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--write", action="store_true")
+    args = ap.parse_args(argv)
+    start, loads = uptime(), {}
+    ones, n = one_runs(args.repeat)
+    loads["one run"] = load()
+    batch = batches(args.runs, max(1, args.repeat // 2))
+    loads["batch"] = load()
+    first = first_calls(max(1, args.repeat // 2))
+    loads["first call"] = load()
+    cmds = commands(max(1, args.repeat // 2))
+    loads["commands"] = load()
+    text = markdown(args, start, uptime(), ones, n, batch, first, cmds, loads)
+    print(text)
+    if args.write:
+        put_section(ROOT / "reports" / "benchmarks.md", "compiled-loop", text)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,217 @@
+"""The numba form of the direct loop's sample: eq. (4), the law, the limiter, eq. (1) by RK4.
+
+Imported only by :mod:`wmrctl.compiled.loop`, and only when numba is installed (the ``fast``
+extra). Every function here is a scalar transcription of a NumPy function of the package, named
+in its docstring; the NumPy function is the reference, and ``tests/engines/test_compiled.py``
+pins the two to 1e-9 on every signal of every built-in that has a compiled form. What is *not*
+here is deliberate: the reference, the initial controller state, the recorded reference columns,
+the divergence bound and the blanking of a diverged run's samples are computed by the NumPy
+code of :mod:`wmrctl.engines.direct` before and after the kernel, so they exist once.
+
+``cache=True``: the machine code is kept on disk beside this file (or in numba's per-user cache
+when that folder is read-only), so only the first process after an install pays the compile.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Law codes of :func:`run` (:data:`wmrctl.compiled.loop.LAWS` maps the NumPy laws to them).
+FUZZY, BACKSTEPPING = 0, 1
+
+#: Columns of the kernel's record, in this order; the law's own signals follow.
+RECORD = ("x", "y", "theta", "e_x", "e_y", "e_theta", "v_cmd", "w_cmd", "v", "w",
+          "d_x", "d_y", "d_theta")  # fmt: skip
+N_COMMON = len(RECORD)
+
+#: Parameter vector of the fuzzy law (per run), in this order.
+FUZZY_PARAMS = ("gamma_v", "gamma_w", "kv", "kw", "input_scale_ex", "input_scale_iex",
+                "input_scale_ey", "input_scale_etheta", "integral_bound", "alpha", "literal",
+                "dt")  # fmt: skip
+#: Parameter vector of Kanayama's law (per run).
+BACKSTEPPING_PARAMS = ("kx", "ky", "ktheta")
+
+
+@njit(cache=True)
+def wrap(a):
+    """:func:`wmrctl.core.posture.wrap_angle`: to (−π, π]."""
+    w = (a + math.pi) % (2.0 * math.pi) - math.pi
+    return math.pi if w == -math.pi else w
+
+
+@njit(cache=True)
+def flc(u, centres, q, loga, x1, x2):
+    """Eq. (12) of one FLC (:meth:`wmrctl.core.fuzzy.FLC.evaluate`, its scalar path)."""
+    x1 = -1.0 if x1 < -1.0 else (1.0 if x1 > 1.0 else x1)
+    x2 = -1.0 if x2 < -1.0 else (1.0 if x2 > 1.0 else x2)
+    n = centres.size
+    m2 = np.empty(n)
+    s2 = 0.0
+    for j in range(n):
+        d = x2 - centres[j]
+        m2[j] = math.exp(q[j] * d * d + loga[j])
+        s2 += m2[j]
+    num = 0.0
+    s1 = 0.0
+    for i in range(n):
+        d = x1 - centres[i]
+        m1 = math.exp(q[i] * d * d + loga[i])
+        s1 += m1
+        row = 0.0
+        for j in range(n):
+            row += u[i, j] * m2[j]
+        num += m1 * row
+    return num / (s1 * s2)
+
+
+@njit(cache=True)
+def disturbance(a_cos, a_sin, omega, t, i):
+    """Channel ``i`` of :class:`wmrctl.core.disturbance.Sinusoid` at ``t``."""
+    wt = omega[i] * t
+    return a_cos[i] * math.sin(wt) + a_sin[i] * math.cos(wt)
+
+
+@njit(cache=True)
+def unicycle_step(x, y, th, v, w, gain, t, dt, n_sub, a_cos, a_sin, omega):
+    """:func:`wmrctl.core.plant.unicycle_step`: eq. (1) over one held sample, textbook RK4.
+
+    The disturbance at the stage times ``t + j·h/2`` (:func:`wmrctl.core.plant.stage_times`).
+    """
+    h = dt / n_sub
+    hh = 0.5 * dt / n_sub
+    gv, gw = gain * v, gain * w
+    for i in range(n_sub):
+        t0 = t + (2 * i) * hh
+        tm = t + (2 * i + 1) * hh
+        t1 = t + (2 * i + 2) * hh
+        d0x = disturbance(a_cos, a_sin, omega, t0, 0)
+        d0y = disturbance(a_cos, a_sin, omega, t0, 1)
+        d0t = disturbance(a_cos, a_sin, omega, t0, 2)
+        dmx = disturbance(a_cos, a_sin, omega, tm, 0)
+        dmy = disturbance(a_cos, a_sin, omega, tm, 1)
+        dmt = disturbance(a_cos, a_sin, omega, tm, 2)
+        d1x = disturbance(a_cos, a_sin, omega, t1, 0)
+        d1y = disturbance(a_cos, a_sin, omega, t1, 1)
+        d1t = disturbance(a_cos, a_sin, omega, t1, 2)
+        k1x, k1y, k1t = gv * math.cos(th) + d0x, gv * math.sin(th) + d0y, gw + d0t
+        a2 = th + 0.5 * h * k1t
+        k2x, k2y, k2t = gv * math.cos(a2) + dmx, gv * math.sin(a2) + dmy, gw + dmt
+        a3 = th + 0.5 * h * k2t
+        k3x, k3y, k3t = gv * math.cos(a3) + dmx, gv * math.sin(a3) + dmy, gw + dmt
+        a4 = th + h * k3t
+        k4x, k4y, k4t = gv * math.cos(a4) + d1x, gv * math.sin(a4) + d1y, gw + d1t
+        x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        y += h / 6.0 * (k1y + 2.0 * k2y + 2.0 * k3y + k4y)
+        th += h / 6.0 * (k1t + 2.0 * k2t + 2.0 * k3t + k4t)
+    return x, y, th
+
+
+@njit(cache=True)
+def fuzzy_law(x, y, th, ex, ey, eth, v_r, w_r, z, p, u1, u2, centres, q1, q2, loga1, loga2, own):
+    """:func:`wmrctl.controllers.fuzzy.law`: eq. (9) plus eqs. (10)-(11); ``own`` gets
+    ``v_ff, w_ff, v_fb, w_fb``. Returns ``(v_cmd, w_cmd)``."""
+    dt = p[11]
+    if p[10] == 0.0:
+        # Measured mode (:func:`wmrctl.controllers.fuzzy.pose_velocity`).
+        dth = wrap(th - z[2])
+        mid = z[2] + 0.5 * dth
+        chord = (x - z[0]) * math.cos(mid) + (y - z[1]) * math.sin(mid)
+        half = 0.5 * dth
+        ratio = 1.0 if half == 0.0 else math.sin(half) / half
+        v_e = z[3] - chord / (dt * ratio)
+        w_e = z[4] - dth / dt
+    else:
+        v_e, w_e = z[5], z[6]
+    alpha = p[9]
+    if alpha != 1.0:  # :func:`wmrctl.controllers.fuzzy.lowpass`
+        v_e = z[7] + alpha * (v_e - z[7])
+        w_e = z[8] + alpha * (w_e - z[8])
+    v_ff = v_r * math.cos(eth) + p[0] * v_e
+    w_ff = w_r + p[1] * w_e
+    v_fb = -1.0 * p[2] * flc(u1, centres, q1, loga1, ex / p[4], z[9] / p[5])
+    w_fb = -1.0 * p[3] * flc(u2, centres, q2, loga2, ey / p[6], eth / p[7])
+    own[0], own[1], own[2], own[3] = v_ff, w_ff, v_fb, w_fb
+    # Kept for the update: the filtered velocity error.
+    own[4], own[5] = v_e, w_e
+    return v_ff + v_fb, w_ff + w_fb
+
+
+@njit(cache=True)
+def fuzzy_update(x, y, th, ex, v, w, z, p, own):
+    """:func:`wmrctl.controllers.fuzzy.update`: the feed-forward's memory and ∫e_x (clamped)."""
+    z[0], z[1], z[2], z[3], z[4] = x, y, th, v, w
+    z[5], z[6], z[7], z[8] = own[0], own[1], own[4], own[5]
+    z[9] = min(max(z[9] + p[11] * ex, -p[8]), p[8])
+
+
+@njit(cache=True)
+def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
+            bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec, r):  # fmt: skip
+    """Run ``r`` of a batch: fills ``rec[:, :, r]`` (signals × samples) from sample 0 on.
+
+    Column ``i`` of :data:`RECORD` (then the law's own signals) goes to ``rec[slots[i]]``, or
+    nowhere for ``slots[i] = -1``: a batch that records a few signals keeps only those.
+
+    Returns the time [s] of its divergence (NaN if none), by the direct loop's criteria: a
+    position error beyond ``bound_sq`` (squared) at a sample, or a non-finite pose or command
+    after the plant step. Samples after the divergence are left as they are (NaN-filled by the
+    caller).
+    """
+    n_k = times.size
+    x, y, th = q0[0], q0[1], q0[2]
+    z = z0.copy()
+    own = np.zeros(6)
+    row = np.zeros(slots.size)
+    for k in range(n_k):
+        t = times[k]
+        dx, dy = ref[k, 0] - x, ref[k, 1] - y
+        c, s = math.cos(th), math.sin(th)
+        ex = c * dx + s * dy
+        ey = c * dy - s * dx
+        eth = wrap(ref[k, 2] - th)
+        if law == FUZZY:
+            v_cmd, w_cmd = fuzzy_law(x, y, th, ex, ey, eth, ref[k, 3], ref[k, 4], z, p,
+                                     u1, u2, centres, q1, q2, loga1, loga2, own)  # fmt: skip
+        else:
+            v_cmd = ref[k, 3] * math.cos(eth) + p[0] * ex
+            w_cmd = ref[k, 4] + ref[k, 3] * (p[1] * ey + p[2] * math.sin(eth))
+        v = max(min(v_cmd, v_max), -v_max)
+        w = max(min(w_cmd, w_max), -w_max)
+        row[0], row[1], row[2], row[3], row[4], row[5] = x, y, th, ex, ey, eth
+        row[6], row[7], row[8], row[9] = v_cmd, w_cmd, v, w
+        for i in range(3):
+            row[10 + i] = disturbance(a_cos, a_sin, omega, t, i)
+        if law == FUZZY:
+            for i in range(4):
+                row[N_COMMON + i] = own[i]
+        for i in range(slots.size):
+            if slots[i] >= 0:
+                rec[slots[i], k, r] = row[i]
+        if not (ex * ex + ey * ey <= bound_sq):
+            return t
+        if k == n_k - 1:
+            break
+        x1, y1, th1 = unicycle_step(x, y, th, v, w, gain, t, dt, n_sub, a_cos, a_sin, omega)
+        if not (math.isfinite(x1 + y1 + th1) and math.isfinite(v + w)):
+            return t + dt
+        if law == FUZZY:
+            fuzzy_update(x, y, th, ex, v, w, z, p, own)
+        x, y, th = x1, y1, th1
+    return math.nan
+
+
+@njit(cache=True)
+def run(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
+        bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec):  # fmt: skip
+    """R runs one after the other (per-run rows of ``q0, z0, p, gain, a_cos, a_sin, v_max,
+    w_max, bound_sq``); returns their divergence times [s] (NaN where none)."""
+    n_runs = q0.shape[0]
+    out = np.empty(n_runs)
+    for r in range(n_runs):
+        out[r] = run_one(law, times, ref, dt, n_sub, q0[r], z0[r], p[r], gain[r], a_cos[r],
+                         a_sin[r], omega[r], v_max[r], w_max[r], bound_sq[r], u1, u2, centres,
+                         q1, q2, loga1, loga2, slots, rec, r)  # fmt: skip
+    return out

@@ -1,0 +1,234 @@
+"""Which loop runs a direct simulation (``kernel``), and the compiled one's call.
+
+``kernel="auto"`` (the default of :func:`wmrctl.simulate` with ``engine="direct"``) runs the
+compiled loop of :mod:`wmrctl.compiled.kernels` when numba is installed and the run is one it
+covers, else the NumPy loop of :mod:`wmrctl.engines.direct`; ``"numpy"`` always runs NumPy;
+``"numba"`` runs the compiled loop or refuses in one line saying why. The environment variable
+``WMRCTL_KERNEL`` (``auto``, ``numpy`` or ``numba``) sets what ``"auto"`` means for a whole
+process, e.g. ``WMRCTL_KERNEL=numpy`` to reproduce the NumPy loop's last digits with numba
+installed.
+
+What the compiled loop covers (:func:`why_not`): the built-in laws whose compiled form exists
+(:data:`LAWS`: the paper's ``fuzzy`` in both eq. (9) modes and with its velocity filter,
+Kanayama's ``backstepping``), the kinematic plant of eq. (1) with its uncertainty Δ, the
+``none`` and ``sinusoid`` disturbances, no ``[sensor]`` noise and no ``[actuator]``, and the
+signals of :func:`wmrctl.controllers.step.loop_signals` (not a law's diagnostics). Anything else,
+including every plug-in, runs on the NumPy loop: a plug-in cannot opt in yet (its law would need
+a numba form of its own, and this module a way to take it).
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.util
+import os
+
+import numpy as np
+
+from ..core.disturbance import NoDisturbance, Sinusoid
+
+__all__ = ["ENV", "KERNELS", "LAWS", "available", "resolve", "run", "why_not", "why_not_scenario"]
+
+KERNELS = ("auto", "numpy", "numba")
+ENV = "WMRCTL_KERNEL"
+
+
+@functools.cache
+def available() -> bool:
+    """True when numba can be imported (the ``fast`` extra is installed)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def _laws():
+    from ..controllers import backstepping, fuzzy
+
+    return {fuzzy.CONTROLLER.name: fuzzy, backstepping.CONTROLLER.name: backstepping}
+
+
+#: Built-in controllers with a compiled form.
+LAWS = ("fuzzy", "backstepping")
+
+
+def _law_code(spec):
+    """The kernel's law code of ``spec``, or None: only the built-in law object itself."""
+    from . import kernels
+
+    module = _laws().get(spec.name)
+    if module is None or spec is not module.CONTROLLER:
+        return None
+    return kernels.FUZZY if spec.name == "fuzzy" else kernels.BACKSTEPPING
+
+
+def why_not(spec, *, source, sensor, actuator, names):
+    """Why the compiled loop does not apply to this run, or None when it does.
+
+    Parameters
+    ----------
+    spec : wmrctl.controllers.Controller
+    source : callable
+        The disturbance source of the run.
+    sensor : object or None
+        Its pose noise.
+    actuator : object or None
+        Its actuator.
+    names : iterable of str
+        The signals to record.
+
+    Returns
+    -------
+    str or None
+    """
+    if not available():
+        return "numba is not installed (pip install 'wmrctl[fast]')"
+    if spec.name not in LAWS or _laws()[spec.name].CONTROLLER is not spec:
+        return f"controller {spec.name!r} has no compiled form (those that have: {', '.join(LAWS)})"
+    if not isinstance(source, (NoDisturbance, Sinusoid)):
+        return f"the disturbance {type(source).__name__} has none (only none and sinusoid)"
+    if sensor is not None:
+        return "a [sensor] with pose noise has none"
+    if actuator is not None:
+        return "an [actuator] has none"
+    from .kernels import RECORD
+
+    covered = set(RECORD) | set(spec.signals) | {"x_ref", "y_ref", "theta_ref", "v_ref", "w_ref"}
+    missing = sorted(set(names) - covered)
+    if missing:
+        return f"the signal(s) {missing} are not recorded by it"
+    return None
+
+
+def why_not_scenario(spec, scenario, names):
+    """:func:`why_not` for every run of ``scenario`` (a batch checks it before any run starts).
+
+    A batch's runs share the scenario's disturbance kind, sensor kind and actuator kind; the
+    values that vary per run (amplitudes, seeds, lags) do not change whether the compiled loop
+    applies.
+    """
+    from ..controllers.step import is_actuated
+    from ..core.disturbance import make_disturbance
+
+    sensor = None if scenario.sensor.kind == "none" else scenario.sensor
+    actuator = scenario.actuator if is_actuated(scenario) else None
+    source = make_disturbance(scenario.disturbance)
+    return why_not(spec, source=source, sensor=sensor, actuator=actuator, names=names)
+
+
+def resolve(kernel, spec, **run):
+    """``"numpy"`` or ``"numba"``: the loop that runs for ``kernel`` (module docstring).
+
+    ``run`` are the keywords of :func:`why_not`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown ``kernel`` or ``$WMRCTL_KERNEL``, or for ``"numba"`` where it does not
+        apply (naming why).
+    """
+    if kernel not in KERNELS:
+        raise ValueError(f"unknown kernel {kernel!r} (expected one of: {', '.join(KERNELS)})")
+    if kernel == "auto":
+        kernel = os.environ.get(ENV, "auto") or "auto"
+        if kernel not in KERNELS:
+            raise ValueError(
+                f"unknown kernel {kernel!r} in ${ENV} (expected one of: {', '.join(KERNELS)})"
+            )
+    if kernel == "numpy":
+        return "numpy"
+    reason = why_not(spec, **run)
+    if reason is None:
+        return "numba"
+    if kernel == "numba":
+        raise ValueError(f"kernel 'numba' does not apply to this run: {reason}")
+    return "numpy"
+
+
+def _rows(value, run_shape, n=None):
+    """``value`` broadcast over the runs, as contiguous rows: (R,) or (R, n)."""
+    shape = run_shape if n is None else run_shape + (n,)
+    flat = np.broadcast_to(np.asarray(value, dtype=float), shape)
+    flat = flat.reshape((-1,) + shape[len(run_shape) :])
+    return np.ascontiguousarray(flat)
+
+
+def _fuzzy_params(b, run_shape):
+    from ..controllers.fuzzy import lowpass_alpha
+
+    g, s = b.gains, b.setup
+    # In the order of kernels.FUZZY_PARAMS.
+    columns = [
+        g["gamma_v"], g["gamma_w"], g["kv"], g["kw"], g["input_scale_ex"], g["input_scale_iex"],
+        g["input_scale_ey"], g["input_scale_etheta"], g["integral_limit"] * g["input_scale_iex"],
+        lowpass_alpha(g["velocity_filter"], s.dt), 1.0 if s.mode == "literal" else 0.0, s.dt,
+    ]  # fmt: skip
+    return np.stack([_rows(c, run_shape) for c in columns], axis=-1)
+
+
+def run(b, q0, z0, source, bound_sq, run_shape, times, ref_rows, names):
+    """Run the compiled loop; returns the recorded signals and the divergence times.
+
+    Parameters
+    ----------
+    b : wmrctl.controllers.binding.Binding
+        The run's binding, its parameters as arrays (``Binding.as_arrays``).
+    q0 : numpy.ndarray, shape run_shape + (3,)
+        Initial poses.
+    z0 : numpy.ndarray, shape run_shape + (n,)
+        Initial controller states (the controller's ``initial_state``).
+    source : NoDisturbance or Sinusoid
+        The disturbance.
+    bound_sq : numpy.ndarray or None
+        Squared position-error bound [m²] per run; None for none.
+    run_shape : tuple of int
+    times : numpy.ndarray, shape (K,)
+    ref_rows : numpy.ndarray, shape (K, 5)
+        The reference ``x, y, theta, v, w`` at the samples.
+    names : iterable of str
+        The signals to record (others of :data:`~wmrctl.compiled.kernels.RECORD` are not kept).
+
+    Returns
+    -------
+    signals : dict of str -> numpy.ndarray, shape (K,) + run_shape
+        Those of ``names`` that the kernel records (:data:`wmrctl.compiled.kernels.RECORD` and
+        the law's own signals), NaN after a divergence.
+    diverged_at : numpy.ndarray, shape run_shape
+        Time [s] of each run's divergence, NaN where none.
+    """
+    from . import kernels
+
+    spec, p = b.spec, b.params
+    law = _law_code(spec)
+    n_runs = int(np.prod(run_shape, dtype=int))
+    if law == kernels.FUZZY:
+        params = _fuzzy_params(b, run_shape)
+        s = b.setup
+        centres, u1, q1, loga1 = (np.ascontiguousarray(a, dtype=float) for a in s.flc_v.constants())
+        _, u2, q2, loga2 = (np.ascontiguousarray(a, dtype=float) for a in s.flc_w.constants())
+    else:
+        g = b.gains
+        params = np.stack([_rows(g[k], run_shape) for k in kernels.BACKSTEPPING_PARAMS], axis=-1)
+        # No FLC: typed placeholders (one compiled signature serves both laws).
+        u1 = u2 = np.zeros((1, 1))
+        centres = q1 = q2 = loga1 = loga2 = np.zeros(1)
+    if isinstance(source, Sinusoid):
+        a_cos, a_sin, omega = (_rows(c, run_shape, 3) for c in source.coefficients())
+    else:
+        a_cos = a_sin = omega = np.zeros((n_runs, 3))
+    # Only the signals asked for get a row of the record.
+    columns = list(kernels.RECORD) + list(spec.signals)
+    wanted = [c for c in columns if c in set(names)]
+    slots = np.array([wanted.index(c) if c in wanted else -1 for c in columns], dtype=np.int64)
+    rec = np.full((len(wanted), times.size, n_runs), np.nan)
+    bound = np.inf if bound_sq is None else bound_sq
+    # A stateless law reads no state: one placeholder column keeps the rows' type.
+    nz = z0.shape[-1]
+    z_rows = _rows(z0, run_shape, nz) if nz else np.zeros((n_runs, 1))
+    diverged = kernels.run(
+        law, np.ascontiguousarray(times, dtype=float), np.ascontiguousarray(ref_rows),
+        b.scenario.simulation.dt, int(b.scenario.simulation.substeps), _rows(q0, run_shape, 3),
+        z_rows, params, _rows(1.0 + p["plant_uncertainty"], run_shape),
+        a_cos, a_sin, omega, _rows(b.v_max, run_shape), _rows(b.w_max, run_shape),
+        _rows(bound, run_shape), u1, u2, centres, q1, q2, loga1, loga2, slots, rec,
+    )  # fmt: skip
+    shape = (times.size,) + tuple(run_shape)
+    signals = {name: rec[i].reshape(shape) for i, name in enumerate(wanted)}
+    return signals, diverged.reshape(run_shape)
