@@ -113,12 +113,12 @@ def batches(runs, repeat):
     steps = runs * (sc.times.size - 1)
     out = {}
     for c in PAIR:
-        fn = lambda c=c: run_batch(sc, c, cases, checks=False)  # noqa: E731
-        with_kernel("numba", lambda c=c: run_batch(sc, c, n_runs=2, checks=False))()
+        fn = lambda k, c=c: run_batch(sc, c, cases, checks=False, kernel=k)  # noqa: E731
+        run_batch(sc, c, n_runs=2, checks=False, kernel="numba")
         times = {"numpy": [], "numba": []}
         for _ in range(repeat):
             for kernel in ("numpy", "numba"):
-                times[kernel].append(timed(with_kernel(kernel, fn), 1)[0])
+                times[kernel].append(timed(lambda k=kernel, f=fn: f(k), 1)[0])
         out[c] = {k: 1e6 * statistics.median(v) / steps for k, v in times.items()}
     return out
 

@@ -68,34 +68,34 @@ def flc(u, centres, q, loga, x1, x2):
 
 
 @njit(cache=True)
-def disturbance(a_cos, a_sin, omega, t, i):
-    """Channel ``i`` of :class:`wmrctl.core.disturbance.Sinusoid` at ``t``."""
-    wt = omega[i] * t
-    return a_cos[i] * math.sin(wt) + a_sin[i] * math.cos(wt)
+def stage_disturbance(a_cos, a_sin, omega, rot_cos, rot_sin, t, d):
+    """:class:`wmrctl.core.disturbance.Sinusoid` at the RK4 stage times ``t + j·h/2``
+    (:func:`wmrctl.core.plant.stage_times`), j = 0..2·substeps, into ``d`` (2·substeps + 1, 3).
+
+    ``sin ωt`` and ``cos ωt`` are taken once per sample and channel, and turned on to the
+    later stages by the constant rotation ``(cos ωh/2, sin ωh/2)`` (``rot_cos``, ``rot_sin``):
+    the same values up to a few roundings, for 6 of the 54 sines and cosines per sample.
+    """
+    for i in range(3):
+        wt = omega[i] * t
+        s, c = math.sin(wt), math.cos(wt)
+        for j in range(d.shape[0]):
+            d[j, i] = a_cos[i] * s + a_sin[i] * c
+            s, c = s * rot_cos[i] + c * rot_sin[i], c * rot_cos[i] - s * rot_sin[i]
 
 
 @njit(cache=True)
-def unicycle_step(x, y, th, v, w, gain, t, dt, n_sub, a_cos, a_sin, omega):
+def unicycle_step(x, y, th, v, w, gain, dt, n_sub, d):
     """:func:`wmrctl.core.plant.unicycle_step`: eq. (1) over one held sample, textbook RK4.
 
-    The disturbance at the stage times ``t + j·h/2`` (:func:`wmrctl.core.plant.stage_times`).
+    ``d`` holds the disturbance at the stage times (:func:`stage_disturbance`).
     """
     h = dt / n_sub
-    hh = 0.5 * dt / n_sub
     gv, gw = gain * v, gain * w
     for i in range(n_sub):
-        t0 = t + (2 * i) * hh
-        tm = t + (2 * i + 1) * hh
-        t1 = t + (2 * i + 2) * hh
-        d0x = disturbance(a_cos, a_sin, omega, t0, 0)
-        d0y = disturbance(a_cos, a_sin, omega, t0, 1)
-        d0t = disturbance(a_cos, a_sin, omega, t0, 2)
-        dmx = disturbance(a_cos, a_sin, omega, tm, 0)
-        dmy = disturbance(a_cos, a_sin, omega, tm, 1)
-        dmt = disturbance(a_cos, a_sin, omega, tm, 2)
-        d1x = disturbance(a_cos, a_sin, omega, t1, 0)
-        d1y = disturbance(a_cos, a_sin, omega, t1, 1)
-        d1t = disturbance(a_cos, a_sin, omega, t1, 2)
+        d0x, d0y, d0t = d[2 * i, 0], d[2 * i, 1], d[2 * i, 2]
+        dmx, dmy, dmt = d[2 * i + 1, 0], d[2 * i + 1, 1], d[2 * i + 1, 2]
+        d1x, d1y, d1t = d[2 * i + 2, 0], d[2 * i + 2, 1], d[2 * i + 2, 2]
         k1x, k1y, k1t = gv * math.cos(th) + d0x, gv * math.sin(th) + d0y, gw + d0t
         a2 = th + 0.5 * h * k1t
         k2x, k2y, k2t = gv * math.cos(a2) + dmx, gv * math.sin(a2) + dmy, gw + dmt
@@ -165,6 +165,13 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
     z = z0.copy()
     own = np.zeros(6)
     row = np.zeros(slots.size)
+    d = np.zeros((2 * n_sub + 1, 3))
+    disturbed = False
+    rot_cos, rot_sin = np.empty(3), np.empty(3)
+    for i in range(3):
+        disturbed = disturbed or a_cos[i] != 0.0 or a_sin[i] != 0.0
+        rot_cos[i] = math.cos(omega[i] * 0.5 * dt / n_sub)
+        rot_sin[i] = math.sin(omega[i] * 0.5 * dt / n_sub)
     for k in range(n_k):
         t = times[k]
         dx, dy = ref[k, 0] - x, ref[k, 1] - y
@@ -180,10 +187,11 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
             w_cmd = ref[k, 4] + ref[k, 3] * (p[1] * ey + p[2] * math.sin(eth))
         v = max(min(v_cmd, v_max), -v_max)
         w = max(min(w_cmd, w_max), -w_max)
+        if disturbed:
+            stage_disturbance(a_cos, a_sin, omega, rot_cos, rot_sin, t, d)
         row[0], row[1], row[2], row[3], row[4], row[5] = x, y, th, ex, ey, eth
         row[6], row[7], row[8], row[9] = v_cmd, w_cmd, v, w
-        for i in range(3):
-            row[10 + i] = disturbance(a_cos, a_sin, omega, t, i)
+        row[10], row[11], row[12] = d[0, 0], d[0, 1], d[0, 2]
         if law == FUZZY:
             for i in range(4):
                 row[N_COMMON + i] = own[i]
@@ -194,7 +202,7 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
             return t
         if k == n_k - 1:
             break
-        x1, y1, th1 = unicycle_step(x, y, th, v, w, gain, t, dt, n_sub, a_cos, a_sin, omega)
+        x1, y1, th1 = unicycle_step(x, y, th, v, w, gain, dt, n_sub, d)
         if not (math.isfinite(x1 + y1 + th1) and math.isfinite(v + w)):
             return t + dt
         if law == FUZZY:

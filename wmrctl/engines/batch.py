@@ -59,6 +59,7 @@ This module is NumPy only: it does not import python-control (nor does anything 
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
@@ -601,14 +602,17 @@ def run_batches(
             key="model",
         )
     records = {c: _check_record(c, record, is_actuated(scenario)) for c in controllers}
-    if kernel == "numba":
-        # Refused before any run starts, in one line, rather than by every chunk.
+    compiled = set()
+    if kernel != "numpy":
         for c in controllers:
             names = tuple(_METRIC_SIGNALS) + records[c] + _failure_signal(c)
             if checks:
                 names += batch_checks.check_signals(is_actuated(scenario))
             reason = why_not_scenario(get_controller(c), scenario, names)
-            if reason is not None:
+            if reason is None:
+                compiled.add(c)
+            elif kernel == "numba":
+                # Refused before any run starts, in one line, rather than by every chunk.
                 raise ValueError(f"kernel 'numba' does not apply to {c!r}: {reason}")
     cases, n = normalise_cases(cases, n_runs)
     execution = DEFAULT_EXECUTION if execution is None else execution
@@ -616,10 +620,16 @@ def run_batches(
     runs = _case_scenarios(scenario, cases, n, execution.prepare)
     bound = _divergence_bounds(scenario, runs)
     inputs = {c: _engine_inputs(scenario, runs, c, bound) for c in controllers}
+    # The compiled loop steps one run at a time (no gain from many runs in one NumPy step):
+    # its chunks are cut so that every core gets one. The numbers do not depend on the chunks.
+    cores = max(1, os.cpu_count() or 1)
+    size = {
+        c: min(chunk_size, -(-n // cores)) if c in compiled else chunk_size for c in controllers
+    }
     jobs = [
-        (c, inputs[c].slice(lo, min(lo + chunk_size, n)))
+        (c, inputs[c].slice(lo, min(lo + size[c], n)))
         for c in controllers
-        for lo in range(0, n, chunk_size)
+        for lo in range(0, n, size[c])
     ]
     executor = execution.resolve()
     if execution.tune_memory:
