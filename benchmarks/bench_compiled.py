@@ -204,7 +204,38 @@ def markdown(args, start, end, ones, n_samples, batch, first, cmds, loads):
         )
     for label, (med, lo, hi) in cmds.items():
         lines.append(f"| `wmrctl {label}` (wall) | {ms(med)} ({ms(lo)}–{ms(hi)}) | | | ≤ 3 s |")
+    lines += ["", "### Per goal", ""] + verdicts(ones, batch, first, cmds)
     return "\n".join(lines) + "\n"
+
+
+def met(value, goal):
+    return "met" if value <= goal else f"missed by {value / goal:.1f}×"
+
+
+def verdicts(ones, batch, first, cmds):
+    """The goals, met or missed, from the figures above (nothing typed in)."""
+    plain = {c: ones[(c, False)]["numba"][0] for c in PAIR}
+    checked = {c: ones[(c, True)]["numba"][0] for c in PAIR}
+    worst = max(plain.values())
+    mc = {c: batch[c]["numba"] for c in PAIR}
+    direct = cmds["compare --engine direct, compiled loop"][0]
+    return [
+        f"- **One 60 s run ≤ 50 ms: {met(worst, 0.05)}** without the checks (slowest of the "
+        f"pair {ms(worst)}); with them {', '.join(f'{c} {ms(v)}' for c, v in checked.items())}: "
+        "the checks (the sampled-stability check linearises the python-control loop at about "
+        "21 samples, the integration check re-runs the plant) are stated separately above.",
+        "- **Monte Carlo ≤ 0.5 µs per run-step: "
+        + ", ".join(f"{c} {v:.2f} µs, {met(v, 0.5)}" for c, v in mc.items())
+        + "** (wall, both cores; the compiled loop is per run, its chunks one per core). "
+        "The batch engine's default stays NumPy (`kernel=\"numpy\"`: a tuning or the bench "
+        "ranks on bit-exact numbers whatever is installed); `wmrctl montecarlo --kernel auto` "
+        "or `run_batches(..., kernel=\"auto\")` takes the compiled loop.",
+        f"- **A fresh `compare` ≤ 3 s: missed** ({ms(direct)} with `--engine direct` and the "
+        f"compiled loop; the first call of a process with a warm numba cache costs "
+        f"{ms(first['warm'][0])}, with a cold one {ms(first['cold'][0])}, the compile). What "
+        "remains is not the runs: python-control's import (the checks build its loop), the "
+        "three figures' drawing (constrained layout) and the other imports.",
+    ]
 
 
 def main(argv=None):

@@ -10,6 +10,9 @@ code of :mod:`wmrctl.engines.direct` before and after the kernel, so they exist 
 
 ``cache=True``: the machine code is kept on disk beside this file (or in numba's per-user cache
 when that folder is read-only), so only the first process after an install pays the compile.
+``error_model="numpy"``: a division by zero gives inf or NaN as in NumPy (the loop then
+diverges as the NumPy loop does), not Python's ZeroDivisionError, and the divisions need no
+check (a fifth of the kernel's time).
 """
 
 from __future__ import annotations
@@ -35,14 +38,14 @@ FUZZY_PARAMS = ("gamma_v", "gamma_w", "kv", "kw", "input_scale_ex", "input_scale
 BACKSTEPPING_PARAMS = ("kx", "ky", "ktheta")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap(a):
     """:func:`wmrctl.core.posture.wrap_angle`: to (−π, π]."""
     w = (a + math.pi) % (2.0 * math.pi) - math.pi
     return math.pi if w == -math.pi else w
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def flc(u, centres, q, loga, x1, x2):
     """Eq. (12) of one FLC (:meth:`wmrctl.core.fuzzy.FLC.evaluate`, its scalar path)."""
     x1 = -1.0 if x1 < -1.0 else (1.0 if x1 > 1.0 else x1)
@@ -67,7 +70,7 @@ def flc(u, centres, q, loga, x1, x2):
     return num / (s1 * s2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def stage_disturbance(a_cos, a_sin, omega, rot_cos, rot_sin, t, d):
     """:class:`wmrctl.core.disturbance.Sinusoid` at the RK4 stage times ``t + j·h/2``
     (:func:`wmrctl.core.plant.stage_times`), j = 0..2·substeps, into ``d`` (2·substeps + 1, 3).
@@ -84,7 +87,7 @@ def stage_disturbance(a_cos, a_sin, omega, rot_cos, rot_sin, t, d):
             s, c = s * rot_cos[i] + c * rot_sin[i], c * rot_cos[i] - s * rot_sin[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def unicycle_step(x, y, th, v, w, gain, dt, n_sub, d):
     """:func:`wmrctl.core.plant.unicycle_step`: eq. (1) over one held sample, textbook RK4.
 
@@ -109,7 +112,7 @@ def unicycle_step(x, y, th, v, w, gain, dt, n_sub, d):
     return x, y, th
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fuzzy_law(x, y, th, ex, ey, eth, v_r, w_r, z, p, u1, u2, centres, q1, q2, loga1, loga2, own):
     """:func:`wmrctl.controllers.fuzzy.law`: eq. (9) plus eqs. (10)-(11); ``own`` gets
     ``v_ff, w_ff, v_fb, w_fb``. Returns ``(v_cmd, w_cmd)``."""
@@ -139,7 +142,7 @@ def fuzzy_law(x, y, th, ex, ey, eth, v_r, w_r, z, p, u1, u2, centres, q1, q2, lo
     return v_ff + v_fb, w_ff + w_fb
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fuzzy_update(x, y, th, ex, v, w, z, p, own):
     """:func:`wmrctl.controllers.fuzzy.update`: the feed-forward's memory and ∫e_x (clamped)."""
     z[0], z[1], z[2], z[3], z[4] = x, y, th, v, w
@@ -147,7 +150,7 @@ def fuzzy_update(x, y, th, ex, v, w, z, p, own):
     z[9] = min(max(z[9] + p[11] * ex, -p[8]), p[8])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
             bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec, r):  # fmt: skip
     """Run ``r`` of a batch: fills ``rec[:, :, r]`` (signals × samples) from sample 0 on.
@@ -211,7 +214,7 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
     return math.nan
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
         bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec):  # fmt: skip
     """R runs one after the other (per-run rows of ``q0, z0, p, gain, a_cos, a_sin, v_max,
