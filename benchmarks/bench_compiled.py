@@ -227,9 +227,9 @@ def verdicts(ones, batch, first, cmds):
         "- **Monte Carlo ≤ 0.5 µs per run-step: "
         + ", ".join(f"{c} {v:.2f} µs, {met(v, 0.5)}" for c, v in mc.items())
         + "** (wall, both cores; the compiled loop is per run, its chunks one per core). "
-        "The batch engine's default stays NumPy (`kernel=\"numpy\"`: a tuning or the bench "
+        'The batch engine\'s default stays NumPy (`kernel="numpy"`: a tuning or the bench '
         "ranks on bit-exact numbers whatever is installed); `wmrctl montecarlo --kernel auto` "
-        "or `run_batches(..., kernel=\"auto\")` takes the compiled loop.",
+        'or `run_batches(..., kernel="auto")` takes the compiled loop.',
         f"- **A fresh `compare` ≤ 3 s: missed** ({ms(direct)} with `--engine direct` and the "
         f"compiled loop; the first call of a process with a warm numba cache costs "
         f"{ms(first['warm'][0])}, with a cold one {ms(first['cold'][0])}, the compile). What "

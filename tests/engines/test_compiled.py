@@ -184,3 +184,22 @@ def test_batch_default_is_numpy_and_numba_is_refused_up_front(short):
         run_batch(noisy, "backstepping", n_runs=2, kernel="numba")
     with pytest.raises(ValueError, match="unknown kernel 'fast'"):
         run_batch(short, "backstepping", n_runs=2, kernel="fast")
+
+
+def test_command_line_kernel_errors_are_one_line_exit_2(short, tmp_path, monkeypatch, capsys):
+    from wmrctl.cli.main import main
+
+    noisy = tmp_path / "noisy.toml"
+    noisy.write_text(
+        '[simulation]\nduration = 1.0\n[sensor]\nkind = "noise"\nposition_rms = 0.01\n'
+    )
+    out = tmp_path / "mc"
+    code = main(["montecarlo", str(noisy), "--runs", "2", "--out", str(out), "--kernel", "numba"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and not out.exists()
+    why = "kernel 'numba' does not apply to 'fuzzy': a [sensor] with pose noise has none"
+    assert err == [f"wmrctl: error: {why}"]
+    monkeypatch.setenv(compiled_loop.ENV, "bad")
+    code = main(["simulate", "--engine", "direct", "--out", str(tmp_path / "s")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "unknown kernel 'bad' in $WMRCTL_KERNEL" in err[0]

@@ -96,6 +96,7 @@ def _on_sigint(signum, frame):
 def _user_errors():
     # The exceptions that are bad input (one line, exit 2). Imported on use: ScenarioError and
     # the registry's errors are light; nothing here imports python-control.
+    from ..compiled.loop import KernelError
     from ..core.mujoco_robot import MujocoNotInstalledError
     from ..output import OutputError
     from ..registry import PluginError, UnknownControllerError
@@ -103,7 +104,7 @@ def _user_errors():
 
     return (
         ScenarioError, OutputError, CommandError, MujocoNotInstalledError, PluginError,
-        UnknownControllerError,
+        UnknownControllerError, KernelError,
     )  # fmt: skip
 
 
@@ -219,6 +220,10 @@ def _main(argv) -> int:
     shown = warnings.showwarning
     warnings.showwarning = _one_line_warning
     try:
+        # A bad $WMRCTL_KERNEL is one line here, not a failure in every worker's run.
+        from ..compiled.loop import check_env
+
+        check_env()
         common.load_plugins([*args.plugins_before, *args.plugins])
         # Refuse a bad destination before a long simulation, not after it.
         common.check_outputs(args)

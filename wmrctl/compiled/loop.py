@@ -27,10 +27,31 @@ import numpy as np
 
 from ..core.disturbance import NoDisturbance, Sinusoid
 
-__all__ = ["ENV", "KERNELS", "LAWS", "available", "resolve", "run", "why_not", "why_not_scenario"]
+__all__ = [
+    "ENV", "KERNELS", "LAWS", "KernelError", "available", "check_env", "check_kernel", "resolve",
+    "run", "why_not", "why_not_scenario",
+]  # fmt: skip
 
 KERNELS = ("auto", "numpy", "numba")
 ENV = "WMRCTL_KERNEL"
+
+
+class KernelError(ValueError):
+    """An unknown kernel, or ``"numba"`` for a run the compiled loop does not cover (one line)."""
+
+
+def check_kernel(kernel, where=""):
+    """``kernel`` if it is one of :data:`KERNELS`, else :class:`KernelError` naming it."""
+    if kernel not in KERNELS:
+        raise KernelError(
+            f"unknown kernel {kernel!r}{where} (expected one of: {', '.join(KERNELS)})"
+        )
+    return kernel
+
+
+def check_env():
+    """What ``$WMRCTL_KERNEL`` asks for (``"auto"`` when unset), or :class:`KernelError`."""
+    return check_kernel(os.environ.get(ENV, "auto") or "auto", f" in ${ENV}")
 
 
 @functools.cache
@@ -120,25 +141,19 @@ def resolve(kernel, spec, **run):
 
     Raises
     ------
-    ValueError
+    KernelError
         For an unknown ``kernel`` or ``$WMRCTL_KERNEL``, or for ``"numba"`` where it does not
         apply (naming why).
     """
-    if kernel not in KERNELS:
-        raise ValueError(f"unknown kernel {kernel!r} (expected one of: {', '.join(KERNELS)})")
-    if kernel == "auto":
-        kernel = os.environ.get(ENV, "auto") or "auto"
-        if kernel not in KERNELS:
-            raise ValueError(
-                f"unknown kernel {kernel!r} in ${ENV} (expected one of: {', '.join(KERNELS)})"
-            )
+    if check_kernel(kernel) == "auto":
+        kernel = check_env()
     if kernel == "numpy":
         return "numpy"
     reason = why_not(spec, **run)
     if reason is None:
         return "numba"
     if kernel == "numba":
-        raise ValueError(f"kernel 'numba' does not apply to this run: {reason}")
+        raise KernelError(f"kernel 'numba' does not apply to this run: {reason}")
     return "numpy"
 
 

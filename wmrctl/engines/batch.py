@@ -586,14 +586,16 @@ def run_batches(
         For a controller listed twice.
     wmrctl.engines.execution.ChunkError
         For a chunk that failed (one line naming the controller and its run numbers).
+    wmrctl.compiled.loop.KernelError
+        For an unknown ``kernel``, or ``"numba"`` for a controller or scenario the compiled loop
+        does not cover (before any run).
     """
     controllers = [check_controller(c) for c in controllers]
     if len(set(controllers)) != len(controllers):
         raise ValueError(f"controller listed twice in {controllers}")
-    from ..compiled.loop import KERNELS, why_not_scenario
+    from ..compiled.loop import KernelError, check_kernel, why_not_scenario
 
-    if kernel not in KERNELS:
-        raise ValueError(f"unknown kernel {kernel!r} (expected one of: {', '.join(KERNELS)})")
+    check_kernel(kernel)
     if scenario.plant.model != "kinematic":
         raise ScenarioError(
             f"the batch engine simulates the kinematic plant of eq. (1) only, got "
@@ -613,7 +615,7 @@ def run_batches(
                 compiled.add(c)
             elif kernel == "numba":
                 # Refused before any run starts, in one line, rather than by every chunk.
-                raise ValueError(f"kernel 'numba' does not apply to {c!r}: {reason}")
+                raise KernelError(f"kernel 'numba' does not apply to {c!r}: {reason}")
     cases, n = normalise_cases(cases, n_runs)
     execution = DEFAULT_EXECUTION if execution is None else execution
     chunk_size = max(1, int(execution.chunk_size))
