@@ -153,7 +153,7 @@ def fuzzy_update(x, y, th, ex, v, w, z, p, own):
 @njit(cache=True, error_model="numpy")
 def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
             bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec, r):  # fmt: skip
-    """Run ``r`` of a batch: fills ``rec[:, :, r]`` (signals × samples) from sample 0 on.
+    """Run ``r`` of a batch: fills ``rec[:, r, :]`` (signals × samples) from sample 0 on.
 
     Column ``i`` of :data:`RECORD` (then the law's own signals) goes to ``rec[slots[i]]``, or
     nowhere for ``slots[i] = -1``: a batch that records a few signals keeps only those.
@@ -200,7 +200,7 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
                 row[N_COMMON + i] = own[i]
         for i in range(slots.size):
             if slots[i] >= 0:
-                rec[slots[i], k, r] = row[i]
+                rec[slots[i], r, k] = row[i]
         if not (ex * ex + ey * ey <= bound_sq):
             return t
         if k == n_k - 1:

@@ -232,7 +232,8 @@ def run(b, q0, z0, source, bound_sq, run_shape, times, ref_rows, names):
     columns = list(kernels.RECORD) + list(spec.signals)
     wanted = [c for c in columns if c in set(names)]
     slots = np.array([wanted.index(c) if c in wanted else -1 for c in columns], dtype=np.int64)
-    rec = np.full((len(wanted), times.size, n_runs), np.nan)
+    # Run-major: a run's samples are contiguous where the kernel writes them one by one.
+    rec = np.full((len(wanted), n_runs, times.size), np.nan)
     bound = np.inf if bound_sq is None else bound_sq
     # A stateless law reads no state: one placeholder column keeps the rows' type.
     nz = z0.shape[-1]
@@ -245,5 +246,5 @@ def run(b, q0, z0, source, bound_sq, run_shape, times, ref_rows, names):
         _rows(bound, run_shape), u1, u2, centres, q1, q2, loga1, loga2, slots, rec,
     )  # fmt: skip
     shape = (times.size,) + tuple(run_shape)
-    signals = {name: rec[i].reshape(shape) for i, name in enumerate(wanted)}
+    signals = {name: rec[i].T.reshape(shape) for i, name in enumerate(wanted)}
     return signals, diverged.reshape(run_shape)
