@@ -203,3 +203,15 @@ def test_command_line_kernel_errors_are_one_line_exit_2(short, tmp_path, monkeyp
     code = main(["simulate", "--engine", "direct", "--out", str(tmp_path / "s")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "unknown kernel 'bad' in $WMRCTL_KERNEL" in err[0]
+
+
+def test_sweep_on_the_compiled_loop_matches_numpy(short):
+    from wmrctl.analysis.sweep import run_sweep
+
+    grids = ["plant.uncertainty=-0.2:0.2:2", "backstepping.kx=0.5:2:2"]
+    a, b = (
+        run_sweep(short, grids, controllers="backstepping", kernel=k) for k in ("numpy", "numba")
+    )
+    numbers = a.points.select_dtypes("number").columns
+    assert (a.points["status"] == b.points["status"]).all()
+    np.testing.assert_allclose(b.points[numbers], a.points[numbers], rtol=TOL, atol=TOL)

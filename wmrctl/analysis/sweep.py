@@ -374,6 +374,7 @@ def check_metrics(metrics=None) -> tuple:
 
 def run_sweep(
     scenario, grids, *, controllers=None, seeds=0, metrics=None, execution=None, checks=True,
+    kernel="numpy",
 ):  # fmt: skip
     """Run every controller on every grid point (× seeds).
 
@@ -393,6 +394,8 @@ def run_sweep(
     checks : bool, optional
         As for :func:`wmrctl.engines.batch.run_batches` (``execution.progress`` counts run-samples;
         ``checks``: every run's status is the one ``wmrctl.simulate`` gives it).
+    kernel : {"numpy", "auto", "numba"}, optional
+        The loop of the runs, as for :func:`wmrctl.engines.batch.run_batches` (default NumPy).
 
     Returns
     -------
@@ -452,7 +455,7 @@ def run_sweep(
             cases[g.key][:, g.element] = col
         n = len(members) * n_seeds
         results = run_batches(
-            base, controllers, cases, n_runs=n, execution=execution, checks=checks,
+            base, controllers, cases, n_runs=n, execution=execution, checks=checks, kernel=kernel,
         )  # fmt: skip
         head = pd.DataFrame({
             "point": np.repeat(members, n_seeds),

@@ -231,6 +231,16 @@ def add_workers(p, help="worker processes (default: one per core for big studies
     )  # fmt: skip
 
 
+def add_kernel(p):
+    """``--kernel``: the loop of a batch's runs (:mod:`wmrctl.compiled.loop`), NumPy by default."""
+    p.add_argument(
+        "--kernel", choices=("numpy", "auto", "numba"), default="numpy",
+        help="the runs' loop: numpy (default: the same numbers with or without numba), auto "
+        "(compiled where numba is installed and it applies) or numba (compiled, or an error "
+        "saying why not); the compiled loop gives the same numbers to 1e-9",
+    )  # fmt: skip
+
+
 def add_plugin(p, dest="plugins"):
     """``--plugin MODULE_OR_FILE.py`` (repeatable); main adds it before and after the command."""
     p.add_argument(

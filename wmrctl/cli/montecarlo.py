@@ -32,12 +32,7 @@ def cmd_montecarlo(sub):
     common.add_out(p)
     common.add_force(p)
     common.add_workers(p)
-    p.add_argument(
-        "--kernel", choices=("numpy", "auto", "numba"), default="numpy",
-        help="the runs' loop: numpy (default: the same numbers with or without numba), auto "
-        "(compiled where numba is installed and it applies) or numba (compiled, or an error "
-        "saying why not); the compiled loop gives the same numbers to 1e-9",
-    )  # fmt: skip
+    common.add_kernel(p)
 
     def run(args):
         execution = common.execution(args)

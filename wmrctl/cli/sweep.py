@@ -44,6 +44,7 @@ def cmd_sweep(sub):
     common.add_out(p)
     common.add_force(p)
     common.add_workers(p)
+    common.add_kernel(p)
 
     def run(args):
         execution = common.execution(args)
@@ -69,7 +70,7 @@ def cmd_sweep(sub):
         ) as bar:  # fmt: skip
             result = sw.run_sweep(
                 scenario, grids, controllers=names, seeds=seeds, metrics=metrics,
-                execution=execution.with_progress(bar.update),
+                execution=execution.with_progress(bar.update), kernel=args.kernel,
             )  # fmt: skip
         with staged_folder(args.out, args.force) as stage:
             sw_report.write_sweep(result, stage)
