@@ -9,7 +9,6 @@ actuator) are skipped here when this wmrctl does not have them.
 """
 
 import dataclasses
-import importlib.util
 import tomllib
 from pathlib import Path
 
@@ -20,7 +19,7 @@ import pytest
 from wmrctl.bench import SuiteError, load_suite
 from wmrctl.bench.bootstrap import hierarchical_indices, hierarchical_means, interval
 from wmrctl.bench.claims import bench_claims, result_claims
-from wmrctl.bench.procedure_v2 import BenchNeedsError, at_bound, run_bench_v2
+from wmrctl.bench.procedure_v2 import at_bound, run_bench_v2
 from wmrctl.bench.suite_v2 import SuiteV2
 from wmrctl.cli.main import main
 from wmrctl.registry import get_controller
@@ -406,33 +405,6 @@ def test_ablation_lines_when_the_variants_are_registered():
     abl = result_claims(result).tracks["realistic"].ablations
     assert [tuple(r) for r in abl[["a", "b"]].itertuples(index=False)] == [
         (a, b) for a, b, _ in ABLATIONS]  # fmt: skip
-
-
-def test_a_missing_feature_of_issue_20_is_one_line_naming_it(tmp_path, capsys):
-    """A suite asking for objective v2 or tuning v2 in a wmrctl without them: one line naming
-    what it needs, exit 2, no folder (never a silent fall-back to v1)."""
-    has_v2 = importlib.util.find_spec("wmrctl.analysis.objective") is not None
-    import wmrctl.analysis.tuning as T
-
-    cases = []
-    if not has_v2:
-        cases.append((('kind = "v1"\neffort_weight = 1.0', 'kind = "v2"\neffort_weight = 1.0'),
-                      "ObjectiveV2"))  # fmt: skip
-    if not hasattr(T, "Convergence"):
-        cases.append((("budget = 10", "budget = 10\n[tuning.convergence]\nwindow = 5"),
-                      "tuning v2"))  # fmt: skip
-    if not cases:
-        pytest.skip("objective v2 and tuning v2 are both here")
-    for (old, new), needle in cases:
-        text = _text()
-        assert old in text
-        path = _write(tmp_path, text.replace(old, new, 1))
-        with pytest.raises(BenchNeedsError):
-            run_bench_v2(load_suite(path))
-        out = tmp_path / "out"
-        assert main(["bench", "--suite", str(path), "--out", str(out)]) == 2
-        one_line_error(capsys, needle)
-        assert not out.exists()
 
 
 def test_verdict_flips_are_pairs_distinguishable_in_opposite_orders():

@@ -26,7 +26,6 @@ give the same numbers on every backend.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 import time
 from dataclasses import dataclass, field
@@ -39,7 +38,6 @@ from ..analysis.tuning import (
     parameter_cases,
     parameter_values,
     parameters,
-    tune,
 )
 from ..analysis.tuning_lockstep import tune_lockstep
 from ..engines.execution import DEFAULT_EXECUTION, LocalExecutor, Task, use_executor
@@ -58,7 +56,6 @@ from .scoring_v2 import ScoresV2, score_v2
 
 __all__ = [
     "AT_BOUND_FRACTION",
-    "BenchNeedsError",
     "MUJOCO_STEP_COST",
     "BenchResultV2",
     "TunedV2",
@@ -77,10 +74,6 @@ AT_BOUND_FRACTION = 0.02
 #: (10 s runs of backstepping and fuzzy at dt = 0.01 s) against 5.7 us per run-step of a
 #: tuning (``--estimate``'s rate), measured on this project's 2-core machine.
 MUJOCO_STEP_COST = 160
-
-
-class BenchNeedsError(ValueError):
-    """The suite needs a feature this wmrctl does not have (one line naming it)."""
 
 
 @dataclass(frozen=True)
@@ -168,26 +161,17 @@ def make_objective(table):
     """The objective of a suite's ``[objective]`` table.
 
     ``kind = "v1"``: :class:`wmrctl.analysis.objective.Objective` with its weights;
-    ``kind = "v2"``: ``ObjectiveV2`` of ``analysis.objective`` (objective v2, issue 20).
+    ``kind = "v2"``: :class:`wmrctl.analysis.objective.ObjectiveV2` (objective v2, issue 20).
 
     Raises
     ------
-    BenchNeedsError
-        For ``v2`` in a wmrctl without ObjectiveV2.
     ValueError
         For a weight the objective does not have (one line).
     """
+    from ..analysis.objective import ObjectiveV2
+
     weights = {k: v for k, v in table.items() if k != "kind"}
-    if table["kind"] == "v1":
-        cls = Objective
-    else:
-        try:
-            from ..analysis.objective import ObjectiveV2 as cls
-        except ImportError:
-            raise BenchNeedsError(
-                '[objective] kind = "v2": needs ObjectiveV2 (analysis.objective) '
-                "(objective v2, issue 20), not in this wmrctl"
-            ) from None
+    cls = Objective if table["kind"] == "v1" else ObjectiveV2
     try:
         return cls(**{k: float(v) for k, v in weights.items()})
     except TypeError as exc:
@@ -195,41 +179,24 @@ def make_objective(table):
 
 
 def _tune_options(suite, plan) -> dict:
-    """The keyword arguments of ``tune`` beyond today's (tuning v2), checked to exist."""
+    """The keyword arguments of ``tune`` that the suite and the controller's plan set (tuning
+    v2: population, convergence, tunables, bounds)."""
+    from ..analysis.tuning import Convergence
+
     t = suite.tuning
     wanted = {}
     if t.population == "auto":
         wanted["population"] = "auto"
     if t.convergence:
-        wanted["convergence"] = t.convergence
+        try:
+            wanted["convergence"] = Convergence(**t.convergence)
+        except TypeError as exc:
+            raise ValueError(f"[tuning.convergence]: {exc}") from None
     if plan.tunables is not None:
         wanted["tunables"] = plan.tunables
     if plan.bounds:
         wanted["bounds"] = dict(plan.bounds)
-    accepted = inspect.signature(tune).parameters
-    needs_v2 = [k for k in ("convergence", "tunables", "bounds") if k in wanted]
-    missing = [k for k in needs_v2 if k not in accepted]
-    if missing or (t.population == "auto" and not _population_auto()):
-        what = missing[0] if missing else 'population = "auto"'
-        raise BenchNeedsError(
-            f"[controllers.{plan.name}] / [tuning]: {what} needs tuning v2 "
-            '(tune(..., population="auto", convergence=, tunables=, '
-            "bounds=), issue 20), not in this wmrctl"
-        )
-    if "convergence" in wanted:
-        from ..analysis.tuning import Convergence
-
-        try:
-            wanted["convergence"] = Convergence(**wanted["convergence"])
-        except TypeError as exc:
-            raise ValueError(f"[tuning.convergence]: {exc}") from None
     return wanted
-
-
-def _population_auto() -> bool:
-    import wmrctl.analysis.tuning as T
-
-    return hasattr(T, "Convergence")
 
 
 def _provenance(result, converged, reason, flags) -> str:
@@ -293,13 +260,9 @@ def _tuned_v2(track, controller, seed, budget, objective, result) -> TunedV2:
 def gain_cases(controller, params, values, scenario) -> dict:
     """Batch cases setting ``params`` (the tunables a tuning searched) to ``values`` (S, P).
 
-    :func:`wmrctl.analysis.tuning.parameter_cases` for these parameters (tuning v2's
-    ``params=``; a wmrctl without it knows only every declared tunable, which is then what
-    was searched).
+    :func:`wmrctl.analysis.tuning.parameter_cases` for these parameters.
     """
-    if "params" in inspect.signature(parameter_cases).parameters:
-        return parameter_cases(controller, values, scenario, params=tuple(params))
-    return parameter_cases(controller, values, scenario)
+    return parameter_cases(controller, values, scenario, params=tuple(params))
 
 
 def _untuned(track, scenario, controller, seed, why) -> TunedV2:
@@ -445,10 +408,6 @@ def run_bench_v2(
     -------
     BenchResultV2
 
-    Raises
-    ------
-    BenchNeedsError
-        If the suite needs a feature this wmrctl lacks (before anything runs).
     """
     start = time.perf_counter()
     names = tuple(check_controller(c) for c in (controllers or suite.controllers))

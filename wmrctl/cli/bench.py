@@ -178,7 +178,6 @@ def _run_v2(args, suite):
     from tqdm import tqdm
 
     from ..bench.procedure_v2 import (
-        BenchNeedsError,
         estimate_v2,
         run_bench_v2,
         time_model_v2,
@@ -246,7 +245,7 @@ def _run_v2(args, suite):
                 tune_gains=not args.no_tune, bootstrap=resamples, bootstrap_seed=seed,
                 execution=execution.with_progress(bar.update),
             )  # fmt: skip
-    except (BenchNeedsError, ValueError) as exc:
+    except ValueError as exc:
         raise common.CommandError(str(exc).splitlines()[0]) from None
     with staged_folder(args.out, args.force) as stage:
         write_bench_v2(result, stage)
