@@ -407,7 +407,6 @@ def run_bench_v2(
     Returns
     -------
     BenchResultV2
-
     """
     start = time.perf_counter()
     names = tuple(check_controller(c) for c in (controllers or suite.controllers))
