@@ -81,6 +81,18 @@ def test_fuzzy_options_match_numpy(short, overrides, params):
     _same(*_both(with_overrides(short, overrides), "fuzzy", params=params))
 
 
+@pytest.mark.parametrize(
+    "controller, overrides, params",
+    [("backstepping_eq9", {"backstepping_eq9.velocity_error": "literal"}, None),
+     ("backstepping_eq9", {}, {"bseq9_velocity_filter": 0.1, "bseq9_gamma_v": 1.0}),
+     ("fuzzy_no_ff", {}, {"fznoff_kv": 2.0, "fznoff_integral_limit": 0.5}),
+     ("linear", {}, {"lin_zeta": 1.2, "lin_g": 30.0})],
+    ids=["eq9 ablation literal", "eq9 ablation filter", "no feed-forward", "linear gains"],
+)  # fmt: skip
+def test_other_builtins_options_match_numpy(short, controller, overrides, params):
+    _same(*_both(with_overrides(short, overrides), controller, params=params))
+
+
 @pytest.mark.parametrize("controller", compiled_loop.LAWS)
 def test_runs_with_their_own_parameters_match_numpy(short, controller):
     # Three runs at once: each its own Δ, initial pose and limit, as a batch chunk passes them.
@@ -151,9 +163,9 @@ def test_what_it_does_not_cover_runs_on_numpy_or_is_refused(short, change, reaso
 
 
 def test_other_controllers_and_diagnostics_run_on_numpy(short):
-    assert run_loop(short, "linear").kernel == "numpy"
-    with pytest.raises(ValueError, match="'linear' has no compiled form"):
-        run_loop(short, "linear", kernel="numba")
+    assert run_loop(short, "lqr").kernel == "numpy"
+    with pytest.raises(ValueError, match="'lqr' has no compiled form"):
+        run_loop(short, "lqr", kernel="numba")
     with pytest.raises(ValueError, match="own_excess_v"):
         run_loop(short, "fuzzy", kernel="numba", record=("x", "own_excess_v"))
 

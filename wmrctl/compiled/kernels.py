@@ -22,20 +22,28 @@ import math
 import numpy as np
 from numba import njit
 
-#: Law codes of :func:`run` (:data:`wmrctl.compiled.loop.LAWS` maps the NumPy laws to them).
-FUZZY, BACKSTEPPING = 0, 1
+#: Law codes of :func:`run`, one per built-in with a compiled form
+#: (:data:`wmrctl.compiled.loop.LAWS` maps the controllers to them).
+FUZZY, BACKSTEPPING, FUZZY_NO_FF, BACKSTEPPING_EQ9, LINEAR = 0, 1, 2, 3, 4
 
 #: Columns of the kernel's record, in this order; the law's own signals follow.
 RECORD = ("x", "y", "theta", "e_x", "e_y", "e_theta", "v_cmd", "w_cmd", "v", "w",
           "d_x", "d_y", "d_theta")  # fmt: skip
 N_COMMON = len(RECORD)
 
-#: Parameter vector of the fuzzy law (per run), in this order.
-FUZZY_PARAMS = ("gamma_v", "gamma_w", "kv", "kw", "input_scale_ex", "input_scale_iex",
-                "input_scale_ey", "input_scale_etheta", "integral_bound", "alpha", "literal",
-                "dt")  # fmt: skip
-#: Parameter vector of Kanayama's law (per run).
-BACKSTEPPING_PARAMS = ("kx", "ky", "ktheta")
+#: Each law's parameter vector ``p`` (per run), in this order: its gains, and ``integral_bound``
+#: (``integral_limit · input_scale_iex``), ``alpha`` (the velocity filter's weight,
+#: :func:`wmrctl.controllers.fuzzy.lowpass_alpha`), ``literal`` (1 for eq. (9)'s printed mode)
+#: and ``dt`` (the setup's).
+_FLC_GAINS = ("kv", "kw", "input_scale_ex", "input_scale_iex", "input_scale_ey",
+              "input_scale_etheta")  # fmt: skip
+LAW_PARAMS = {
+    FUZZY: ("gamma_v", "gamma_w", *_FLC_GAINS, "integral_bound", "alpha", "literal", "dt"),
+    FUZZY_NO_FF: (*_FLC_GAINS, "integral_bound", "dt"),
+    BACKSTEPPING_EQ9: ("gamma_v", "gamma_w", "kx", "ky", "ktheta", "alpha", "literal", "dt"),
+    LINEAR: ("zeta", "g"),
+    BACKSTEPPING: ("kx", "ky", "ktheta"),
+}  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
@@ -113,11 +121,13 @@ def unicycle_step(x, y, th, v, w, gain, dt, n_sub, d):
 
 
 @njit(cache=True, error_model="numpy")
-def fuzzy_law(x, y, th, ex, ey, eth, v_r, w_r, z, p, u1, u2, centres, q1, q2, loga1, loga2, own):
-    """:func:`wmrctl.controllers.fuzzy.law`: eq. (9) plus eqs. (10)-(11); ``own`` gets
-    ``v_ff, w_ff, v_fb, w_fb``. Returns ``(v_cmd, w_cmd)``."""
-    dt = p[11]
-    if p[10] == 0.0:
+def eq9(x, y, th, eth, v_r, w_r, z, gamma_v, gamma_w, alpha, literal, dt):
+    """:func:`wmrctl.controllers.fuzzy.feedforward_terms`: eq. (9) from the feed-forward's
+    memory ``z[0:9]`` (:data:`wmrctl.controllers.fuzzy.FEEDFORWARD_STATES`).
+
+    Returns ``(v_ff, w_ff, v_e, w_e)``, the velocity error (filtered with weight ``alpha``).
+    """
+    if literal == 0.0:
         # Measured mode (:func:`wmrctl.controllers.fuzzy.pose_velocity`).
         dth = wrap(th - z[2])
         mid = z[2] + 0.5 * dth
@@ -128,26 +138,70 @@ def fuzzy_law(x, y, th, ex, ey, eth, v_r, w_r, z, p, u1, u2, centres, q1, q2, lo
         w_e = z[4] - dth / dt
     else:
         v_e, w_e = z[5], z[6]
-    alpha = p[9]
     if alpha != 1.0:  # :func:`wmrctl.controllers.fuzzy.lowpass`
         v_e = z[7] + alpha * (v_e - z[7])
         w_e = z[8] + alpha * (w_e - z[8])
-    v_ff = v_r * math.cos(eth) + p[0] * v_e
-    w_ff = w_r + p[1] * w_e
-    v_fb = -1.0 * p[2] * flc(u1, centres, q1, loga1, ex / p[4], z[9] / p[5])
-    w_fb = -1.0 * p[3] * flc(u2, centres, q2, loga2, ey / p[6], eth / p[7])
-    own[0], own[1], own[2], own[3] = v_ff, w_ff, v_fb, w_fb
-    # Kept for the update: the filtered velocity error.
-    own[4], own[5] = v_e, w_e
-    return v_ff + v_fb, w_ff + w_fb
+    return v_r * math.cos(eth) + gamma_v * v_e, w_r + gamma_w * w_e, v_e, w_e
 
 
 @njit(cache=True, error_model="numpy")
-def fuzzy_update(x, y, th, ex, v, w, z, p, own):
-    """:func:`wmrctl.controllers.fuzzy.update`: the feed-forward's memory and ∫e_x (clamped)."""
+def eq9_update(x, y, th, v, w, v_ff, w_ff, v_e, w_e, z):
+    """:func:`wmrctl.controllers.fuzzy.feedforward_update` into ``z[0:9]``."""
     z[0], z[1], z[2], z[3], z[4] = x, y, th, v, w
-    z[5], z[6], z[7], z[8] = own[0], own[1], own[4], own[5]
-    z[9] = min(max(z[9] + p[11] * ex, -p[8]), p[8])
+    z[5], z[6], z[7], z[8] = v_ff, w_ff, v_e, w_e
+
+
+@njit(cache=True, error_model="numpy")
+def fuzzy_feedback(ex, ey, eth, int_ex, p, u1, u2, centres, q1, q2, loga1, loga2):
+    """:func:`wmrctl.controllers.fuzzy.fuzzy_feedback` (eqs. 10-11, ``TABLE_SIGN = −1``);
+    ``p`` starts ``k_v, k_w, s_ex, s_iex, s_ey, s_etheta``."""
+    v_fb = -1.0 * p[0] * flc(u1, centres, q1, loga1, ex / p[2], int_ex / p[3])
+    w_fb = -1.0 * p[1] * flc(u2, centres, q2, loga2, ey / p[4], eth / p[5])
+    return v_fb, w_fb
+
+
+@njit(cache=True, error_model="numpy")
+def law_step(law, x, y, th, ex, ey, eth, v_r, w_r, z, p, u1, u2, centres, q1, q2, loga1, loga2,
+             own):  # fmt: skip
+    """The law of code ``law`` at one sample (:data:`LAW_PARAMS` gives each one's ``p``):
+    returns ``(v_cmd, w_cmd)``, its own signals in ``own`` (then what its update keeps)."""
+    if law == FUZZY:
+        # :func:`wmrctl.controllers.fuzzy.law`: eq. (9) + eqs. (10)-(11).
+        v_ff, w_ff, v_e, w_e = eq9(x, y, th, eth, v_r, w_r, z, p[0], p[1], p[9], p[10], p[11])
+        v_fb, w_fb = fuzzy_feedback(ex, ey, eth, z[9], p[2:], u1, u2, centres, q1, q2, loga1,
+                                    loga2)  # fmt: skip
+        own[0], own[1], own[2], own[3], own[4], own[5] = v_ff, w_ff, v_fb, w_fb, v_e, w_e
+        return v_ff + v_fb, w_ff + w_fb
+    if law == FUZZY_NO_FF:
+        # :func:`wmrctl.controllers.fuzzy_no_ff.law`: eq. (9) at γ = 0, no memory.
+        v_ff, w_ff = v_r * math.cos(eth), w_r
+        v_fb, w_fb = fuzzy_feedback(ex, ey, eth, z[0], p, u1, u2, centres, q1, q2, loga1, loga2)
+        own[0], own[1], own[2], own[3] = v_ff, w_ff, v_fb, w_fb
+        return v_ff + v_fb, w_ff + w_fb
+    if law == BACKSTEPPING_EQ9:
+        # :func:`wmrctl.controllers.backstepping_eq9.law`: eq. (9) + Kanayama's feedback.
+        v_ff, w_ff, v_e, w_e = eq9(x, y, th, eth, v_r, w_r, z, p[0], p[1], p[5], p[6], p[7])
+        own[0], own[1], own[4], own[5] = v_ff, w_ff, v_e, w_e
+        return v_ff + p[2] * ex, w_ff + v_r * (p[3] * ey + p[4] * math.sin(eth))
+    if law == LINEAR:
+        # :func:`wmrctl.controllers.linear.linear`, k_1 scheduled on the reference.
+        k1 = 2.0 * p[0] * math.sqrt(w_r * w_r + p[1] * v_r * v_r)
+        own[0] = k1
+        return v_r * math.cos(eth) + k1 * ex, w_r + p[1] * v_r * ey + k1 * eth
+    # BACKSTEPPING: :func:`wmrctl.controllers.backstepping.backstepping`.
+    return v_r * math.cos(eth) + p[0] * ex, w_r + v_r * (p[1] * ey + p[2] * math.sin(eth))
+
+
+@njit(cache=True, error_model="numpy")
+def law_update(law, x, y, th, ex, v, w, z, p, own):
+    """The state update of code ``law`` (its NumPy ``update``), in place; stateless: none."""
+    if law == FUZZY:
+        eq9_update(x, y, th, v, w, own[0], own[1], own[4], own[5], z)
+        z[9] = min(max(z[9] + p[11] * ex, -p[8]), p[8])
+    elif law == FUZZY_NO_FF:
+        z[0] = min(max(z[0] + p[7] * ex, -p[6]), p[6])
+    elif law == BACKSTEPPING_EQ9:
+        eq9_update(x, y, th, v, w, own[0], own[1], own[4], own[5], z)
 
 
 @njit(cache=True, error_model="numpy")
@@ -182,12 +236,8 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
         ex = c * dx + s * dy
         ey = c * dy - s * dx
         eth = wrap(ref[k, 2] - th)
-        if law == FUZZY:
-            v_cmd, w_cmd = fuzzy_law(x, y, th, ex, ey, eth, ref[k, 3], ref[k, 4], z, p,
-                                     u1, u2, centres, q1, q2, loga1, loga2, own)  # fmt: skip
-        else:
-            v_cmd = ref[k, 3] * math.cos(eth) + p[0] * ex
-            w_cmd = ref[k, 4] + ref[k, 3] * (p[1] * ey + p[2] * math.sin(eth))
+        v_cmd, w_cmd = law_step(law, x, y, th, ex, ey, eth, ref[k, 3], ref[k, 4], z, p, u1, u2,
+                                centres, q1, q2, loga1, loga2, own)  # fmt: skip
         v = max(min(v_cmd, v_max), -v_max)
         w = max(min(w_cmd, w_max), -w_max)
         if disturbed:
@@ -195,9 +245,8 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
         row[0], row[1], row[2], row[3], row[4], row[5] = x, y, th, ex, ey, eth
         row[6], row[7], row[8], row[9] = v_cmd, w_cmd, v, w
         row[10], row[11], row[12] = d[0, 0], d[0, 1], d[0, 2]
-        if law == FUZZY:
-            for i in range(4):
-                row[N_COMMON + i] = own[i]
+        for i in range(slots.size - N_COMMON):
+            row[N_COMMON + i] = own[i]
         for i in range(slots.size):
             if slots[i] >= 0:
                 rec[slots[i], r, k] = row[i]
@@ -208,8 +257,7 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
         x1, y1, th1 = unicycle_step(x, y, th, v, w, gain, dt, n_sub, d)
         if not (math.isfinite(x1 + y1 + th1) and math.isfinite(v + w)):
             return t + dt
-        if law == FUZZY:
-            fuzzy_update(x, y, th, ex, v, w, z, p, own)
+        law_update(law, x, y, th, ex, v, w, z, p, own)
         x, y, th = x1, y1, th1
     return math.nan
 

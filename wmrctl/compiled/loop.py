@@ -9,8 +9,9 @@ process, e.g. ``WMRCTL_KERNEL=numpy`` to reproduce the NumPy loop's last digits 
 installed.
 
 What the compiled loop covers (:func:`why_not`): the built-in laws whose compiled form exists
-(:data:`LAWS`: the paper's ``fuzzy`` in both eq. (9) modes and with its velocity filter,
-Kanayama's ``backstepping``), the kinematic plant of eq. (1) with its uncertainty Δ, the
+(:data:`LAWS`: the paper's ``fuzzy``, Kanayama's ``backstepping``, the ablations
+``fuzzy_no_ff`` and ``backstepping_eq9``, and ``linear``; eq. (9) in both modes and with its
+velocity filter), the kinematic plant of eq. (1) with its uncertainty Δ, the
 ``none`` and ``sinusoid`` disturbances, no ``[sensor]`` noise and no ``[actuator]``, and the
 signals of :func:`wmrctl.controllers.step.loop_signals` (not a law's diagnostics). Anything else,
 including every plug-in, runs on the NumPy loop: a plug-in cannot opt in yet (its law would need
@@ -60,24 +61,27 @@ def available() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
+#: Built-in controllers with a compiled form (:func:`_laws` maps them to the kernel's codes).
+LAWS = ("fuzzy", "backstepping", "fuzzy_no_ff", "backstepping_eq9", "linear")
+
+
 def _laws():
-    from ..controllers import backstepping, fuzzy
+    from ..controllers import backstepping, backstepping_eq9, fuzzy, fuzzy_no_ff, linear
+    from . import kernels
 
-    return {fuzzy.CONTROLLER.name: fuzzy, backstepping.CONTROLLER.name: backstepping}
-
-
-#: Built-in controllers with a compiled form.
-LAWS = ("fuzzy", "backstepping")
+    return {
+        "fuzzy": (fuzzy, kernels.FUZZY),
+        "backstepping": (backstepping, kernels.BACKSTEPPING),
+        "fuzzy_no_ff": (fuzzy_no_ff, kernels.FUZZY_NO_FF),
+        "backstepping_eq9": (backstepping_eq9, kernels.BACKSTEPPING_EQ9),
+        "linear": (linear, kernels.LINEAR),
+    }
 
 
 def _law_code(spec):
-    """The kernel's law code of ``spec``, or None: only the built-in law object itself."""
-    from . import kernels
-
-    module = _laws().get(spec.name)
-    if module is None or spec is not module.CONTROLLER:
-        return None
-    return kernels.FUZZY if spec.name == "fuzzy" else kernels.BACKSTEPPING
+    """The kernel's law code of ``spec``, or None: only the built-in's own object has one."""
+    module, code = _laws().get(spec.name, (None, None))
+    return code if module is not None and spec is module.CONTROLLER else None
 
 
 def why_not(spec, *, source, sensor, actuator, names):
@@ -101,7 +105,7 @@ def why_not(spec, *, source, sensor, actuator, names):
     """
     if not available():
         return "numba is not installed (pip install 'wmrctl[fast]')"
-    if spec.name not in LAWS or _laws()[spec.name].CONTROLLER is not spec:
+    if _law_code(spec) is None:
         return f"controller {spec.name!r} has no compiled form (those that have: {', '.join(LAWS)})"
     if not isinstance(source, (NoDisturbance, Sinusoid)):
         return f"the disturbance {type(source).__name__} has none (only none and sinusoid)"
@@ -165,16 +169,19 @@ def _rows(value, run_shape, n=None):
     return np.ascontiguousarray(flat)
 
 
-def _fuzzy_params(b, run_shape):
+def _law_params(b, law, run_shape):
+    """The law's parameter vectors (R, P), in the order of ``kernels.LAW_PARAMS[law]``."""
     from ..controllers.fuzzy import lowpass_alpha
+    from .kernels import LAW_PARAMS
 
     g, s = b.gains, b.setup
-    # In the order of kernels.FUZZY_PARAMS.
-    columns = [
-        g["gamma_v"], g["gamma_w"], g["kv"], g["kw"], g["input_scale_ex"], g["input_scale_iex"],
-        g["input_scale_ey"], g["input_scale_etheta"], g["integral_limit"] * g["input_scale_iex"],
-        lowpass_alpha(g["velocity_filter"], s.dt), 1.0 if s.mode == "literal" else 0.0, s.dt,
-    ]  # fmt: skip
+    derived = {
+        "integral_bound": lambda: g["integral_limit"] * g["input_scale_iex"],
+        "alpha": lambda: lowpass_alpha(g["velocity_filter"], s.dt),
+        "literal": lambda: 1.0 if s.mode == "literal" else 0.0,
+        "dt": lambda: s.dt,
+    }
+    columns = [derived[k]() if k in derived else g[k] for k in LAW_PARAMS[law]]
     return np.stack([_rows(c, run_shape) for c in columns], axis=-1)
 
 
@@ -213,14 +220,12 @@ def run(b, q0, z0, source, bound_sq, run_shape, times, ref_rows, names):
     spec, p = b.spec, b.params
     law = _law_code(spec)
     n_runs = int(np.prod(run_shape, dtype=int))
-    if law == kernels.FUZZY:
-        params = _fuzzy_params(b, run_shape)
+    params = _law_params(b, law, run_shape)
+    if law in (kernels.FUZZY, kernels.FUZZY_NO_FF):
         s = b.setup
         centres, u1, q1, loga1 = (np.ascontiguousarray(a, dtype=float) for a in s.flc_v.constants())
         _, u2, q2, loga2 = (np.ascontiguousarray(a, dtype=float) for a in s.flc_w.constants())
     else:
-        g = b.gains
-        params = np.stack([_rows(g[k], run_shape) for k in kernels.BACKSTEPPING_PARAMS], axis=-1)
         # No FLC: typed placeholders (one compiled signature serves both laws).
         u1 = u2 = np.zeros((1, 1))
         centres = q1 = q2 = loga1 = loga2 = np.zeros(1)
