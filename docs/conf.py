@@ -30,9 +30,6 @@ root_doc = "index"
 nitpicky = True
 
 autosummary_generate = True
-# numba is the optional ``fast`` extra: the manual documents wmrctl.compiled.kernels without it
-# (a mocked decorator returns the function itself, its docstring included).
-autodoc_mock_imports = ["numba"]
 autodoc_default_options = {"members": True}
 # numpydoc: no per-class member tables (autosummary lists the members), and no cross-reference
 # lookups for the free-text type descriptions ("array of shape (N, 3)").

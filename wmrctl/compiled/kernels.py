@@ -1,9 +1,10 @@
 """The numba form of the direct loop's sample: eq. (4), the law, the limiter, eq. (1) by RK4.
 
-Imported only by :mod:`wmrctl.compiled.loop`, and only when numba is installed (the ``fast``
-extra). Every function here is a scalar transcription of a NumPy function of the package, named
-in its docstring; the NumPy function is the reference, and ``tests/engines/test_compiled.py``
-pins the two to 1e-9 on every signal of every built-in that has a compiled form. What is *not*
+Run only by :mod:`wmrctl.compiled.loop`, and only when numba is installed (the ``fast`` extra;
+without it the module imports and its functions are plain Python, never called). Every function
+here is a scalar transcription of a NumPy function of the package, named in its docstring; the
+NumPy function is the reference, and ``tests/engines/test_compiled.py`` pins the two to 1e-9 on
+every signal of every built-in that has a compiled form. What is *not*
 here is deliberate: the reference, the initial controller state, the recorded reference columns,
 the divergence bound and the blanking of a diverged run's samples are computed by the NumPy
 code of :mod:`wmrctl.engines.direct` before and after the kernel, so they exist once.
@@ -20,7 +21,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+try:
+    from numba import njit
+except ImportError:  # the fast extra is optional: plain functions, never run (compiled._plain)
+    from ._plain import njit
+
 
 #: Law codes of :func:`run`, one per built-in with a compiled form
 #: (:data:`wmrctl.compiled.loop.LAWS` maps the controllers to them).
