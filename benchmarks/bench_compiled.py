@@ -125,7 +125,34 @@ def batches(runs, repeat):
             for kernel in ("numpy", "numba"):
                 times[kernel].append(timed(lambda k=kernel, f=fn: f(k), 1)[0])
         out[c] = {k: 1e6 * statistics.median(v) / steps for k, v in times.items()}
+        out[c]["split"] = kernel_share(sc, c, cases, steps)
     return out
+
+
+def kernel_share(sc, controller, cases, steps):
+    """Where a compiled batch's time goes, in one process: the kernel's µs per run-step and
+    its share of the whole batch (the rest: metrics, the cases' validation, the Python around)."""
+    from wmrctl.compiled import kernels
+    from wmrctl.engines.batch import run_batch
+    from wmrctl.engines.execution import Execution
+
+    inner, spent = kernels.run, []
+
+    def counted(*args):
+        t0 = time.perf_counter()
+        result = inner(*args)
+        spent.append(time.perf_counter() - t0)
+        return result
+
+    kernels.run = counted
+    try:
+        t0 = time.perf_counter()
+        run_batch(sc, controller, cases, checks=False, kernel="numba",
+                  execution=Execution(workers=1))  # fmt: skip
+        whole = time.perf_counter() - t0
+    finally:
+        kernels.run = inner
+    return 1e6 * sum(spent) / steps, sum(spent) / whole
 
 
 def first_calls(repeat):
@@ -248,8 +275,15 @@ def verdicts(ones, batch, first, cmds):
         "stated above: the sampled-stability check linearises the python-control loop at about "
         "21 samples (NumPy), the integration check re-runs the plant at a finer step.",
         "- **Monte Carlo ≤ 0.5 µs per run-step: "
-        + ", ".join(f"{c} {v:.2f} µs, {met(v, 0.5)}" for c, v in mc.items())
+        + ", ".join(f"{c} {v:.3f} µs, {met(v, 0.5)}" for c, v in mc.items())
         + "** (wall, both cores; the compiled loop is per run, its chunks one per core). "
+        "Why: in one process the kernel itself costs "
+        + ", ".join(f"{c} {batch[c]['split'][0]:.2f} µs" for c in PAIR)
+        + " per run-step, "
+        + ", ".join(f"{100 * batch[c]['split'][1]:.0f} %" for c in PAIR)
+        + " of the batch; the rest is the metrics, the validation of the cases and the Python "
+        "around the kernel, and with the pool each worker's start and numba load. The fuzzy "
+        "kernel's extra cost over backstepping is the two FLCs (28 exponentials per sample). "
         'The batch engine\'s default stays NumPy (`kernel="numpy"`: a tuning or the bench '
         "ranks on bit-exact numbers whatever is installed); `wmrctl montecarlo --kernel auto` "
         'or `run_batches(..., kernel="auto")` takes the compiled loop.',
