@@ -26,11 +26,19 @@ state update as NumPy functions that broadcast over a leading run axis, its tuna
 and optionally its linearisation about zero error. The whole guide: docs/adding-a-controller.md.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from wmrctl.controllers import Command, Controller, Linearization, Presentation, Tunable
+from wmrctl.controllers import (
+    Command,
+    CompiledLaw,
+    Controller,
+    Linearization,
+    Presentation,
+    Tunable,
+)
 from wmrctl.scenario import Section, ge, key
 
 
@@ -71,6 +79,28 @@ def update(step, sent):
     return {"v_prev": sent.v, "w_prev": sent.w, "started": 1.0}
 
 
+# The same law and update in the form numba compiles (optional: used by the compiled direct loop
+# where numba is installed, `pip install "wmrctl[fast]"`; every other engine runs the NumPy
+# functions above). Scalars in, scalars out: z is the state (v_prev, w_prev, started), p the
+# gains named in `params` below, out the logged signals (v_law, w_law), all in their order.
+def compiled_step(t, dt, x, y, theta, e_x, e_y, e_theta, v_ref, w_ref, z, p, out):
+    """:func:`law` at one sample, for one run."""
+    k1, k2, k3, tau = p[0], p[1], p[2], p[3]
+    sinc = 1.0 if e_theta == 0.0 else math.sin(e_theta) / e_theta
+    v_law = v_ref * math.cos(e_theta) + k1 * e_x
+    w_law = w_ref + k2 * v_ref * sinc * e_y + k3 * e_theta
+    out[0], out[1] = v_law, w_law
+    if z[2] > 0.0:
+        alpha = dt / (tau + dt)
+        return z[0] + alpha * (v_law - z[0]), z[1] + alpha * (w_law - z[1])
+    return v_law, w_law
+
+
+def compiled_update(t, dt, x, y, theta, e_x, e_y, e_theta, v, w, z, p, out):
+    """:func:`update`, in place on the state ``z``."""
+    z[0], z[1], z[2] = v, w, 1.0
+
+
 def linearization(g, s, v_ref, w_ref):
     """Without the filter (tau = 0): ``δu = [[k1, 0, 0], [0, k2 v_r, k3]] δe``."""
     v_ref = np.asarray(v_ref, dtype=float)
@@ -101,4 +131,7 @@ CONTROLLER = Controller(
     ),
     # The analytic linearisation holds for tau = 0 only; with a filter, leave `analysis` out and
     # let wmrctl linearise the python-control blocks numerically.
+    compiled=CompiledLaw(
+        step=compiled_step, update=compiled_update, params=("k1", "k2", "k3", "tau")
+    ),
 )

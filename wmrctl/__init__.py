@@ -34,6 +34,7 @@ _EXPORTS = {
     "with_overrides": ".scenario",
     # the controller interface and the registry (NumPy only)
     "Controller": ".controllers.spec",
+    "CompiledLaw": ".controllers.compiledlaw",
     "Linearization": ".controllers.spec",
     "Tunable": ".controllers.spec",
     "PluginError": ".controller_errors",

@@ -198,6 +198,19 @@ def test_batch_default_is_numpy_and_numba_is_refused_up_front(short):
         run_batch(short, "backstepping", n_runs=2, kernel="fast")
 
 
+def test_batch_auto_follows_the_environment(short, monkeypatch):
+    """WMRCTL_KERNEL=numpy: a batch with kernel="auto" is the NumPy batch, bit for bit (its
+    chunks cut for NumPy); WMRCTL_KERNEL=numba: "auto" is strict, as in a single run."""
+    cases = sample_cases(short, runs=3, seed=1)
+    ref = run_batch(short, "backstepping", cases, checks=False, kernel="numpy").frame()
+    monkeypatch.setenv(compiled_loop.ENV, "numpy")
+    auto = run_batch(short, "backstepping", cases, checks=False, kernel="auto").frame()
+    assert auto.equals(ref)
+    monkeypatch.setenv(compiled_loop.ENV, "numba")
+    with pytest.raises(ValueError, match=r"kernel 'numba' does not apply to 'lqr'"):
+        run_batch(short, "lqr", n_runs=2, checks=False, kernel="auto")
+
+
 def test_command_line_kernel_errors_are_one_line_exit_2(short, tmp_path, monkeypatch, capsys):
     from wmrctl.cli.main import main
 

@@ -552,6 +552,12 @@ def run_controllers(
     from ..engines import simulate as _engines  # noqa: F401
     from ..engines.execution import LocalExecutor, Task, current_executor
 
+    if engine == "direct":
+        from ..compiled.loop import precheck
+        from ..registry import get_controller
+
+        for c in controllers:
+            precheck(get_controller(c), scenario)
     simulate = _simulate_one if simulate is None else simulate
     tasks = [Task(simulate, (scenario, c, engine), runs=1, label=f"{c} run 0") for c in controllers]
     executor = current_executor(workers, start_method) if parallel else LocalExecutor(1)

@@ -32,6 +32,28 @@ except ImportError:  # the fast extra is optional: plain functions, never run (c
 #: (:data:`wmrctl.compiled.loop.LAWS` maps the controllers to them).
 FUZZY, BACKSTEPPING, FUZZY_NO_FF, BACKSTEPPING_EQ9, LINEAR = 0, 1, 2, 3, 4
 
+#: The law code of a plug-in's compiled form
+#: (:class:`wmrctl.controllers.compiledlaw.CompiledLaw`): the loop calls its ``step`` and
+#: ``update``, passed as compiled functions (``numba.cfunc`` of the signatures below).
+PLUGIN = -1
+
+#: numba signatures of a plug-in's ``step`` and ``update``
+#: (:data:`wmrctl.controllers.compiledlaw.STEP_ARGUMENTS`): ten float64 scalars, then the
+#: state, parameter and signal arrays. One signature for every plug-in, so the loop compiled
+#: (and cached) once serves them all: each call goes through the function's address.
+STEP_SIGNATURE = "UniTuple(float64, 2)(" + "float64, " * 10 + "float64[::1], " * 2 + "float64[::1])"
+UPDATE_SIGNATURE = "void(" + "float64, " * 10 + "float64[::1], " * 2 + "float64[::1])"
+
+
+def no_step(t, dt, x, y, th, ex, ey, eth, v_r, w_r, z, p, out):
+    """The ``step`` a built-in's run passes (never called: the built-in has its own code)."""
+    return 0.0, 0.0
+
+
+def no_update(t, dt, x, y, th, ex, ey, eth, v, w, z, p, out):
+    """The ``update`` a built-in's or a stateless plug-in's run passes: keeps ``z``."""
+
+
 #: Columns of the kernel's record, in this order; the law's own signals follow.
 RECORD = ("x", "y", "theta", "e_x", "e_y", "e_theta", "v_cmd", "w_cmd", "v", "w",
           "d_x", "d_y", "d_theta")  # fmt: skip
@@ -212,11 +234,15 @@ def law_update(law, x, y, th, ex, v, w, z, p, own):
 
 @njit(cache=True, error_model="numpy")
 def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
-            bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec, r):  # fmt: skip
+            bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec, r, n_own, plug_step,
+            plug_update):  # fmt: skip
     """Run ``r`` of a batch: fills ``rec[:, r, :]`` (signals × samples) from sample 0 on.
 
     Column ``i`` of :data:`RECORD` (then the law's own signals) goes to ``rec[slots[i]]``, or
     nowhere for ``slots[i] = -1``: a batch that records a few signals keeps only those.
+
+    For ``law = PLUGIN`` the law is ``plug_step`` and ``plug_update`` (a plug-in's compiled
+    form, writing ``n_own`` signals); a built-in passes :func:`no_step` and :func:`no_update`.
 
     Returns the time [s] of its divergence (NaN if none), by the direct loop's criteria: a
     position error beyond ``bound_sq`` (squared) at a sample, or a non-finite pose or command
@@ -226,7 +252,7 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
     n_k = times.size
     x, y, th = q0[0], q0[1], q0[2]
     z = z0.copy()
-    own = np.zeros(6)
+    own = np.zeros(max(6, n_own))
     row = np.zeros(slots.size)
     d = np.zeros((2 * n_sub + 1, 3))
     disturbed = False
@@ -242,8 +268,12 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
         ex = c * dx + s * dy
         ey = c * dy - s * dx
         eth = wrap(ref[k, 2] - th)
-        v_cmd, w_cmd = law_step(law, x, y, th, ex, ey, eth, ref[k, 3], ref[k, 4], z, p, u1, u2,
-                                centres, q1, q2, loga1, loga2, own)  # fmt: skip
+        if law == PLUGIN:
+            v_cmd, w_cmd = plug_step(t, dt, x, y, th, ex, ey, eth, ref[k, 3], ref[k, 4], z, p,
+                                     own)  # fmt: skip
+        else:
+            v_cmd, w_cmd = law_step(law, x, y, th, ex, ey, eth, ref[k, 3], ref[k, 4], z, p, u1,
+                                    u2, centres, q1, q2, loga1, loga2, own)  # fmt: skip
         v = max(min(v_cmd, v_max), -v_max)
         w = max(min(w_cmd, w_max), -w_max)
         if disturbed:
@@ -263,14 +293,18 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
         x1, y1, th1 = unicycle_step(x, y, th, v, w, gain, dt, n_sub, d)
         if not (math.isfinite(x1 + y1 + th1) and math.isfinite(v + w)):
             return t + dt
-        law_update(law, x, y, th, ex, v, w, z, p, own)
+        if law == PLUGIN:
+            plug_update(t, dt, x, y, th, ex, ey, eth, v, w, z, p, own)
+        else:
+            law_update(law, x, y, th, ex, v, w, z, p, own)
         x, y, th = x1, y1, th1
     return math.nan
 
 
 @njit(cache=True, error_model="numpy")
 def run(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
-        bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec):  # fmt: skip
+        bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec, n_own, plug_step,
+        plug_update):  # fmt: skip
     """R runs one after the other (per-run rows of ``q0, z0, p, gain, a_cos, a_sin, v_max,
     w_max, bound_sq``); returns their divergence times [s] (NaN where none)."""
     n_runs = q0.shape[0]
@@ -278,5 +312,6 @@ def run(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max,
     for r in range(n_runs):
         out[r] = run_one(law, times, ref, dt, n_sub, q0[r], z0[r], p[r], gain[r], a_cos[r],
                          a_sin[r], omega[r], v_max[r], w_max[r], bound_sq[r], u1, u2, centres,
-                         q1, q2, loga1, loga2, slots, rec, r)  # fmt: skip
+                         q1, q2, loga1, loga2, slots, rec, r, n_own, plug_step,
+                         plug_update)  # fmt: skip
     return out

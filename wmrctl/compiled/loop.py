@@ -13,9 +13,10 @@ What the compiled loop covers (:func:`why_not`): the built-in laws whose compile
 ``fuzzy_no_ff`` and ``backstepping_eq9``, and ``linear``; eq. (9) in both modes and with its
 velocity filter), the kinematic plant of eq. (1) with its uncertainty Δ, the
 ``none`` and ``sinusoid`` disturbances, no ``[sensor]`` noise and no ``[actuator]``, and the
-signals of :func:`wmrctl.controllers.step.loop_signals` (not a law's diagnostics). Anything else,
-including every plug-in, runs on the NumPy loop: a plug-in cannot opt in yet (its law would need
-a numba form of its own, and this module a way to take it).
+signals of :func:`wmrctl.controllers.step.loop_signals` (not a law's diagnostics); and a plug-in
+that opts in with a compiled form of its law
+(:class:`~wmrctl.controllers.compiledlaw.CompiledLaw`, compiled here with ``numba.cfunc`` and
+called by the same loop through its address). Anything else runs on the NumPy loop.
 """
 
 from __future__ import annotations
@@ -29,8 +30,8 @@ import numpy as np
 from ..core.disturbance import NoDisturbance, Sinusoid
 
 __all__ = [
-    "ENV", "KERNELS", "LAWS", "KernelError", "available", "check_env", "check_kernel", "resolve",
-    "run", "why_not", "why_not_scenario",
+    "ENV", "KERNELS", "LAWS", "KernelError", "available", "check_env", "check_kernel",
+    "compile_law", "precheck", "resolve", "run", "why_not", "why_not_scenario",
 ]  # fmt: skip
 
 KERNELS = ("auto", "numpy", "numba")
@@ -79,9 +80,80 @@ def _laws():
 
 
 def _law_code(spec):
-    """The kernel's law code of ``spec``, or None: only the built-in's own object has one."""
+    """The kernel's law code of ``spec``, or None.
+
+    A built-in's own object has its code; a controller with a compiled form (a plug-in, or a
+    copy of a built-in given one) is ``PLUGIN``; anything else, None.
+    """
+    from .kernels import PLUGIN
+
     module, code = _laws().get(spec.name, (None, None))
-    return code if module is not None and spec is module.CONTROLLER else None
+    if module is not None and spec is module.CONTROLLER:
+        return code
+    return PLUGIN if getattr(spec, "compiled", None) is not None else None
+
+
+#: Compiled forms already made in this process: (step, update) -> (step cfunc, update cfunc).
+_CFUNCS = {}
+
+
+def _cfunc(function, signature, cache):
+    from numba import cfunc
+
+    try:
+        return cfunc(signature, cache=cache)(function)
+    except RuntimeError as exc:
+        # A function without a file of its own (typed at a prompt) cannot be cached on disk.
+        if cache and "cannot cache" in str(exc).lower():
+            return cfunc(signature, cache=False)(function)
+        raise
+
+
+def compile_law(spec):
+    """The ``(step, update)`` cfuncs of ``spec.compiled`` (made once per process).
+
+    Raises
+    ------
+    KernelError
+        If numba cannot compile them (naming the controller and numba's first line).
+    """
+    from . import kernels
+
+    form = spec.compiled
+    key = (form.step, form.update)
+    if key not in _CFUNCS:
+        update = kernels.no_update if form.update is None else form.update
+        try:
+            _CFUNCS[key] = (
+                _cfunc(form.step, kernels.STEP_SIGNATURE, cache=True),
+                _cfunc(update, kernels.UPDATE_SIGNATURE, cache=True),
+            )
+        except Exception as exc:
+            raise KernelError(
+                f"controller {spec.name!r}: its compiled form does not compile with numba: "
+                f'{_numba_reason(exc)} (docs/engines.md, "A plug-in\'s compiled form")'
+            ) from None
+    return _CFUNCS[key]
+
+
+def _numba_reason(exc):
+    """numba's reason in one line: its first line that is not the pipeline's, and where."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    reasons = [ln for ln in lines if not ln.startswith(("Failed in", "-", "During:", "^"))]
+    reason = reasons[0] if reasons else type(exc).__name__
+    where = next((ln for ln in lines if ln.startswith("File ")), "")
+    return f"{reason} ({where.rstrip(':')})" if where and where != reason else reason
+
+
+@functools.cache
+def _builtin_functions():
+    """The placeholders a built-in's run passes for the plug-in functions (cached on disk)."""
+    from . import kernels
+
+    return (
+        _cfunc(kernels.no_step, kernels.STEP_SIGNATURE, cache=True),
+        _cfunc(kernels.no_update, kernels.UPDATE_SIGNATURE, cache=True),
+    )
 
 
 def why_not(spec, *, source, sensor, actuator, names):
@@ -105,8 +177,12 @@ def why_not(spec, *, source, sensor, actuator, names):
     """
     if not available():
         return "numba is not installed (pip install 'wmrctl[fast]')"
-    if _law_code(spec) is None:
-        return f"controller {spec.name!r} has no compiled form (those that have: {', '.join(LAWS)})"
+    code = _law_code(spec)
+    if code is None:
+        return (
+            f"controller {spec.name!r} has no compiled form (built-ins that have one: "
+            f"{', '.join(LAWS)}; a plug-in opts in with compiled=CompiledLaw(...))"
+        )
     if not isinstance(source, (NoDisturbance, Sinusoid)):
         return f"the disturbance {type(source).__name__} has none (only none and sinusoid)"
     if sensor is not None:
@@ -119,6 +195,11 @@ def why_not(spec, *, source, sensor, actuator, names):
     missing = sorted(set(names) - covered)
     if missing:
         return f"the signal(s) {missing} are not recorded by it"
+    from .kernels import PLUGIN
+
+    if code == PLUGIN:
+        # A compiled form that does not compile is its author's error, never a quiet NumPy run.
+        compile_law(spec)
     return None
 
 
@@ -136,6 +217,17 @@ def why_not_scenario(spec, scenario, names):
     actuator = scenario.actuator if is_actuated(scenario) else None
     source = make_disturbance(scenario.disturbance)
     return why_not(spec, source=source, sensor=sensor, actuator=actuator, names=names)
+
+
+def precheck(spec, scenario):
+    """Compile a plug-in's compiled form now, if ``"auto"`` would run it on ``scenario``.
+
+    A command calls it before its runs start, in its own process: a form that does not compile
+    is then one :class:`KernelError` there (exit 2), not a failed run in a worker, and forked
+    workers inherit the compiled functions.
+    """
+    if check_env() != "numpy":
+        why_not_scenario(spec, scenario, ())
 
 
 def resolve(kernel, spec, **run):
@@ -220,7 +312,15 @@ def run(b, q0, z0, source, bound_sq, run_shape, times, ref_rows, names):
     spec, p = b.spec, b.params
     law = _law_code(spec)
     n_runs = int(np.prod(run_shape, dtype=int))
-    params = _law_params(b, law, run_shape)
+    if law == kernels.PLUGIN:
+        plug_step, plug_update = compile_law(spec)
+        keys = spec.compiled.params
+        # A law without parameters reads none: one placeholder column keeps the rows' type.
+        columns = [_rows(b.gains[k], run_shape) for k in keys] or [np.zeros(n_runs)]
+        params = np.stack(columns, axis=-1)
+    else:
+        plug_step, plug_update = _builtin_functions()
+        params = _law_params(b, law, run_shape)
     if law in (kernels.FUZZY, kernels.FUZZY_NO_FF):
         s = b.setup
         centres, u1, q1, loga1 = (np.ascontiguousarray(a, dtype=float) for a in s.flc_v.constants())
@@ -249,6 +349,7 @@ def run(b, q0, z0, source, bound_sq, run_shape, times, ref_rows, names):
         z_rows, params, _rows(1.0 + p["plant_uncertainty"], run_shape),
         a_cos, a_sin, omega, _rows(b.v_max, run_shape), _rows(b.w_max, run_shape),
         _rows(bound, run_shape), u1, u2, centres, q1, q2, loga1, loga2, slots, rec,
+        len(spec.signals), plug_step, plug_update,
     )  # fmt: skip
     shape = (times.size,) + tuple(run_shape)
     signals = {name: rec[i].T.reshape(shape) for i, name in enumerate(wanted)}

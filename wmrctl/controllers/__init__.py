@@ -17,6 +17,7 @@ from ..registry import (
     register_controller,
     unregister_controller,
 )
+from .compiledlaw import CompiledLaw
 from .signals import Command, State, Step
 from .spec import AnalysisHooks, Context, Controller, Linearization, Presentation, Tunable
 from .step import StepResult, control_step, saturate
@@ -24,6 +25,7 @@ from .step import StepResult, control_step, saturate
 __all__ = [
     "AnalysisHooks",
     "Command",
+    "CompiledLaw",
     "Context",
     "Controller",
     "Linearization",

@@ -56,6 +56,7 @@ from ..controller_errors import PluginError, UserCodeError
 from ..core.actuator import ACTUATOR_SIGNALS
 from ..core.posture import posture_error
 from ..core.sensor import SENSOR_SIGNALS
+from .compiledlaw import CompiledLaw
 from .guarded import (
     DOCS,
     call_initial_state,
@@ -363,6 +364,9 @@ class Controller:
         Label, style and citation.
     analysis : AnalysisHooks, optional
         The hooks of the linearisation studies.
+    compiled : CompiledLaw, optional
+        The numba form of ``law`` and ``update``, with which the compiled direct loop runs it
+        where numba is installed (:mod:`wmrctl.controllers.compiledlaw`; opt-in).
     **v1_keywords
         The v1 keywords (``label=``, ``linearization=``, ...), for one release, with a
         ``FutureWarning``.
@@ -391,6 +395,7 @@ class Controller:
     uses_world_position: bool
     presentation: Presentation
     analysis: AnalysisHooks
+    compiled: CompiledLaw | None
 
     def __init__(
         self,
@@ -412,6 +417,7 @@ class Controller:
         uses_world_position: bool = False,
         presentation: Presentation | None = None,
         analysis: AnalysisHooks | None = None,
+        compiled: CompiledLaw | None = None,
         **v1_keywords,
     ):
         unknown = sorted(set(v1_keywords) - set(_V1_KEYWORDS))
@@ -431,7 +437,7 @@ class Controller:
             update=update, setup=setup, signals=signals, diagnostics=diagnostics,
             tunables=tunables, section=section,
             prefix=prefix, version=version, blocks=blocks,
-            uses_world_position=bool(uses_world_position), **homes,
+            uses_world_position=bool(uses_world_position), compiled=compiled, **homes,
         )  # fmt: skip
         for k, v in values.items():
             object.__setattr__(self, k, v)
@@ -556,6 +562,13 @@ class Controller:
                 raise bad(f"tunable {tun.name!r}: needs finite lower < upper")
             if tun.log and tun.lower <= 0:
                 raise bad(f"tunable {tun.name!r}: a log-scale search needs lower > 0")
+        if self.compiled is not None:
+            if not isinstance(self.compiled, CompiledLaw):
+                raise bad("compiled must be a CompiledLaw(step, update, params)")
+            problems = self.compiled.problems(states=states, gains=gains)
+            if problems:
+                raise bad("; ".join(problems))
+            object.__setattr__(self.compiled, "params", tuple(self.compiled.params))
 
     # ------------------------------------------------------------------------------------------
     # Derived names

@@ -593,9 +593,10 @@ def run_batches(
     controllers = [check_controller(c) for c in controllers]
     if len(set(controllers)) != len(controllers):
         raise ValueError(f"controller listed twice in {controllers}")
-    from ..compiled.loop import KernelError, check_kernel, why_not_scenario
+    from ..compiled.loop import KernelError, check_env, check_kernel, why_not_scenario
 
-    check_kernel(kernel)
+    # "auto" means what $WMRCTL_KERNEL says (the chunks are cut for the loop that will run).
+    kernel = check_env() if check_kernel(kernel) == "auto" else kernel
     if scenario.plant.model != "kinematic":
         raise ScenarioError(
             f"the batch engine simulates the kinematic plant of eq. (1) only, got "
