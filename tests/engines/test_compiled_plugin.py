@@ -27,7 +27,8 @@ from wmrctl.engines.batch import run_batch  # noqa: E402
 from wmrctl.engines.direct import run_loop  # noqa: E402
 from wmrctl.scenario import Section, key, with_overrides  # noqa: E402
 
-TOL = 1e-9
+from .test_compiled import TOL, _same  # noqa: E402
+
 EXAMPLE = str(Path(__file__).resolve().parents[2] / "examples" / "my_controller.py")
 
 
@@ -41,19 +42,6 @@ def short():
 def samson():
     wmrctl.load_plugin(EXAMPLE)
     return "samson"
-
-
-def _same(a, b, tol=TOL):
-    assert (a.kernel, b.kernel) == ("numpy", "numba")
-    assert set(a.signals) == set(b.signals)
-    np.testing.assert_array_equal(np.isnan(a.diverged_at), np.isnan(b.diverged_at))
-    np.testing.assert_allclose(a.diverged_at, b.diverged_at, rtol=0, atol=1e-12)
-    for name in a.signals:
-        x, y = a.signals[name], b.signals[name]
-        np.testing.assert_array_equal(np.isnan(x), np.isnan(y), err_msg=name)
-        ok = np.isfinite(x)
-        scale = max(1.0, np.max(np.abs(x[ok]), initial=0.0))
-        assert np.max(np.abs(x[ok] - y[ok]), initial=0.0) <= tol * scale, name
 
 
 @pytest.mark.parametrize("tau", [0.0, 0.05])
