@@ -233,6 +233,15 @@ def law_update(law, x, y, th, ex, v, w, z, p, own):
 
 
 @njit(cache=True, error_model="numpy")
+def unwritten(rec, slots, r, k0):
+    """NaN in run ``r``'s samples from ``k0`` on, which a diverged run never writes (the
+    record is allocated unfilled)."""
+    for i in range(slots.size):
+        if slots[i] >= 0:
+            rec[slots[i], r, k0:] = math.nan
+
+
+@njit(cache=True, error_model="numpy")
 def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_max, w_max,
             bound_sq, u1, u2, centres, q1, q2, loga1, loga2, slots, rec, r, n_own, plug_step,
             plug_update):  # fmt: skip
@@ -246,8 +255,7 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
 
     Returns the time [s] of its divergence (NaN if none), by the direct loop's criteria: a
     position error beyond ``bound_sq`` (squared) at a sample, or a non-finite pose or command
-    after the plant step. Samples after the divergence are left as they are (NaN-filled by the
-    caller).
+    after the plant step. Samples it does not reach are NaN (:func:`unwritten`).
     """
     n_k = times.size
     x, y, th = q0[0], q0[1], q0[2]
@@ -287,11 +295,13 @@ def run_one(law, times, ref, dt, n_sub, q0, z0, p, gain, a_cos, a_sin, omega, v_
             if slots[i] >= 0:
                 rec[slots[i], r, k] = row[i]
         if not (ex * ex + ey * ey <= bound_sq):
+            unwritten(rec, slots, r, k + 1)
             return t
         if k == n_k - 1:
             break
         x1, y1, th1 = unicycle_step(x, y, th, v, w, gain, dt, n_sub, d)
         if not (math.isfinite(x1 + y1 + th1) and math.isfinite(v + w)):
+            unwritten(rec, slots, r, k + 1)
             return t + dt
         if law == PLUGIN:
             plug_update(t, dt, x, y, th, ex, ey, eth, v, w, z, p, own)

@@ -337,8 +337,10 @@ def run(b, q0, z0, source, bound_sq, run_shape, times, ref_rows, names):
     columns = list(kernels.RECORD) + list(spec.signals)
     wanted = [c for c in columns if c in set(names)]
     slots = np.array([wanted.index(c) if c in wanted else -1 for c in columns], dtype=np.int64)
-    # Run-major: a run's samples are contiguous where the kernel writes them one by one.
-    rec = np.full((len(wanted), n_runs, times.size), np.nan)
+    # Run-major: a run's samples are contiguous where the kernel writes them one by one. Not
+    # filled (a twentieth of a batch's time): the kernel writes every sample it reaches and
+    # NaN in those a diverged run does not (kernels.unwritten).
+    rec = np.empty((len(wanted), n_runs, times.size))
     bound = np.inf if bound_sq is None else bound_sq
     # A stateless law reads no state: one placeholder column keeps the rows' type.
     nz = z0.shape[-1]
