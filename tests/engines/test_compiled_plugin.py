@@ -89,6 +89,10 @@ def _flipped_step(t, dt, x, y, theta, e_x, e_y, e_theta, v_ref, w_ref, z, p, out
     return v_ref * math.cos(e_theta) - p[0] * e_x, w_ref + 0.0 * e_y
 
 
+def _other_step(t, dt, x, y, theta, e_x, e_y, e_theta, v_ref, w_ref, z, p, out):
+    return v_ref * math.cos(e_theta) + p[0] * e_x, w_ref + 0.0 * e_y  # not _flipped_law's sign
+
+
 def _bad_step(t, dt, x, y, theta, e_x, e_y, e_theta, v_ref, w_ref, z, p, out):
     return {"v": 1.0}["v"], object()  # no numba form: dicts of objects
 
@@ -132,6 +136,26 @@ def test_a_form_numba_cannot_compile_is_one_line_under_auto_too(short, register)
         assert "\n" not in message
         assert message.startswith("controller 'bad_form': its compiled form does not compile")
     # The NumPy loop still runs it: the form is only for the compiled loop.
+    assert run_loop(short, name, kernel="numpy").kernel == "numpy"
+
+
+def test_a_form_that_is_another_law_is_refused_at_first_use(short, register):
+    """numba does not check indices or meaning: the first use runs both forms for 100 samples
+    and refuses, in one line naming the signal and time, a form that disagrees with its law."""
+    name = register(Controller(
+        name="other_form", config=_FlippedConfig, law=_flipped_law,
+        compiled=CompiledLaw(step=_other_step, params=("kx",)),
+    ))  # fmt: skip
+    for kernel in ("auto", "numba"):
+        with pytest.raises(compiled_loop.KernelError) as err:
+            run_loop(short, name, kernel=kernel)
+        message = str(err.value)
+        assert "\n" not in message
+        assert message.startswith("controller 'other_form': its compiled form disagrees with its")
+        # The command is named first: the pose only follows from it.
+        assert "v_cmd at t = " in message and "by the law" in message
+    with pytest.raises(compiled_loop.KernelError, match="disagrees"):
+        run_batch(short, name, n_runs=2, kernel="auto")
     assert run_loop(short, name, kernel="numpy").kernel == "numpy"
 
 

@@ -553,11 +553,10 @@ def run_controllers(
     from ..engines.execution import LocalExecutor, Task, current_executor
 
     if engine == "direct":
-        from ..compiled.loop import precheck
-        from ..registry import get_controller
+        from ..engines.direct import precheck_compiled
 
         for c in controllers:
-            precheck(get_controller(c), scenario)
+            precheck_compiled(scenario, c)
     simulate = _simulate_one if simulate is None else simulate
     tasks = [Task(simulate, (scenario, c, engine), runs=1, label=f"{c} run 0") for c in controllers]
     executor = current_executor(workers, start_method) if parallel else LocalExecutor(1)

@@ -31,7 +31,7 @@ from ..core.disturbance import NoDisturbance, Sinusoid
 
 __all__ = [
     "ENV", "KERNELS", "LAWS", "KernelError", "available", "check_env", "check_kernel",
-    "compile_law", "precheck", "resolve", "run", "why_not", "why_not_scenario",
+    "compile_law", "is_plugin_form", "resolve", "run", "why_not", "why_not_scenario",
 ]  # fmt: skip
 
 KERNELS = ("auto", "numpy", "numba")
@@ -91,6 +91,13 @@ def _law_code(spec):
     if module is not None and spec is module.CONTROLLER:
         return code
     return PLUGIN if getattr(spec, "compiled", None) is not None else None
+
+
+def is_plugin_form(spec):
+    """True when ``spec`` runs through its own compiled form (not a built-in's code)."""
+    from .kernels import PLUGIN
+
+    return _law_code(spec) == PLUGIN
 
 
 #: Compiled forms already made in this process: (step, update) -> (step cfunc, update cfunc).
@@ -217,17 +224,6 @@ def why_not_scenario(spec, scenario, names):
     actuator = scenario.actuator if is_actuated(scenario) else None
     source = make_disturbance(scenario.disturbance)
     return why_not(spec, source=source, sensor=sensor, actuator=actuator, names=names)
-
-
-def precheck(spec, scenario):
-    """Compile a plug-in's compiled form now, if ``"auto"`` would run it on ``scenario``.
-
-    A command calls it before its runs start, in its own process: a form that does not compile
-    is then one :class:`KernelError` there (exit 2), not a failed run in a worker, and forked
-    workers inherit the compiled functions.
-    """
-    if check_env() != "numpy":
-        why_not_scenario(spec, scenario, ())
 
 
 def resolve(kernel, spec, **run):

@@ -79,7 +79,7 @@ from ..registry import controllers as registered
 from ..scenario import ScenarioError, with_overrides
 from . import batch_checks
 from .checks import SOLVE_FAILED
-from .direct import divergence_bound, run_loop
+from .direct import check_compiled_form, divergence_bound, run_loop
 from .execution import DEFAULT_EXECUTION, Task
 from .memory import prefer_heap_memory
 
@@ -593,7 +593,13 @@ def run_batches(
     controllers = [check_controller(c) for c in controllers]
     if len(set(controllers)) != len(controllers):
         raise ValueError(f"controller listed twice in {controllers}")
-    from ..compiled.loop import KernelError, check_env, check_kernel, why_not_scenario
+    from ..compiled.loop import (
+        KernelError,
+        check_env,
+        check_kernel,
+        is_plugin_form,
+        why_not_scenario,
+    )
 
     # "auto" means what $WMRCTL_KERNEL says (the chunks are cut for the loop that will run).
     kernel = check_env() if check_kernel(kernel) == "auto" else kernel
@@ -614,6 +620,9 @@ def run_batches(
             reason = why_not_scenario(get_controller(c), scenario, names)
             if reason is None:
                 compiled.add(c)
+                # A plug-in's form is checked against its law here, before any chunk runs.
+                if is_plugin_form(get_controller(c)):
+                    check_compiled_form(scenario, c)
             elif kernel == "numba":
                 # Refused before any run starts, in one line, rather than by every chunk.
                 raise KernelError(f"kernel 'numba' does not apply to {c!r}: {reason}")

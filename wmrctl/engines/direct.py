@@ -180,6 +180,8 @@ def run_loop(
     z = layout.empty(run_shape, len(spec.states))
     z[...] = z0
     if chosen == "numba":
+        if compiled_loop.is_plugin_form(spec):
+            check_compiled_form(scenario, controller)
         signals, diverged_at = compiled_loop.run(
             b, q, z, source, bound_sq, run_shape, times, ref_rows, names
         )
@@ -274,6 +276,95 @@ def run_loop(
         progress(times.size - 1)
     result = LoopResult(times, out, diverged_at)
     return result if all_alive else _blank_diverged(result)
+
+
+#: Plug-in compiled forms (``(step, update)``) already checked in this process.
+_CHECKED_FORMS = set()
+
+#: Samples of that check: enough for a state and a filter to act, a fraction of a run's cost.
+FORM_CHECK_SAMPLES = 100
+
+#: Agreement the check asks for, relative to each signal's size (at least 1).
+FORM_CHECK_TOLERANCE = 1e-9
+
+
+def check_compiled_form(scenario, controller):
+    """Check a plug-in's compiled form against its NumPy law, once per process.
+
+    Both loops run the first :data:`FORM_CHECK_SAMPLES` samples of ``scenario`` (its gains and
+    initial pose); every recorded signal must agree to :data:`FORM_CHECK_TOLERANCE`. numba
+    does not check indices, so a form that reads or writes beyond ``z``, ``p`` or ``out``, or
+    that is simply another law, would otherwise give wrong numbers without a word.
+
+    Parameters
+    ----------
+    scenario : wmrctl.scenario.Scenario
+    controller : str
+        A registered controller with a compiled form (``Controller(compiled=...)``).
+
+    Raises
+    ------
+    wmrctl.compiled.loop.KernelError
+        Naming the first signal and sample where the two disagree.
+    """
+    from ..registry import get_controller
+    from ..scenario import with_overrides
+
+    spec = get_controller(controller)
+    key = (spec.compiled.step, spec.compiled.update)
+    if key in _CHECKED_FORMS:
+        return
+    _CHECKED_FORMS.add(key)  # before the runs: the compiled one below must not check again
+    try:
+        dt = scenario.simulation.dt
+        duration = min(scenario.simulation.duration, (FORM_CHECK_SAMPLES - 1) * dt)
+        short = with_overrides(scenario, {"simulation.duration": duration})
+        a = run_loop(short, controller, kernel="numpy")
+        b = run_loop(short, controller, kernel="numba")
+        problem = _first_disagreement(a, b)
+    except BaseException:
+        _CHECKED_FORMS.discard(key)
+        raise
+    if problem is not None:
+        _CHECKED_FORMS.discard(key)
+        raise compiled_loop.KernelError(
+            f"controller {spec.name!r}: its compiled form disagrees with its law: {problem} "
+            f'(docs/engines.md, "A plug-in\'s compiled form")'
+        )
+
+
+def precheck_compiled(scenario, controller):
+    """What a command does before its runs start, in its own process, for each controller:
+    compile a plug-in's form and check it (:func:`check_compiled_form`) if ``"auto"`` would
+    run it on ``scenario``. A bad form is then one :class:`~wmrctl.compiled.loop.KernelError`
+    there, not a failed run in a worker; forked workers inherit the compiled, checked form."""
+    from ..registry import get_controller
+
+    spec = get_controller(controller)
+    if compiled_loop.is_plugin_form(spec) and compiled_loop.check_env() != "numpy":
+        if compiled_loop.why_not_scenario(spec, scenario, ()) is None:
+            check_compiled_form(scenario, controller)
+
+
+def _first_disagreement(a, b):
+    """Where two loop results first differ beyond the tolerance, in words, or None: the
+    earliest sample, and there the command before what follows from it (the pose)."""
+    first = []
+    for order, name in enumerate(sorted(a.signals, key=lambda n: n not in ("v_cmd", "w_cmd"))):
+        x, y = a.signals[name], b.signals[name]
+        scale = max(1.0, float(np.nanmax(np.abs(np.where(np.isfinite(x), x, 0.0)), initial=0)))
+        with np.errstate(invalid="ignore"):
+            same = (x == y) | (np.isnan(x) & np.isnan(y))
+            same |= np.abs(x - y) <= FORM_CHECK_TOLERANCE * scale
+        bad = np.argwhere(~same.reshape(len(x), -1))
+        if len(bad):
+            k, r = (int(i) for i in bad[0])
+            first.append((k, order, name, r))
+    if not first:
+        return None
+    k, _, name, r = min(first)
+    x, y = (res.signals[name].reshape(len(res.time), -1)[k, r] for res in (a, b))
+    return f"{name} at t = {a.time[k]:g} s is {x:.10g} by the law, {y:.10g} compiled"
 
 
 def _blank_diverged(result):
