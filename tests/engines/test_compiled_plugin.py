@@ -124,39 +124,37 @@ def test_a_stateless_plugin_diverges_at_the_same_sample(short, register):
     _same(a, b)
 
 
-def test_a_form_numba_cannot_compile_is_one_line_under_auto_too(short, register):
-    name = register(Controller(
-        name="bad_form", config=_FlippedConfig, law=_flipped_law,
-        compiled=CompiledLaw(step=_bad_step, params=("kx",)),
+def _refusals(scenario, register, name, step):
+    """The one-line refusals of a plug-in with this compiled ``step``, under "auto" and
+    "numba"; its NumPy law still runs (the form is only for the compiled loop)."""
+    register(Controller(
+        name=name, config=_FlippedConfig, law=_flipped_law,
+        compiled=CompiledLaw(step=step, params=("kx",)),
     ))  # fmt: skip
+    messages = []
     for kernel in ("auto", "numba"):
         with pytest.raises(compiled_loop.KernelError) as err:
-            run_loop(short, name, kernel=kernel)
-        message = str(err.value)
-        assert "\n" not in message
+            run_loop(scenario, name, kernel=kernel)
+        messages.append(str(err.value))
+        assert "\n" not in messages[-1]
+    assert run_loop(scenario, name, kernel="numpy").kernel == "numpy"
+    return messages
+
+
+def test_a_form_numba_cannot_compile_is_one_line_under_auto_too(short, register):
+    for message in _refusals(short, register, "bad_form", _bad_step):
         assert message.startswith("controller 'bad_form': its compiled form does not compile")
-    # The NumPy loop still runs it: the form is only for the compiled loop.
-    assert run_loop(short, name, kernel="numpy").kernel == "numpy"
 
 
 def test_a_form_that_is_another_law_is_refused_at_first_use(short, register):
     """numba does not check indices or meaning: the first use runs both forms for 100 samples
     and refuses, in one line naming the signal and time, a form that disagrees with its law."""
-    name = register(Controller(
-        name="other_form", config=_FlippedConfig, law=_flipped_law,
-        compiled=CompiledLaw(step=_other_step, params=("kx",)),
-    ))  # fmt: skip
-    for kernel in ("auto", "numba"):
-        with pytest.raises(compiled_loop.KernelError) as err:
-            run_loop(short, name, kernel=kernel)
-        message = str(err.value)
-        assert "\n" not in message
+    for message in _refusals(short, register, "other_form", _other_step):
         assert message.startswith("controller 'other_form': its compiled form disagrees with its")
         # The command is named first: the pose only follows from it.
         assert "v_cmd at t = " in message and "by the law" in message
     with pytest.raises(compiled_loop.KernelError, match="disagrees"):
-        run_batch(short, name, n_runs=2, kernel="auto")
-    assert run_loop(short, name, kernel="numpy").kernel == "numpy"
+        run_batch(short, "other_form", n_runs=2, kernel="auto")
 
 
 def test_a_plugin_without_a_form_runs_on_numpy_and_says_how_to_opt_in(short, register):

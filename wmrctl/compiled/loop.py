@@ -122,7 +122,7 @@ def compile_law(spec):
     Raises
     ------
     KernelError
-        If numba cannot compile them (naming the controller and numba's first line).
+        If numba cannot compile them (naming the controller and numba's reason).
     """
     from . import kernels
 
