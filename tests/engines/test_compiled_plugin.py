@@ -93,6 +93,17 @@ def _other_step(t, dt, x, y, theta, e_x, e_y, e_theta, v_ref, w_ref, z, p, out):
     return v_ref * math.cos(e_theta) + p[0] * e_x, w_ref + 0.0 * e_y  # not _flipped_law's sign
 
 
+def _late_inf_law(step):
+    r = step.reference
+    with np.errstate(divide="ignore"):
+        boost = np.divide(0.01, np.maximum(0.5 - step.t, 0.0))  # inf from t > 0.5 s on
+    return Command(r.v * np.cos(step.e_theta) + boost + 0.0 * step.e_x, r.w + 0.0 * step.e_y, {})
+
+
+def _late_inf_step(t, dt, x, y, theta, e_x, e_y, e_theta, v_ref, w_ref, z, p, out):
+    return v_ref * math.cos(e_theta) + 0.01 / max(0.5 - t, 0.0) + 0.0 * e_x, w_ref + 0.0 * e_y
+
+
 def _bad_step(t, dt, x, y, theta, e_x, e_y, e_theta, v_ref, w_ref, z, p, out):
     return {"v": 1.0}["v"], object()  # no numba form: dicts of objects
 
@@ -139,6 +150,20 @@ def _refusals(scenario, register, name, step):
         assert "\n" not in messages[-1]
     assert run_loop(scenario, name, kernel="numpy").kernel == "numpy"
     return messages
+
+
+def test_a_late_division_by_zero_is_inf_as_in_the_numpy_law(short, register, capfd):
+    """A plug-in that divides by zero half a second in: inf in both loops (numba's
+    error_model="numpy"), not an exception numba would print and swallow."""
+    name = register(Controller(
+        name="late_inf", config=_FlippedConfig, law=_late_inf_law,
+        compiled=CompiledLaw(step=_late_inf_step, params=("kx",)),
+    ))  # fmt: skip
+    a = run_loop(short, name, kernel="numpy")
+    b = run_loop(short, name, kernel="numba")
+    assert np.isinf(a.signals["v_cmd"]).any()
+    _same(a, b)
+    assert "Exception ignored" not in capfd.readouterr().err
 
 
 def test_a_form_numba_cannot_compile_is_one_line_under_auto_too(short, register):

@@ -107,12 +107,14 @@ _CFUNCS = {}
 def _cfunc(function, signature, cache):
     from numba import cfunc
 
+    # error_model="numpy", as the kernels: a division by zero is inf or NaN, as in the NumPy
+    # law; Python's ZeroDivisionError cannot leave a cfunc (numba prints it and returns junk).
     try:
-        return cfunc(signature, cache=cache)(function)
+        return cfunc(signature, cache=cache, error_model="numpy")(function)
     except RuntimeError as exc:
         # A function without a file of its own (typed at a prompt) cannot be cached on disk.
         if cache and "cannot cache" in str(exc).lower():
-            return cfunc(signature, cache=False)(function)
+            return cfunc(signature, cache=False, error_model="numpy")(function)
         raise
 
 
