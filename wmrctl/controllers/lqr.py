@@ -224,10 +224,8 @@ def _dlqr(Ad, Bd, Q, R, v_design, w_ref, dt, model=LQR_MODEL):
     a stopped reference. The Riccati equation then has no stabilising solution; that is a
     finding about the settings (no LQR at that dt), not a failure of the code.
     """
-    import control as ct
-
     try:
-        K = np.asarray(ct.dlqr(Ad, Bd, Q, R)[0], dtype=float)
+        K = dlqr_arithmetic(Ad, Bd, Q, R)
     except (np.linalg.LinAlgError, ValueError):
         K = None
     if K is None or not np.isfinite(K).all():
@@ -247,6 +245,25 @@ def _dlqr(Ad, Bd, Q, R, v_design, w_ref, dt, model=LQR_MODEL):
     return K
 
 
+def dlqr_arithmetic(Ad, Bd, Q, R):
+    """``control.dlqr(Ad, Bd, Q, R)[0]``, bit for bit, without its argument handling.
+
+    python-control 0.10's ``dlqr`` (no slycot: SciPy's method) is SciPy's
+    ``solve_discrete_are`` with the cross term ``N = 0``, then ``K = (BᵀXB + R)⁻¹ (BᵀXA + Nᵀ)``
+    by ``scipy.linalg.solve``, then the closed-loop eigenvalues (which this design does not
+    use). These are the same operations in the same order, so the gain is the same bytes
+    (``tests/controllers/test_lqr.py`` checks it) at a sixth less time per call; a schedule
+    of ``lqr`` makes 16-20 such calls per weight set, a tuner thousands.
+    """
+    from scipy import linalg
+
+    A = np.array(Ad, ndmin=2, dtype=float)
+    B = np.array(Bd, ndmin=2, dtype=float)
+    N = np.zeros((A.shape[0], B.shape[1]))
+    X = linalg.solve_discrete_are(A, B, Q, R, e=None, s=N)
+    return np.asarray(linalg.solve(B.T @ X @ B + R, B.T @ X @ A + N.T), dtype=float)
+
+
 def _check_weights(weights, model=LQR_MODEL):
     weights = np.asarray(weights, dtype=float)
     bad = ~(np.isfinite(weights) & (weights > 0))
@@ -257,7 +274,7 @@ def _check_weights(weights, model=LQR_MODEL):
     return weights
 
 
-def hewer(Ad, Bd, Q, R, K, per_point=False):
+def hewer(Ad, Bd, Q, R, K, per_point=False, stabilising=None):
     """Hewer's iteration on the discrete Riccati equation, vectorised over a leading axis.
 
     Each step solves the Lyapunov equation ``P = A_clᵀ P A_cl + Q + Kᵀ R K`` of the gain ``K``
@@ -269,6 +286,10 @@ def hewer(Ad, Bd, Q, R, K, per_point=False):
     A point that never reaches the tolerance (weights six decades apart) then costs its own
     iterations only, not the whole stack's.
 
+    ``stabilising`` (bool array, shape (N,)) is the caller's own check that each start
+    stabilises its point (the spectral radius of ``A_d − B_d K`` below 1, computed exactly as
+    here); given, the check is not repeated (:func:`batch_gains` has just made it).
+
     Returns
     -------
     K : numpy.ndarray, shape (N, 2, n_x)
@@ -276,8 +297,10 @@ def hewer(Ad, Bd, Q, R, K, per_point=False):
         Whether the start was stabilising and the gain converged.
     """
     n = Ad.shape[0]
-    acl = Ad - Bd @ K
-    ok = np.max(np.abs(np.linalg.eigvals(acl)), axis=-1) < 1.0
+    if stabilising is None:
+        ok = np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K)), axis=-1) < 1.0
+    else:
+        ok = np.asarray(stabilising, dtype=bool).reshape(n)
     if per_point:
         return _hewer_per_point(Ad, Bd, Q, R, K, ok)
     done = np.zeros(n, dtype=bool)
@@ -608,7 +631,11 @@ def batch_gains(v_ref, w_ref, weights, dt, v_min, model=LQR_MODEL):
     if start.any():
         try:
             with np.errstate(all="ignore"):
-                K[start], ok[start] = hewer(Ad[start], Bd[start], Q, R, K[start], per_point)
+                # Every start passed to hewer has just been checked to stabilise its point.
+                K[start], ok[start] = hewer(
+                    Ad[start], Bd[start], Q, R, K[start], per_point,
+                    stabilising=np.ones(int(start.sum()), dtype=bool),
+                )  # fmt: skip
         except np.linalg.LinAlgError:
             ok[:] = False
     for i in np.flatnonzero(~ok):

@@ -195,8 +195,14 @@ class MpcProblem:
 
     def matrices(self, v_ref, w_ref):
         """``(H, F, G)`` with ``f = F e_0 + G δu_{−1}``, for the reference ahead (N,) each."""
-        A, B = zoh(v_ref, w_ref, self.h)
-        Phi, Gamma = prediction(A, B)
+        return self.condensed(*prediction(*zoh(v_ref, w_ref, self.h)))
+
+    def condensed(self, Phi, Gamma):
+        """:meth:`matrices` from the prediction ``(Φ, Γ)`` of the reference ahead.
+
+        The prediction depends on the reference only, not on the weights: a batch whose runs
+        have other weights (a tuner's generation) computes it once per solve, not per weight.
+        """
         GtQ = Gamma.T * self._qbar
         H = 2.0 * (GtQ @ Gamma + self._fixed)
         H = 0.5 * (H + H.T)
@@ -326,10 +332,11 @@ class MpcSetup:
         out = np.empty((runs, 2))
         failed = np.zeros(runs)
         cache = {}
+        ahead = prediction(*zoh(v_ahead, w_ahead, self.h))  # the same for every weight set
         for i in range(runs):
             wkey = tuple(weights[i])
             if wkey not in cache:
-                cache[wkey] = self.problem(wkey).matrices(v_ahead, w_ahead)
+                cache[wkey] = self.problem(wkey).condensed(*ahead)
             H, F, G = cache[wkey]
             f = F @ error[i] + G @ du_prev[i]
             start = warm[i] if self.warm_start else np.zeros(2 * self.n, dtype=np.int32)
