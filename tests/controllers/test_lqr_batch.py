@@ -79,3 +79,45 @@ def test_the_linearization_is_the_batch(paper):
     lin = spec.analysis.linearization(g, s, v, w)
     assert lin.D.shape == (5, 2, 3) and lin.F.shape == (5, 0, 0)
     np.testing.assert_array_equal(lin.D, -batch_gains(v, w, list(g.values()), s.dt, s.v_min))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_schedules_dlqr_is_control_dlqr_bit_for_bit(seed):
+    """``dlqr_arithmetic`` (what the schedules call at their anchors and fallbacks) is
+    ``control.dlqr``'s gain to the last bit, for lqr's 3-state and lqi's 5-state models at
+    random (v_r, w_r, dt, weights): the same SciPy operations in the same order, so replacing
+    the call changed no published number."""
+    from wmrctl.controllers.lqi import LQI_MODEL
+    from wmrctl.controllers.lqr import LQR_MODEL, dlqr_arithmetic
+
+    v, w, dt, weights = random_points(seed)
+    rng = np.random.default_rng(seed)
+    for model in (LQR_MODEL, LQI_MODEL):
+        nx = model.n_states
+        q = np.r_[weights[:3], np.exp(rng.uniform(np.log(0.1), np.log(10.0), nx - 3))]
+        Q, R = np.diag(q), np.diag(weights[3:])
+        Ad, Bd = model.discretise(design_speed(v, 0.05), w, dt)
+        for i in range(v.size):
+            K_ref = np.asarray(ct.dlqr(Ad[i], Bd[i], Q, R)[0], dtype=float)
+            assert dlqr_arithmetic(Ad[i], Bd[i], Q, R).tobytes() == K_ref.tobytes()
+
+
+def test_a_given_stabilising_check_is_the_one_hewer_makes():
+    """``hewer(..., stabilising=...)`` with the check ``batch_gains`` has made returns the
+    same bytes as ``hewer`` making it itself, and a start the caller found not stabilising is
+    reported as failed."""
+    from wmrctl.controllers.lqr import hewer
+
+    v, w, dt, weights = random_points(1)
+    Q, R = np.diag(weights[:3]), np.diag(weights[3:])
+    Ad, Bd = zoh(design_speed(v, 0.05), w, dt)
+    K0 = batch_gains(v, w, weights, dt, 0.05) * 1.01  # near the solution: stabilising
+    stable = np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K0)), axis=-1) < 1.0
+    assert stable.all()
+    for per_point in (False, True):
+        K1, ok1 = hewer(Ad, Bd, Q, R, K0, per_point)
+        K2, ok2 = hewer(Ad, Bd, Q, R, K0, per_point, stabilising=stable)
+        assert K1.tobytes() == K2.tobytes() and ok1.tolist() == ok2.tolist() == [True] * v.size
+    told = stable.copy()
+    told[0] = False  # what the caller found is what is reported
+    assert hewer(Ad, Bd, Q, R, K0, stabilising=told)[1].tolist() == told.tolist()

@@ -250,3 +250,49 @@ def test_the_mpc_sample_is_a_whole_number_of_simulation_samples(paper):
     sc = with_overrides(paper, {"mpc.sample": 0.03, "simulation.duration": 0.5})
     dv = wmrctl.simulate(sc, "mpc", engine="direct", checks=False).timeseries["dv"].to_numpy()
     assert np.all(dv[1:3] == dv[0]) and dv[3] != dv[0]
+
+
+def test_a_solve_over_several_weight_sets_is_each_weight_sets_own_qp(lab):
+    """The prediction (Φ, Γ) of the reference ahead does not depend on the weights, so a
+    solve computes it once for all the weight sets of its runs (a tuner's generation): each
+    run's move is, bit for bit, the optimum of the QP ``matrices`` builds for its own weights
+    alone (the per-weight assembly the solve replaced)."""
+    from wmrctl.controllers.mpc import bounds
+
+    setup = get_controller("mpc").make_setup(lab)
+    rng = np.random.default_rng(7)
+    runs = 6
+    weights = np.repeat(10.0 ** rng.uniform(-1, 2, (3, 7)), 2, axis=0)  # 3 sets, 2 runs each
+    error = np.c_[rng.uniform(-0.3, 0.3, (runs, 2)), rng.uniform(-0.5, 0.5, runs)]
+    held = rng.uniform(-0.1, 0.1, (runs, 2))
+    t, v_r, w_r = 2.0, 0.3, 0.4
+    moves, failed = setup.solve(t, v_r, w_r, error, held, weights)
+    assert not failed.any()
+    v_ahead, w_ahead = setup.ahead(t, v_r, w_r)
+    lb, ub = bounds(v_ahead, w_ahead, setup.v_max, setup.w_max, np.cos(error[:, 2]))
+    for i in range(runs):
+        H, F, G = setup.problem(weights[i]).matrices(v_ahead, w_ahead)
+        f = F @ error[i] + G @ held[i]
+        start = np.zeros(2 * setup.n, dtype=np.int32)  # the first solve of each run: cold
+        x, flag, _ = solve_daqp(H, f, lb[i], ub[i], start, setup.tolerance, setup.iter_limit)
+        assert flag == 1
+        assert x[:2].tobytes() == moves[i].tobytes()
+    assert np.ptp(moves[::2, 1]) > 1e-3  # the weight sets do give other moves
+
+
+def test_the_condensed_matrices_are_those_of_the_reference_ahead():
+    """``condensed(prediction(zoh(...)))`` is ``matrices(...)``: H = 2(ΓᵀQ̄Γ + R̄ + DᵀS̄D),
+    F = 2ΓᵀQ̄Φ, and H is symmetric positive definite."""
+    rng = np.random.default_rng(3)
+    problem = MpcProblem(8, 0.1, [1.0, 10.0, 0.5], [1.0, 3.0], [0.5, 0.2])
+    v, w = 0.4 + 0.1 * rng.standard_normal(8), 0.3 * rng.standard_normal(8)
+    H, F, G = problem.matrices(v, w)
+    from wmrctl.controllers.mpc import prediction
+
+    Phi, Gamma = prediction(*zoh(v, w, 0.1))
+    qbar = np.diag(np.tile([1.0, 10.0, 0.5], 8))
+    np.testing.assert_allclose(F, 2 * Gamma.T @ qbar @ Phi, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(H, H.T, rtol=0, atol=0)
+    assert np.linalg.eigvalsh(H).min() > 0
+    H2, F2, _ = problem.condensed(Phi, Gamma)
+    assert H2.tobytes() == H.tobytes() and F2.tobytes() == F.tobytes()
