@@ -28,6 +28,7 @@ import hashlib
 import importlib
 import importlib.util
 import sys
+import threading
 from pathlib import Path
 
 from .controller_errors import PluginError, UnknownControllerError, UserCodeError
@@ -54,7 +55,12 @@ __all__ = [
 ENTRY_POINT_GROUP = "wmrctl.controllers"
 
 _REGISTRY: dict = {}
-_STATE = {"builtins": False, "entry_points": False}
+_STATE = {"builtins": False, "entry_points": False, "ready": False}
+#: Held while the built-ins and entry points load. Re-entrant: registering a built-in asks the
+#: registry again from the same thread. Without it, threads that first use the registry
+#: together (the lock-step tuning's seed threads in a fresh Dask worker) found the flags set
+#: and the registry still empty: "unknown controller 'fuzzy' (registered: none)".
+_LOADING = threading.RLock()
 _BUILTINS: dict = {}  # name -> the built-in controller object (a replacement warns)
 
 
@@ -62,8 +68,21 @@ def _ensure_loaded():
     # The built-ins first (their order is the default order of tables and figures), then any
     # installed third-party package's controllers. Imported at first use, not at the top, so
     # that importing the registry stays light (the built-ins import their laws' modules).
+    if _STATE["ready"]:
+        return
+    with _LOADING:  # other threads wait here until the registry is complete
+        _STATE["depth"] = _STATE.get("depth", 0) + 1
+        try:
+            _load()
+        finally:
+            _STATE["depth"] -= 1
+        if _STATE["depth"] == 0:  # the outermost call: the registry is complete
+            _STATE["ready"] = True
+
+
+def _load():
     if not _STATE["builtins"]:
-        _STATE["builtins"] = True
+        _STATE["builtins"] = True  # set first: a built-in's import may ask the registry
         for spec in importlib.import_module("wmrctl.controllers.builtin").BUILTINS:
             register_controller(spec)
         _BUILTINS.update(_REGISTRY)

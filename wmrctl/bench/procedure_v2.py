@@ -559,18 +559,23 @@ def total_run_samples_v2(suite, controllers=None, seeds=None, budget=None, tune_
 
 
 #: CPU microseconds per training run-step of a lock-step tuning (5 seeds' generation in one
-#: batch, objective v2), per built-in controller, measured on this project's 2-core machine
-#: (docs/bench.md, "Where the time goes"): the LQ laws solve a Riccati schedule per
-#: candidate, mpc a QP per sample and run, pure pursuit's distance mode searches a window of
-#: the path at every step. A plug-in is charged :data:`DEFAULT_TUNING_US`.
+#: batch, objective v2), per built-in controller: the mean over the two tracks of the full
+#: bench run of commit b5cb181 on this project's 2-core machine (docs/bench.md, "Where the
+#: time goes"; the realistic track costs 1.3-2x the ideal one per run-step for the cheap laws,
+#: its actuator and noise, and a tuning that converged before its cap is charged what it
+#: took). The LQ laws solve a Riccati schedule per candidate, mpc a QP per sample and run,
+#: pure pursuit's distance mode searches a window of the path at every step. A plug-in is
+#: charged :data:`DEFAULT_TUNING_US`.
 TUNING_US = {
-    "fuzzy": 3.6, "backstepping": 2.0, "linear": 2.3, "pure_pursuit": 12.7, "lqr": 33.0,
-    "lqi": 45.0, "integral_backstepping": 2.7, "fuzzy_no_ff": 2.9, "backstepping_eq9": 2.5,
-    "mpc": 55.0,
+    "fuzzy": 4.4, "backstepping": 2.4, "linear": 2.7, "pure_pursuit": 11.6, "lqr": 30.0,
+    "lqi": 39.0, "integral_backstepping": 2.7, "fuzzy_no_ff": 3.3, "backstepping_eq9": 3.0,
+    "mpc": 15.0,
 }  # fmt: skip
 DEFAULT_TUNING_US = 5.0
-#: CPU microseconds per scored run-step (a family's runs of every seed in one batch).
-SCORING_US = 3.0
+#: CPU microseconds per scored run-step (a family's runs of every seed in one batch, 80-160
+#: runs: numpy's per-operation overhead dominates). Inferred from the same run: its scoring
+#: phase's CPU time (585 s on 2 workers) less its checks and MuJoCo runs as modelled below.
+SCORING_US = 9.0
 #: CPU seconds of one sampled-stability check (one class of scored runs: a seed's gains, and on
 #: the realistic track each case's own actuator lag): the error map at ~21 samples, each one
 #: column solve of the loop (``benchmarks/bench_stability_check.py``: 5.5x faster than the

@@ -27,7 +27,9 @@ interpolated on a (v_r, w_r) grid: K changes steeply with w_r near w_r = 0 (the 
 coupling switches on; e.g. the (v, e_y) entry goes from 0 to 0.8 m/s/m between w_r = 0 and
 0.12 rad/s for the defaults), so bilinear interpolation on a 17 × 17 grid over the paper's
 lemniscate is still off by 1 % and Chebyshev interpolation converges no faster. A call of
-``control.dlqr`` costs about a millisecond, too much for every sample of a long run, so
+``control.dlqr`` costs about a millisecond (the schedule makes its arithmetic directly,
+:func:`dlqr_arithmetic`: the same bytes, a sixth faster), too much for every sample of a long
+run, so
 ``setup`` solves the whole schedule at once: ``control.dlqr`` at an anchor sample every
 :data:`ANCHOR_SPACING` seconds, then at every sample Hewer's Newton iteration on the discrete
 Riccati equation (G. A. Hewer, "An iterative technique for the computation of the steady state
