@@ -109,14 +109,14 @@ def main():
             for line in rows[name][3].splitlines():  # the command's own account, kept
                 if line.startswith(("wall time", "tuning time per")):
                     print(f"bench_bench: {name}: {line}", file=sys.stderr, flush=True)
+            if name == "local" and args.keep:  # at once: a failing Dask run must not lose it
+                keep = ROOT / args.keep if not Path(args.keep).is_absolute() else Path(args.keep)
+                if keep.exists():
+                    shutil.rmtree(keep)
+                shutil.copytree(work / "local", keep)
         bad = differing(work / "local", work / "dask")
         if against is not None:
             versus = against_committed(work / "local", against)
-        if args.keep:
-            keep = ROOT / args.keep if not Path(args.keep).is_absolute() else Path(args.keep)
-            if keep.exists():
-                shutil.rmtree(keep)
-            shutil.copytree(work / "local", keep)
         manifest = (work / "local" / "bench.toml").read_text(encoding="utf-8")
         board = (work / "local" / "leaderboard.csv").read_text(encoding="utf-8").splitlines()
     finally:
