@@ -55,8 +55,8 @@ __all__ = [
 ENTRY_POINT_GROUP = "wmrctl.controllers"
 
 _REGISTRY: dict = {}
-_STATE = {"builtins": False, "entry_points": False, "ready": False}
-#: Held while the built-ins and entry points load. Re-entrant: registering a built-in asks the
+_STATE = {"builtins": False, "entry_points": False, "ready": False, "depth": 0}
+#: Held while the built-ins and entry points load. Re-entrant: a built-in's import may ask the
 #: registry again from the same thread. Without it, threads that first use the registry
 #: together (the lock-step tuning's seed threads in a fresh Dask worker) found the flags set
 #: and the registry still empty: "unknown controller 'fuzzy' (registered: none)".
@@ -71,7 +71,7 @@ def _ensure_loaded():
     if _STATE["ready"]:
         return
     with _LOADING:  # other threads wait here until the registry is complete
-        _STATE["depth"] = _STATE.get("depth", 0) + 1
+        _STATE["depth"] += 1
         try:
             _load()
         finally:

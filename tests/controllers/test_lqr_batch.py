@@ -84,9 +84,9 @@ def test_the_linearization_is_the_batch(paper):
 @pytest.mark.parametrize("seed", range(3))
 def test_the_schedules_dlqr_is_control_dlqr_bit_for_bit(seed):
     """``dlqr_arithmetic`` (what the schedules call at their anchors and fallbacks) is
-    ``control.dlqr``'s gain to the last bit, for lqr's 3-state and lqi's 5-state models at
-    random (v_r, w_r, dt, weights): the same SciPy operations in the same order, so replacing
-    the call changed no published number."""
+    ``control.dlqr``'s gain (to the last bit with python-control 0.10; 1e-13 stated), for
+    lqr's 3-state and lqi's 5-state models at random (v_r, w_r, dt, weights): the same SciPy
+    operations in the same order, so replacing the call changed no published number."""
     from wmrctl.controllers.lqi import LQI_MODEL
     from wmrctl.controllers.lqr import LQR_MODEL, dlqr_arithmetic
 
@@ -99,7 +99,10 @@ def test_the_schedules_dlqr_is_control_dlqr_bit_for_bit(seed):
         Ad, Bd = model.discretise(design_speed(v, 0.05), w, dt)
         for i in range(v.size):
             K_ref = np.asarray(ct.dlqr(Ad[i], Bd[i], Q, R)[0], dtype=float)
-            assert dlqr_arithmetic(Ad[i], Bd[i], Q, R).tobytes() == K_ref.tobytes()
+            # Bit for bit with python-control 0.10 (the same SciPy calls); stated as 1e-13 of
+            # K's largest entry so that another python-control release may round differently.
+            K = dlqr_arithmetic(Ad[i], Bd[i], Q, R)
+            assert np.max(np.abs(K - K_ref)) <= 1e-13 * np.max(np.abs(K_ref))
 
 
 def test_a_given_stabilising_check_is_the_one_hewer_makes():

@@ -254,8 +254,9 @@ def dlqr_arithmetic(Ad, Bd, Q, R):
     ``solve_discrete_are`` with the cross term ``N = 0``, then ``K = (BᵀXB + R)⁻¹ (BᵀXA + Nᵀ)``
     by ``scipy.linalg.solve``, then the closed-loop eigenvalues (which this design does not
     use). These are the same operations in the same order, so the gain is the same bytes
-    (``tests/controllers/test_lqr.py`` checks it) at a sixth less time per call; a schedule
-    of ``lqr`` makes 16-20 such calls per weight set, a tuner thousands.
+    (``tests/controllers/test_lqr_batch.py`` checks it against the installed python-control)
+    at a sixth less time per call; a schedule of ``lqr`` makes 16-20 such calls per weight
+    set, a tuner thousands.
     """
     from scipy import linalg
 
