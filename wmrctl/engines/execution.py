@@ -30,7 +30,9 @@ files must exist at the same paths on the workers.
 Every worker process, of the pool or of Dask, tunes glibc's allocator for the engine's
 short-lived arrays at its first task (:func:`wmrctl.engines.memory.prefer_heap_memory`: the
 first step of ``_execute``), so a chunk costs the same in either; the caller's process is
-tuned only when it asks (the command line does).
+tuned only when it asks (the command line does). Every worker process also runs its BLAS on
+one thread (:func:`wmrctl.engines.blas.single_threaded_blas`), as Dask's nanny sets for its
+workers: one OpenBLAS thread per core in each of one worker per core oversubscribes the cores.
 
 A Dask worker should run one thread (``dask worker --nworkers CORES --nthreads 1``, as the
 ``LocalCluster`` here does): the engine's chunks hold the GIL most of the time (NumPy's calls on
@@ -75,6 +77,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from . import interrupts
+from .blas import single_threaded_blas
 from .memory import prefer_heap_memory
 
 __all__ = [
@@ -213,6 +216,7 @@ def _one_line(exc):
 def _execute(plugins, fn, payload, label):
     """Run one task in a worker process: load the plug-ins, unpickle the arguments, call."""
     prefer_heap_memory()  # a worker is the batch's own process; only the speed depends on it
+    single_threaded_blas()  # one BLAS thread per worker process: cores x cores would spin
     try:
         _load_plugins(plugins)
         args = pickle.loads(payload)
