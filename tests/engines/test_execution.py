@@ -194,6 +194,68 @@ def test_a_failing_task_of_any_function_is_reported_with_its_label(cluster):
             ex.run(tasks)
 
 
+def _fail_at_once(_):
+    raise ValueError("at once")
+
+
+def _slow_unless_stopped(seconds, folder):
+    """Wait ``seconds`` (writing ``finished`` then), or less if the file ``stop`` appears; the
+    process's id in the file ``pid``."""
+    with open(os.path.join(folder, "pid"), "w") as f:
+        f.write(str(os.getpid()))
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if os.path.exists(os.path.join(folder, "stop")):
+            return "stopped"
+        time.sleep(0.05)
+    with open(os.path.join(folder, "finished"), "w"):
+        return "finished"
+
+
+def test_a_failing_task_ends_the_run_before_a_later_slow_one_finishes(cluster, tmp_path):
+    """A task that fails at once, and after it (in submission order) one that takes 30 s:
+    every backend raises the failure while the slow task still runs (it has not written
+    ``finished``), not after it; the pool has stopped the slow task's worker process by then.
+    (The slow task is then told to stop, so that a Dask worker, which finishes a cancelled
+    task that already runs, is free for the next test.)"""
+    for label, ex in _backends(cluster).items():
+        folder = tmp_path / label
+        folder.mkdir()
+        tasks = [
+            Task(_fail_at_once, (0,), label="fast runs 0-9", cost=2.0),
+            Task(_slow_unless_stopped, (30.0, str(folder)), label="slow runs 10-19", cost=1.0),
+        ]
+        try:
+            with ex, pytest.raises(ChunkError, match=r"^fast runs 0-9 failed: ValueError"):
+                ex.run(tasks)
+            assert not (folder / "finished").exists(), label
+            if label == "pool" and (folder / "pid").exists():
+                with pytest.raises(ProcessLookupError):
+                    os.kill(int((folder / "pid").read_text()), 0)  # the worker is gone
+        finally:
+            (folder / "stop").write_text("")
+
+
+def _fail_after(seconds, name):
+    time.sleep(seconds)
+    raise ValueError(name)
+
+
+def test_the_failure_raised_is_the_first_in_submission_order_on_every_backend(cluster):
+    """Two failing tasks, the later one failing first (at once, the earlier after 0.5 s): every
+    backend raises the earlier one, as an in-process run does, so that the message does not
+    depend on which worker was quicker; a task after both never changes it."""
+    tasks = [
+        Task(_sleep_then, (0.0, "ok"), label="ok runs 0-9"),
+        Task(_fail_after, (0.5, "first"), label="first runs 10-19", cost=1.0),
+        Task(_fail_after, (0.0, "second"), label="second runs 20-29", cost=2.0),
+        Task(_sleep_then, (0.0, "ok"), label="ok runs 30-39"),
+    ]
+    for ex in _backends(cluster).values():
+        with ex, pytest.raises(ChunkError, match=r"^first runs 10-19 failed: ValueError: first"):
+            ex.run(tasks)
+
+
 def test_results_are_in_submission_order_whatever_the_finishing_order(cluster):
     """Tasks that finish in reverse order (the first sleeps longest) come back in submission
     order on the pool and on Dask."""

@@ -410,9 +410,7 @@ def run_bench_v2(
     """
     start = time.perf_counter()
     names = tuple(check_controller(c) for c in (controllers or suite.controllers))
-    seeds = tuple(int(s) for s in (seeds if seeds is not None else suite.tuning.seeds))
-    if not tune_gains:
-        seeds = seeds[:1]
+    seeds = tuple(int(s) for s in _seeds_of(suite, seeds, tune_gains))
     objective = make_objective(suite.objective)
     pop = _population(suite, population)
     options = {c: _tune_options(suite, suite.plan(c)) if tune_gains else {} for c in names}
@@ -529,6 +527,35 @@ def run_bench_v2(
     )  # fmt: skip
 
 
+def _seeds_of(suite, seeds, tune_gains):
+    """The optimiser seeds a run uses: the given ones or the suite's; one without tuning."""
+    seeds = tuple(seeds if seeds is not None else suite.tuning.seeds)
+    return seeds if tune_gains else seeds[:1]
+
+
+def _work_v2(suite, controllers, seeds, budget, tune_gains):
+    """The work of :func:`run_bench_v2`, item by item, in run-samples.
+
+    Yields ``("tuning", track, controller, run_samples)`` for every tuning (all seeds, at its
+    cap) and ``("scoring" | "mujoco", track, family, run_samples)`` for every scored family
+    (all seeds, one controller: every controller scores it alike); a MuJoCo family is left out
+    where MuJoCo is not installed, as the bench leaves it out.
+    """
+    names = tuple(controllers or suite.controllers)
+    seeds = _seeds_of(suite, seeds, tune_gains)
+    for t in suite.tracks:
+        train = t.training.scenario
+        for c in names:
+            if tune_gains and parameters(c):
+                steps = len(seeds) * _budget(suite, c, budget) * train.montecarlo.runs
+                yield "tuning", t, c, steps * train.n_samples
+        for f in t.families:
+            if f.needs_mujoco and not mujoco_available():
+                continue
+            kind = "mujoco" if f.needs_mujoco else "scoring"
+            yield kind, t, f, len(seeds) * f.runs * f.scenario.n_samples
+
+
 def total_run_samples_v2(suite, controllers=None, seeds=None, budget=None, tune_gains=True):
     """Run-samples of :func:`run_bench_v2` (tuning, scoring) for a progress bar and estimate.
 
@@ -538,44 +565,31 @@ def total_run_samples_v2(suite, controllers=None, seeds=None, budget=None, tune_
         ``(tuning, scoring, mujoco)``: run-samples of the tunings (at their caps), of the
         batch-engine scoring, and of the MuJoCo scoring.
     """
-    names = tuple(controllers or suite.controllers)
-    seeds = tuple(seeds if seeds is not None else suite.tuning.seeds)
-    if not tune_gains:
-        seeds = seeds[:1]
-    tuning = scoring = mujoco = 0
-    for t in suite.tracks:
-        train = t.training.scenario
-        for c in names:
-            if tune_gains and parameters(c):
-                b = _budget(suite, c, budget)
-                tuning += len(seeds) * b * train.montecarlo.runs * train.n_samples
-        for f in t.families:
-            if f.needs_mujoco:
-                if mujoco_available():
-                    mujoco += len(names) * len(seeds) * f.runs * f.scenario.n_samples
-                continue
-            scoring += len(names) * len(seeds) * f.runs * f.scenario.n_samples
-    return tuning, scoring, mujoco
+    n_names = len(tuple(controllers or suite.controllers))
+    total = {"tuning": 0, "scoring": 0, "mujoco": 0}
+    for kind, _, _, steps in _work_v2(suite, controllers, seeds, budget, tune_gains):
+        total[kind] += steps if kind == "tuning" else n_names * steps
+    return total["tuning"], total["scoring"], total["mujoco"]
 
 
 #: CPU microseconds per training run-step of a lock-step tuning (5 seeds' generation in one
 #: batch, objective v2), per built-in controller: the mean over the two tracks of the full
-#: bench run of commit b5cb181 on this project's 2-core machine (docs/bench.md, "Where the
-#: time goes"; the realistic track costs 1.3-2x the ideal one per run-step for the cheap laws,
-#: its actuator and noise, and a tuning that converged before its cap is charged what it
-#: took). The LQ laws solve a Riccati schedule per candidate, mpc a QP per sample and run,
-#: pure pursuit's distance mode searches a window of the path at every step. A plug-in is
-#: charged :data:`DEFAULT_TUNING_US`.
+#: bench run of commit 5c0ad1c on this project's 2-core machine, with one BLAS thread per
+#: worker (docs/bench.md, "Where the time goes"; the realistic track costs 1.1-2x the ideal
+#: one per run-step for the cheap laws, its actuator and noise, and a tuning that converged
+#: before its cap is charged what it took). The LQ laws solve a Riccati schedule per
+#: candidate, mpc a QP per sample and run, pure pursuit's distance mode searches a window of
+#: the path at every step. A plug-in is charged :data:`DEFAULT_TUNING_US`.
 TUNING_US = {
-    "fuzzy": 4.4, "backstepping": 2.4, "linear": 2.7, "pure_pursuit": 11.6, "lqr": 30.0,
-    "lqi": 39.0, "integral_backstepping": 2.7, "fuzzy_no_ff": 3.3, "backstepping_eq9": 3.0,
-    "mpc": 15.0,
+    "fuzzy": 3.0, "backstepping": 1.7, "linear": 1.6, "pure_pursuit": 5.6, "lqr": 12.3,
+    "lqi": 24.7, "integral_backstepping": 1.8, "fuzzy_no_ff": 2.2, "backstepping_eq9": 2.0,
+    "mpc": 7.6,
 }  # fmt: skip
 DEFAULT_TUNING_US = 5.0
 #: CPU microseconds per scored run-step (a family's runs of every seed in one batch, 80-160
 #: runs: numpy's per-operation overhead dominates). Inferred from the same run: its scoring
-#: phase's CPU time (585 s on 2 workers) less its checks and MuJoCo runs as modelled below.
-SCORING_US = 9.0
+#: phase's CPU time (446.5 s on 2 workers) less its checks and MuJoCo runs as modelled below.
+SCORING_US = 5.4
 #: CPU seconds of one sampled-stability check (one class of scored runs: a seed's gains, and on
 #: the realistic track each case's own actuator lag): the error map at ~21 samples, each one
 #: column solve of the loop (``benchmarks/bench_stability_check.py``: 5.5x faster than the
@@ -600,27 +614,18 @@ def time_model_v2(suite, controllers=None, seeds=None, budget=None, tune_gains=T
     from .procedure import family_cases
 
     names = tuple(controllers or suite.controllers)
-    seeds = tuple(seeds if seeds is not None else suite.tuning.seeds)
-    if not tune_gains:
-        seeds = seeds[:1]
+    n_seeds = len(_seeds_of(suite, seeds, tune_gains))
     tuning, scoring, checks, mujoco = {}, 0.0, 0, 0.0
-    for t in suite.tracks:
-        train = t.training.scenario
-        for c in names:
-            if tune_gains and parameters(c):
-                steps = len(seeds) * _budget(suite, c, budget) * train.montecarlo.runs
-                steps *= train.n_samples
-                tuning[(t.name, c)] = steps * TUNING_US.get(c, DEFAULT_TUNING_US) * 1e-6
-        for f in t.families:
-            n_steps = len(seeds) * f.runs * f.scenario.n_samples
-            if f.needs_mujoco:
-                if mujoco_available():
-                    mujoco += len(names) * n_steps * MUJOCO_STEP_SECONDS
-                continue
-            scoring += len(names) * n_steps * SCORING_US * 1e-6
-            cases = family_cases(f)
+    for kind, t, item, steps in _work_v2(suite, names, seeds, budget, tune_gains):
+        if kind == "tuning":
+            tuning[(t.name, item)] = steps * TUNING_US.get(item, DEFAULT_TUNING_US) * 1e-6
+        elif kind == "mujoco":
+            mujoco += len(names) * steps * MUJOCO_STEP_SECONDS
+        else:
+            scoring += len(names) * steps * SCORING_US * 1e-6
+            cases = family_cases(item)
             for c in names:
-                checks += len(seeds) * len(stability_classes(cases, f.runs, c)[0])
+                checks += n_seeds * len(stability_classes(cases, item.runs, c)[0])
     return {"tuning": tuning, "scoring": scoring, "stability": checks * STABILITY_SECONDS,
             "checks": checks, "mujoco": mujoco}  # fmt: skip
 

@@ -19,14 +19,15 @@ def single_threaded_blas():
     OpenBLAS starts one thread per core in every process. A process pool of one worker per core
     then runs cores × cores BLAS threads, and OpenBLAS's threads spin while they wait, so on the
     engine's small matrices (``solve_discrete_are`` on 5 × 5 and 9 × 9 models, batched 9 × 9
-    solves) two workers each slowed down 3.5-15 times on two cores, measured
-    (``benchmarks/bench_blas.py``), while one process alone ran as fast with one thread as with
-    two. Dask's nanny sets ``OPENBLAS_NUM_THREADS=1`` before it starts a worker
-    (``distributed.nanny.pre-spawn-environ``), which is why the full bench ran faster on Dask
-    than on the local pool; an environment variable cannot do it for a forked worker, whose
-    parent loaded OpenBLAS already, so this sets the running libraries (threadpoolctl). A BLAS
-    call's arithmetic does not depend on its thread count on these sizes: the full bench's
-    files are byte-identical either way (``reports/benchmarks.md``).
+    solves) two processes at once each ran 4-13 times slower on two cores, and two of the v2
+    bench's tuning tasks on the pool 1.3-1.9 times (``benchmarks/bench_blas.py``), while one
+    process alone ran as fast with one thread as with two. The full v2 bench went from 31.4 to
+    20.1 min on the local pool (docs/bench.md, "Where the time goes"). Dask's nanny sets
+    ``OPENBLAS_NUM_THREADS=1`` before it starts a worker (``distributed.nanny.pre-spawn-environ``);
+    an environment variable cannot do it for a forked worker, whose parent loaded OpenBLAS
+    already, so this sets the running libraries (threadpoolctl). The thread count does not
+    change the arithmetic of these calls: the full bench's 212 files are byte-identical either
+    way (``reports/benchmarks.md``, section "bench-v2-full").
 
     A global setting of the process that calls it: the execution layer calls it in its worker
     processes only (the caller's process keeps its own setting). Once per process.

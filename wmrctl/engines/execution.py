@@ -43,13 +43,15 @@ scheduler's workers have more threads.
 
 A task that raises (``SystemExit`` included: user code cannot end a worker that way) is
 reported as one :class:`ChunkError` line naming the task (its controller and run numbers), not
-as a remote traceback. Bad input (a :class:`~wmrctl.scenario.ScenarioError`
-and the like) is re-raised as it is. On an interruption (Ctrl-C, SIGTERM raised as an exception
-in the main thread) pending tasks are cancelled and the workers this process started are
-stopped before the exception propagates. Ctrl-C in a terminal reaches the workers of the pool
-or of a ``LocalCluster`` too: they ignore it, and both signals are held while the workers start
-(:mod:`wmrctl.engines.interrupts` says why), so the terminal shows the command's one line
-whenever the signal comes.
+as a remote traceback. Bad input (a :class:`~wmrctl.scenario.ScenarioError` and the like) is
+re-raised as it is. The failure raised is the first in submission order, on every backend (as
+in-process, where the tasks after it do not run): once a task has failed, the pool and Dask wait
+for the tasks before it only, and stop or cancel the later ones at once. On an interruption
+(Ctrl-C, SIGTERM raised as an exception in the main thread) pending tasks are cancelled and
+the workers this process started are stopped before the exception propagates. Ctrl-C in a
+terminal reaches the workers of the pool or of a ``LocalCluster`` too: they ignore it, and both
+signals are held while the workers start (:mod:`wmrctl.engines.interrupts` says why), so the
+terminal shows the command's one line whenever the signal comes.
 
 The executor of a ``with use_executor(ex):`` block is the default of every study started in
 it (:func:`current_executor`); the command line sets it from ``--scheduler`` and ``--workers``.
@@ -262,7 +264,8 @@ class Executor:
         Raises
         ------
         ChunkError
-            For a task that failed (one line naming it).
+            For the first task, in submission order, that failed (one line naming it); the
+            tasks after it are stopped as soon as it has failed.
         """
         raise NotImplementedError
 
@@ -393,10 +396,14 @@ class _Pool:
         queue = collections.deque(_ordered(tasks))
         outcomes = {}
         lost = {}  # task index -> how its workers ended
+        pending = set(range(len(tasks)))  # the tasks whose outcome the run still needs
+        failed = len(tasks)  # the first task, in submission order, known to have failed
         try:
             for _ in range(self.n):
                 self._start(plugins)
-            while len(outcomes) < len(tasks):
+            while pending:
+                while queue and len(self.workers) < self.n:
+                    self._start(plugins)  # after a failure stopped the workers of later tasks
                 for w in self.workers:
                     if w.task is None and queue:
                         w.task = j = queue.popleft()
@@ -409,21 +416,49 @@ class _Pool:
                 for w in list(self.workers):
                     if w.conn not in ready and w.process.sentinel not in ready:
                         continue
+                    j = w.task
                     reply = self._receive(w, tasks)
                     if reply is not None:
-                        outcomes[w.task] = reply
+                        outcomes[j] = reply
                         if progress is not None:
-                            progress(tasks[w.task].runs)
+                            progress(tasks[j].runs)
                         w.task = None
                     elif not w.process.is_alive() or w.process.sentinel in ready:
                         self._replace(w, tasks, queue, outcomes, lost, plugins)
+                    if j is None or j not in outcomes:
+                        continue
+                    pending.discard(j)
+                    if outcomes[j][0] == "error" and j < failed:
+                        failed = j
+                        queue, pending = self._cut(failed, queue, pending)
             self._stop(polite=True)
         except BaseException:
             # Interrupted (Ctrl-C, SIGTERM): stop every worker, whatever it is doing.
             with interrupts.held():
                 self._stop(polite=False)
             raise
-        return [_unwrap(outcomes[j]) for j in range(len(tasks))]
+        if failed < len(tasks):
+            raise outcomes[failed][1]
+        return [outcomes[j][1] for j in range(len(tasks))]
+
+    def _cut(self, failed, queue, pending):
+        """After task ``failed`` failed: drop the later tasks, queued or running.
+
+        The run raises the first failure in submission order (the one an in-process run
+        raises), so it still waits for the earlier tasks; a later one cannot change the
+        outcome, and its worker is stopped now rather than run to the end.
+        """
+        for w in [w for w in self.workers if w.task is not None and w.task > failed]:
+            self.workers.remove(w)
+            with contextlib.suppress(OSError, ValueError):
+                w.process.terminate()
+            w.death()  # waits up to STOP_GRACE
+            if w.process.is_alive():
+                w.process.kill()
+                w.process.join(STOP_GRACE)
+            w.conn.close()
+        queue = collections.deque(j for j in queue if j < failed)
+        return queue, {j for j in pending if j < failed}
 
     @staticmethod
     def _receive(w, tasks):
@@ -595,30 +630,31 @@ class DaskExecutor(Executor):
             # Polling, not a blocking wait: a signal may be delivered to one of Dask's threads,
             # and only a main thread that wakes up regularly runs the Ctrl-C / SIGTERM handler.
             waiting = set(range(len(futures)))
+            outcomes = {}
+            failed = len(tasks)  # the first task, in submission order, known to have failed
             while waiting:
                 done = [j for j in sorted(waiting) if futures[j].done()]
                 for j in done:
                     waiting.discard(j)
+                    outcomes[j] = _dask_outcome(futures[j], tasks[j].label)
                     if progress is not None:
                         progress(tasks[j].runs)
-                if any(futures[j].status == "error" for j in done):
-                    break  # a worker-side failure outside _execute (e.g. too many crashes)
+                    if outcomes[j][0] == "error" and j < failed:
+                        # The first failure in submission order is raised, as in-process: the
+                        # earlier tasks still run, the later ones are cancelled now.
+                        failed = j
+                        later = [futures[k] for k in waiting if k > failed]
+                        if later:
+                            client.cancel(later, force=True)
+                        waiting = {k for k in waiting if k < failed}
                 if not done:
                     time.sleep(0.05)
-            outcomes = []
-            for j, future in enumerate(futures):
-                try:
-                    outcomes.append(future.result())
-                except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker after the retries
-                    # KilledWorker: the chunk's workers died, as many times as Dask allows.
-                    lost = type(exc).__name__ == "KilledWorker"
-                    raise (WorkerLostError if lost else ChunkError)(
-                        f"{tasks[j].label} failed on the cluster: {_one_line(exc)}"
-                    ) from None
+            if failed < len(tasks):
+                raise outcomes[failed][1]
         except BaseException:
             client.cancel(futures, force=True)
             raise
-        return [_unwrap(o) for o in outcomes]
+        return [outcomes[j][1] for j in range(len(tasks))]
 
     def close(self):
         """Close the client, and the cluster if this executor started it."""
@@ -629,6 +665,18 @@ class DaskExecutor(Executor):
             if self.cluster is not None:
                 self.cluster.close()
         self.client = self.cluster = None
+
+
+def _dask_outcome(future, label):
+    """A finished future's ``("ok", result)`` or ``("error", exception)``, as ``_execute``'s."""
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker after the retries
+        # KilledWorker: the chunk's workers died, as many times as Dask allows.
+        lost = type(exc).__name__ == "KilledWorker"
+        return ("error", (WorkerLostError if lost else ChunkError)(
+            f"{label} failed on the cluster: {_one_line(exc)}"
+        ))  # fmt: skip
 
 
 def _check_threads(nthreads, address):
