@@ -413,6 +413,7 @@ class _Pool:
                             w.conn.send((t.fn, pickle.dumps(t.args), t.label))
                 busy = [w.conn for w in self.workers if w.task is not None]
                 ready = set(wait(busy + [w.process.sentinel for w in self.workers], 0.5))
+                first_failure = failed
                 for w in list(self.workers):
                     if w.conn not in ready and w.process.sentinel not in ready:
                         continue
@@ -428,9 +429,10 @@ class _Pool:
                     if j is None or j not in outcomes:
                         continue
                     pending.discard(j)
-                    if outcomes[j][0] == "error" and j < failed:
-                        failed = j
-                        queue, pending = self._cut(failed, queue, pending)
+                    if outcomes[j][0] == "error":
+                        failed = min(failed, j)
+                if failed < first_failure:  # after the pass: it reads every worker ready
+                    queue, pending = self._cut(failed, queue, pending)
             self._stop(polite=True)
         except BaseException:
             # Interrupted (Ctrl-C, SIGTERM): stop every worker, whatever it is doing.
