@@ -21,6 +21,18 @@ def default_sigint():
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+@contextlib.contextmanager
+def python_sigint():
+    """Python's own Ctrl-C handler for the block, as in an interactive session, whatever this
+    process inherited: run in the background of a non-interactive shell (``nohup ... &``), the
+    test runner starts with SIGINT ignored, and Python then installs no handler."""
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 def assert_metrics_close(actual, expected, rel, what=""):
     """Two metric dicts (``result.metrics``): the same keys, the text and integer entries equal,
     the float entries within ``rel`` (relative; NaN equals NaN, inf equals inf of its sign).

@@ -21,7 +21,7 @@ from wmrctl.registry import (
 )
 from wmrctl.scenario import with_overrides
 
-from ..helpers import one_line_error, plugin_registered
+from ..helpers import one_line_error, plugin_registered, python_sigint
 
 PLUGIN = Path(__file__).parents[1] / "plugins" / "misbehaving.py"
 SCENARIO = "[simulation]\nduration = 0.5\n"
@@ -139,7 +139,7 @@ def test_compare_writes_nothing_unless_keep_going(capsys, tmp_path, scenario_fil
 def test_a_keyboard_interrupt_of_the_law_is_its_failure_in_a_python_session_an_interrupt(tiny):
     """In a Python session (Python's own Ctrl-C handler) a KeyboardInterrupt may be Ctrl-C, so
     it propagates; SystemExit is always the controller's failure, never an exit."""
-    with pytest.raises(KeyboardInterrupt):
+    with python_sigint(), pytest.raises(KeyboardInterrupt):
         wmrctl.simulate(tiny, "interrupts_late", engine="direct", checks=False)
     with pytest.raises(UserCodeError, match="SystemExit"):
         wmrctl.simulate(tiny, "exits_late", engine="direct", checks=False)

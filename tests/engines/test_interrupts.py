@@ -11,6 +11,8 @@ import pytest
 
 from wmrctl.engines import interrupts
 
+from ..helpers import python_sigint
+
 pytestmark = pytest.mark.skipif(not hasattr(os, "fork"), reason="POSIX signals and fork")
 
 
@@ -62,14 +64,16 @@ def test_a_process_forked_in_forks_settled_ignores_sigint_and_dies_by_sigterm():
     Pool()) starts ignoring SIGINT, with SIGTERM's default action and SIGTERM not blocked: a
     terminate sent the moment after the fork kills it (CPython would drop a signal caught by an
     inherited Python handler before its after-fork clean-up)."""
-    with interrupts.forks_settled(), interrupts.held():
-        assert _child_state() == 1 + 2 + 4
-    # The parent's own dispositions are untouched by its children's settling.
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with python_sigint():
+        with interrupts.forks_settled(), interrupts.held():
+            assert _child_state() == 1 + 2 + 4
+        # The parent's own dispositions are untouched by its children's settling.
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_forks_outside_forks_settled_are_left_alone():
     """Outside the block a fork keeps the parent's dispositions (Python's default SIGINT
     handler here): the hook settles only the pool's workers, not the user's own forks."""
-    code = _child_state()
+    with python_sigint():
+        code = _child_state()
     assert code & 1 == 0
