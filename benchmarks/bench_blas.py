@@ -143,24 +143,23 @@ def main(argv=None):
                 )
     med = {k: statistics.median(v) for k, v in probes.items()}
 
-    pairs = TASKS
     walls = {False: [], True: []}
     tasks = {False: [], True: []}
     digests = set()
     for _ in range(a.repeat):
         for one in (False, True):
-            wall, task_s, dig = tuning(pairs, a.budget, one)
+            wall, task_s, dig = tuning(TASKS, a.budget, one)
             walls[one].append(wall)
             tasks[one].append(task_s)
             digests.add(tuple(dig))
     same = len(digests) == 1
     w_def, w_one = statistics.median(walls[False]), statistics.median(walls[True])
     per_task = {
-        one: [statistics.median(t[i] for t in tasks[one]) for i in range(len(pairs))]
+        one: [statistics.median(t[i] for t in tasks[one]) for i in range(len(TASKS))]
         for one in walls
     }
     load1 = load()
-    names = ", ".join(f"{c} ({('ideal', 'realistic')[track]})" for c, track in pairs)
+    names = ", ".join(f"{c} ({('ideal', 'realistic')[track]})" for c, track in TASKS)
     lines = [
         "## One BLAS thread per worker process (`benchmarks/bench_blas.py`)",
         "",

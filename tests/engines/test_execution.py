@@ -194,8 +194,9 @@ def test_a_failing_task_of_any_function_is_reported_with_its_label(cluster):
             ex.run(tasks)
 
 
-def _fail_at_once(_):
-    raise ValueError("at once")
+def _fail_after(seconds, name):
+    time.sleep(seconds)
+    raise ValueError(name)
 
 
 def _slow_unless_stopped(seconds, folder):
@@ -222,7 +223,7 @@ def test_a_failing_task_ends_the_run_before_a_later_slow_one_finishes(cluster, t
         folder = tmp_path / label
         folder.mkdir()
         tasks = [
-            Task(_fail_at_once, (0,), label="fast runs 0-9", cost=2.0),
+            Task(_fail_after, (0.0, "at once"), label="fast runs 0-9", cost=2.0),
             Task(_slow_unless_stopped, (30.0, str(folder)), label="slow runs 10-19", cost=1.0),
         ]
         try:
@@ -234,11 +235,6 @@ def test_a_failing_task_ends_the_run_before_a_later_slow_one_finishes(cluster, t
                     os.kill(int((folder / "pid").read_text()), 0)  # the worker is gone
         finally:
             (folder / "stop").write_text("")
-
-
-def _fail_after(seconds, name):
-    time.sleep(seconds)
-    raise ValueError(name)
 
 
 def test_the_failure_raised_is_the_first_in_submission_order_on_every_backend(cluster):

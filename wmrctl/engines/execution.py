@@ -450,15 +450,8 @@ class _Pool:
         raises), so it still waits for the earlier tasks; a later one cannot change the
         outcome, and its worker is stopped now rather than run to the end.
         """
-        for w in [w for w in self.workers if w.task is not None and w.task > failed]:
-            self.workers.remove(w)
-            with contextlib.suppress(OSError, ValueError):
-                w.process.terminate()
-            w.death()  # waits up to STOP_GRACE
-            if w.process.is_alive():
-                w.process.kill()
-                w.process.join(STOP_GRACE)
-            w.conn.close()
+        later = [w for w in self.workers if w.task is not None and w.task > failed]
+        self._stop(polite=False, workers=later)
         queue = collections.deque(j for j in queue if j < failed)
         return queue, {j for j in pending if j < failed}
 
@@ -494,8 +487,11 @@ class _Pool:
         if queue and len(self.workers) < self.n:
             self._start(plugins)
 
-    def _stop(self, polite):
-        workers, self.workers = self.workers, []
+    def _stop(self, polite, workers=None):
+        """Stop ``workers`` (default: every one): asked (``polite``) or terminated, killed
+        after :data:`STOP_GRACE` seconds; they leave :attr:`workers`."""
+        workers = list(self.workers if workers is None else workers)
+        self.workers = [w for w in self.workers if w not in workers]
         for w in workers:
             with contextlib.suppress(OSError, ValueError):
                 if polite:
